@@ -1,0 +1,1 @@
+"""coopdiff_core: CoopDiff data, body model and model code. Never imports ROS."""

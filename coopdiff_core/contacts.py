@@ -1,0 +1,47 @@
+"""Contacts between the body surface and the object surface.
+
+A template vertex is in contact when its signed distance to the body surface
+is below the threshold (InterDiff: 0.02 m); it belongs to the region of its
+nearest body joint (N = 22 regions). Labels M mark non-empty regions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+CONTACT_THRESHOLD_M = 0.02
+_CHUNK_FRAMES = 64  # bounds memory: frames x vertices x capsules x 3 floats
+
+
+def extract_contacts(body, joints: np.ndarray, global_rotmats: np.ndarray, object_vertices: np.ndarray,
+                     threshold: float = CONTACT_THRESHOLD_M, **pose) -> np.ndarray:
+    """(T, V) int8: nearest joint of each vertex closer than `threshold` to the
+    body surface, -1 elsewhere. `pose` (local_rotations, pelvis, betas) is
+    passed on to body models whose surface needs more than the joints."""
+    t = len(joints)
+    out = np.full(object_vertices.shape[:2], -1, dtype=np.int8)
+    for s in range(0, t, _CHUNK_FRAMES):
+        e = min(t, s + _CHUNK_FRAMES)
+        extra = {}
+        if pose.get("local_rotations") is not None and getattr(body, "tag", "") == "smplh":
+            extra = dict(local_rotmats=pose["local_rotations"][s:e], pelvis=pose["pelvis"][s:e],
+                         betas=pose.get("betas"))
+        sdf = body.signed_distance(joints[s:e], global_rotmats[s:e], object_vertices[s:e], **extra)
+        near = nearest_joint(object_vertices[s:e], joints[s:e])
+        out[s:e] = np.where(sdf < threshold, near, -1)
+    return out
+
+
+def nearest_joint(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """Index of the nearest joint (..., J, 3) for every point (..., P, 3)."""
+    d = np.linalg.norm(points[..., :, None, :] - joints[..., None, :, :], axis=-1)
+    return np.argmin(d, axis=-1)
+
+
+def region_labels(contact_regions: np.ndarray, num_regions: int) -> np.ndarray:
+    """(T, V) region indices -> (T, N) bool labels M."""
+    t = contact_regions.shape[0]
+    labels = np.zeros((t, num_regions), dtype=bool)
+    rows, cols = np.nonzero(contact_regions >= 0)
+    labels[rows, contact_regions[rows, cols]] = True
+    return labels

@@ -1,0 +1,1 @@
+"""Readers and generators that produce `Sequence`s, and the training windows."""

@@ -1,0 +1,190 @@
+"""rosbag2 (MCAP storage) bags of `Sequence`s, written and read with rosbags.
+
+The coopdiff_msgs types are registered in the typestore from the same .msg
+files that build the live interface package (coopdiff_ros/msg links to
+msg_schemas/coopdiff_msgs/msg), so bag schemas and live types cannot drift.
+
+Bag layout (one bag per sequence, all stamps from the sequence's frame times):
+  /hoi/human/pose    coopdiff_msgs/msg/HumanPose     every frame
+  /hoi/object/pose   geometry_msgs/msg/PoseStamped   every frame
+  /hoi/contacts      coopdiff_msgs/msg/ContactSet    every frame (ground truth)
+  /hoi/object/mesh   shape_msgs/msg/Mesh             once, transient-local
+  /hoi/object/id     std_msgs/msg/String             once, transient-local
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from coopdiff_core.sequence import Sequence
+from coopdiff_ros import conversions as conv
+
+MSG_DIR = Path(__file__).resolve().parent / "msg"
+CUSTOM_TYPES = ("HumanPose", "ContactSet", "HOIPrediction")
+
+HUMAN_TOPIC = "/hoi/human/pose"
+OBJECT_TOPIC = "/hoi/object/pose"
+CONTACT_TOPIC = "/hoi/contacts"
+MESH_TOPIC = "/hoi/object/mesh"
+OBJECT_ID_TOPIC = "/hoi/object/id"
+PREDICTION_TOPIC = "/hoi/prediction"
+
+TOPIC_TYPES = {
+    HUMAN_TOPIC: "coopdiff_msgs/msg/HumanPose",
+    OBJECT_TOPIC: "geometry_msgs/msg/PoseStamped",
+    CONTACT_TOPIC: "coopdiff_msgs/msg/ContactSet",
+    MESH_TOPIC: "shape_msgs/msg/Mesh",
+    OBJECT_ID_TOPIC: "std_msgs/msg/String",
+}
+LATCHED_TOPICS = (MESH_TOPIC, OBJECT_ID_TOPIC)
+
+
+class BagError(ValueError):
+    """A bag is missing, unreadable or lacks what a Sequence needs; the message names it."""
+
+
+@lru_cache(maxsize=1)
+def typestore():
+    """ROS 2 Jazzy types plus coopdiff_msgs, from msg_schemas."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    for name in CUSTOM_TYPES:
+        path = MSG_DIR / f"{name}.msg"
+        types.update(get_types_from_msg(path.read_text(), f"coopdiff_msgs/msg/{name}"))
+    store.register(types)
+    return store
+
+
+def bag_types(name: str) -> type:
+    """rosbags message classes by ROS type name, for `conversions`."""
+    return typestore().types[name]
+
+
+def _qos(durability: QosDurability) -> Qos:
+    zero = QosTime(sec=0, nsec=0)
+    return Qos(history=QosHistory.KEEP_LAST, depth=1 if durability == QosDurability.TRANSIENT_LOCAL else 10,
+               reliability=QosReliability.RELIABLE, durability=durability, deadline=zero, lifespan=zero,
+               liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=zero,
+               avoid_ros_namespace_conventions=False)
+
+
+def _ns(seconds: float) -> int:
+    return int(round(seconds * 1e9))
+
+
+def write_sequence_bag(seq: Sequence, out_dir: str | Path, overwrite: bool = False) -> Path:
+    """Write `seq` as a rosbag2 bag directory `out_dir` (metadata.yaml + .mcap).
+
+    The bag is written under a temporary name beside `out_dir` and renamed when
+    complete, so a failure leaves nothing half-written. An existing `out_dir`
+    is refused unless `overwrite`."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not overwrite:
+        raise FileExistsError(f"{out_dir}: already exists (use --overwrite to replace it)")
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    tmp_bag = staging / out_dir.name
+    try:
+        _write_bag(seq, tmp_bag)
+        if out_dir.exists():
+            shutil.rmtree(out_dir)
+        tmp_bag.rename(out_dir)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return out_dir
+
+
+def _write_bag(seq: Sequence, path: Path) -> None:
+    store = typestore()
+    t, fid = bag_types, seq.frame_id
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    with writer:
+        conns = {}
+        for topic, msgtype in TOPIC_TYPES.items():
+            durability = QosDurability.TRANSIENT_LOCAL if topic in LATCHED_TOPICS else QosDurability.VOLATILE
+            conns[topic] = writer.add_connection(topic, msgtype, typestore=store,
+                                                 offered_qos_profiles=[_qos(durability)])
+
+        def put(topic, seconds, msg):
+            writer.write(conns[topic], _ns(seconds), store.serialize_cdr(msg, TOPIC_TYPES[topic]))
+
+        start = float(seq.stamps[0])
+        put(OBJECT_ID_TOPIC, start, t("std_msgs/msg/String")(data=seq.template.name))
+        put(MESH_TOPIC, start, conv.mesh_msg(t, seq.template))
+        obj_verts = seq.object_vertices()
+        for i, stamp in enumerate(seq.stamps):
+            put(HUMAN_TOPIC, stamp, conv.human_pose_msg(t, stamp, fid, seq.body_model, seq.local_rotations[i],
+                                                        seq.pelvis[i], seq.joints[i], seq.betas))
+            put(OBJECT_TOPIC, stamp, conv.object_pose_msg(t, stamp, fid, seq.object_rotation[i],
+                                                          seq.object_translation[i]))
+            put(CONTACT_TOPIC, stamp, conv.contact_set_msg(t, stamp, fid, seq.template.name, seq.contact_threshold,
+                                                           seq.contact_regions[i], obj_verts[i]))
+
+
+def read_sequence_bag(bag_dir: str | Path) -> Sequence:
+    """Read a bag written by `write_sequence_bag` (or converted BEHAVE) back into a Sequence."""
+    bag_dir = Path(bag_dir)
+    if not (bag_dir / "metadata.yaml").is_file():
+        raise BagError(f"{bag_dir}: not a rosbag2 directory (no metadata.yaml)")
+    store = typestore()
+    msgs: dict[str, list] = {topic: [] for topic in TOPIC_TYPES}
+    try:
+        with Reader(bag_dir) as reader:
+            present = {c.topic for c in reader.connections}
+            missing = [topic for topic in TOPIC_TYPES if topic not in present]
+            if missing:
+                raise BagError(f"{bag_dir}: missing topics {missing}")
+            conns = [c for c in reader.connections if c.topic in TOPIC_TYPES]
+            for conn, _, raw in reader.messages(connections=conns):
+                msgs[conn.topic].append(store.deserialize_cdr(raw, conn.msgtype))
+    except BagError:
+        raise
+    except Exception as exc:  # rosbags raises several reader/decoder errors
+        raise BagError(f"{bag_dir}: cannot read bag ({exc})") from exc
+
+    humans, objects, contacts = msgs[HUMAN_TOPIC], msgs[OBJECT_TOPIC], msgs[CONTACT_TOPIC]
+    if not (len(humans) == len(objects) == len(contacts)) or not humans:
+        raise BagError(f"{bag_dir}: frame counts differ or are zero: {len(humans)} human, {len(objects)} object, "
+                       f"{len(contacts)} contact messages")
+    if not msgs[MESH_TOPIC] or not msgs[OBJECT_ID_TOPIC]:
+        raise BagError(f"{bag_dir}: no object mesh or id message")
+    template = conv.template_from_mesh(msgs[OBJECT_ID_TOPIC][0].data, msgs[MESH_TOPIC][0])
+    stamps = np.array([conv.stamp_seconds(m.header.stamp) for m in humans])
+    object_stamps = np.array([conv.stamp_seconds(m.header.stamp) for m in objects])
+    if not np.allclose(stamps, object_stamps, atol=1e-6):
+        raise BagError(f"{bag_dir}: human and object stamps are not paired frame by frame")
+    try:
+        human = [conv.human_pose_arrays(m) for m in humans]
+        poses = [conv.pose_arrays(m.pose) for m in objects]
+        regions = np.stack([conv.contact_regions_array(m, len(template.vertices)) for m in contacts])
+    except ValueError as exc:
+        raise BagError(f"{bag_dir}: {exc}") from exc
+    return Sequence(
+        name=bag_dir.name, stamps=stamps,
+        local_rotations=np.stack([h["local_rotations"] for h in human]),
+        pelvis=np.stack([h["pelvis"] for h in human]), joints=np.stack([h["joints"] for h in human]),
+        object_rotation=np.stack([p[0] for p in poses]), object_translation=np.stack([p[1] for p in poses]),
+        template=template, contact_regions=regions, betas=human[0]["betas"], body_model=humans[0].body_model,
+        contact_threshold=round(float(contacts[0].threshold), 6), frame_id=humans[0].header.frame_id)
+
+
+def find_bags(paths) -> list[Path]:
+    """Bag directories given directly or found below the given folders, sorted."""
+    found = []
+    for p in map(Path, paths):
+        if (p / "metadata.yaml").is_file():
+            found.append(p)
+        elif p.is_dir():
+            found.extend(sorted(m.parent for m in p.rglob("metadata.yaml")))
+        else:
+            raise BagError(f"{p}: no such bag or folder")
+    return found

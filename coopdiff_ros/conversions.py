@@ -1,0 +1,144 @@
+"""Messages <-> core arrays, for both live rclpy types and rosbags bag types.
+
+Both libraries build messages from keyword arguments with the same field
+names, so every function here takes `types`: a callable mapping a ROS type
+name ('geometry_msgs/msg/Point') to its class. `bag_types()` (bagio) and
+`live_types()` (rclpy) provide one.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Callable
+
+import numpy as np
+
+from coopdiff_core.body import JOINT_NAMES, NUM_JOINTS
+from coopdiff_core.geometry import matrix_to_quaternion, quaternion_to_matrix
+from coopdiff_core.objects import ObjectTemplate
+
+TypeLookup = Callable[[str], type]
+
+
+def live_types(name: str) -> type:
+    """rclpy message classes by ROS type name ('pkg/msg/Type')."""
+    pkg, kind, cls = name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), cls)
+
+
+def stamp_msg(types: TypeLookup, seconds: float):
+    ns = int(round(seconds * 1e9))
+    return types("builtin_interfaces/msg/Time")(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def stamp_nanoseconds(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def header_msg(types: TypeLookup, seconds: float, frame_id: str):
+    return types("std_msgs/msg/Header")(stamp=stamp_msg(types, seconds), frame_id=frame_id)
+
+
+def _points(types: TypeLookup, xyz: np.ndarray) -> list:
+    point = types("geometry_msgs/msg/Point")
+    return [point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in xyz]
+
+
+def _quaternions(types: TypeLookup, xyzw: np.ndarray) -> list:
+    quat = types("geometry_msgs/msg/Quaternion")
+    return [quat(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])) for q in xyzw]
+
+
+def points_array(points) -> np.ndarray:
+    return np.array([[p.x, p.y, p.z] for p in points], dtype=np.float64).reshape(-1, 3)
+
+
+def quaternions_array(quats) -> np.ndarray:
+    return np.array([[q.x, q.y, q.z, q.w] for q in quats], dtype=np.float64).reshape(-1, 4)
+
+
+def pose_msg(types: TypeLookup, rotation: np.ndarray, translation: np.ndarray):
+    (q,) = _quaternions(types, matrix_to_quaternion(rotation)[None])
+    (p,) = _points(types, np.asarray(translation)[None])
+    return types("geometry_msgs/msg/Pose")(position=p, orientation=q)
+
+
+def pose_arrays(pose) -> tuple[np.ndarray, np.ndarray]:
+    """geometry_msgs/Pose -> (3x3 rotation, translation)."""
+    q = quaternions_array([pose.orientation])[0]
+    norm = np.linalg.norm(q)
+    if not np.isfinite(norm) or norm < 1e-6:
+        raise ValueError(f"pose orientation is not a valid quaternion: {q}")
+    return quaternion_to_matrix(q / norm), points_array([pose.position])[0]
+
+
+def human_pose_msg(types: TypeLookup, seconds: float, frame_id: str, body_model: str, local_rotations: np.ndarray,
+                   pelvis: np.ndarray, joints: np.ndarray, betas: np.ndarray):
+    (root,) = _points(types, np.asarray(pelvis)[None])
+    return types("coopdiff_msgs/msg/HumanPose")(
+        header=header_msg(types, seconds, frame_id), body_model=body_model, joint_names=list(JOINT_NAMES),
+        root_translation=root, local_rotations=_quaternions(types, matrix_to_quaternion(local_rotations)),
+        joint_positions=_points(types, joints), betas=np.asarray(betas, dtype=np.float32))
+
+
+def human_pose_arrays(msg) -> dict[str, np.ndarray]:
+    """HumanPose -> local rotations (22,3,3), pelvis (3,), joints (22,3), betas.
+    Raises ValueError when the joint set or values are unusable."""
+    names = tuple(msg.joint_names)
+    if names != JOINT_NAMES:
+        raise ValueError(f"HumanPose joint_names must be the {NUM_JOINTS} SMPL-H body joints, got {len(names)}")
+    quats = quaternions_array(msg.local_rotations)
+    joints = points_array(msg.joint_positions)
+    if len(quats) != NUM_JOINTS or len(joints) != NUM_JOINTS:
+        raise ValueError(f"HumanPose needs {NUM_JOINTS} rotations and positions, got {len(quats)} and {len(joints)}")
+    pelvis = points_array([msg.root_translation])[0]
+    if not (np.all(np.isfinite(quats)) and np.all(np.isfinite(joints)) and np.all(np.isfinite(pelvis))):
+        raise ValueError("HumanPose contains NaN or inf")
+    norms = np.linalg.norm(quats, axis=1)
+    if np.any(norms < 1e-6):
+        raise ValueError("HumanPose has a zero quaternion")
+    return {"local_rotations": quaternion_to_matrix(quats / norms[:, None]), "pelvis": pelvis, "joints": joints,
+            "betas": np.asarray(msg.betas, dtype=np.float32)}
+
+
+def object_pose_msg(types: TypeLookup, seconds: float, frame_id: str, rotation, translation):
+    return types("geometry_msgs/msg/PoseStamped")(header=header_msg(types, seconds, frame_id),
+                                                  pose=pose_msg(types, rotation, translation))
+
+
+def mesh_msg(types: TypeLookup, template: ObjectTemplate):
+    tri = types("shape_msgs/msg/MeshTriangle")
+    triangles = [tri(vertex_indices=np.asarray(f, dtype=np.uint32)) for f in template.faces]
+    return types("shape_msgs/msg/Mesh")(triangles=triangles, vertices=_points(types, template.vertices))
+
+
+def template_from_mesh(name: str, msg) -> ObjectTemplate:
+    faces = np.array([list(t.vertex_indices) for t in msg.triangles], dtype=np.int64).reshape(-1, 3)
+    return ObjectTemplate(name, points_array(msg.vertices), faces)
+
+
+def contact_set_msg(types: TypeLookup, seconds: float, frame_id: str, object_id: str, threshold: float,
+                    regions: np.ndarray, object_vertices: np.ndarray):
+    """regions: (V,) joint index per template vertex (-1 = none); object_vertices (V, 3) world."""
+    idx = np.flatnonzero(regions >= 0)
+    labels = np.zeros(NUM_JOINTS, dtype=bool)
+    labels[regions[idx]] = True
+    return types("coopdiff_msgs/msg/ContactSet")(
+        header=header_msg(types, seconds, frame_id), object_id=object_id, threshold=float(threshold),
+        region_names=list(JOINT_NAMES), region_in_contact=labels,
+        template_indices=idx.astype(np.uint32), point_regions=regions[idx].astype(np.uint8),
+        points=_points(types, object_vertices[idx]))
+
+
+def contact_regions_array(msg, num_vertices: int) -> np.ndarray:
+    """ContactSet -> (V,) int8 region per template vertex (-1 = none)."""
+    out = np.full(num_vertices, -1, dtype=np.int8)
+    idx = np.asarray(msg.template_indices, dtype=np.int64)
+    if len(idx) and idx.max() >= num_vertices:
+        raise ValueError(f"ContactSet names vertex {idx.max()} but the template has {num_vertices}")
+    out[idx] = np.asarray(msg.point_regions, dtype=np.int8)
+    return out

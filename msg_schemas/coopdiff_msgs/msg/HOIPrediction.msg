@@ -1,0 +1,25 @@
+# K predicted futures of one human and one object, from one history window.
+#
+# header.stamp is the stamp of the last history frame; future frame f
+# (f = 0 .. horizon-1) lies at header.stamp + (f + 1) * frame_period.
+# All positions are in header.frame_id (REP-103: x forward, y left, z up),
+# metres. Flat arrays are row-major in the order given in their comment.
+
+std_msgs/Header header
+builtin_interfaces/Duration frame_period
+uint32 horizon                         # T_f, future frames per sample
+uint32 num_samples                     # K
+string object_id
+
+# Human: J joints named in joint_names (SMPL-H body tree, pelvis first).
+string[] joint_names
+float32[] joint_positions              # [K][horizon][J][xyz], metres
+float32[] joint_rotations              # [K][horizon][J][xyzw], global rotation of each joint, unit quaternion
+
+# Object: pose of the object template (as published on /hoi/object/mesh,
+# centred at its vertex mean) for every sample and future frame.
+geometry_msgs/Pose[] object_poses      # [K][horizon]
+
+# Contact: one region per joint (same order as joint_names).
+float32[] contact_probability          # [K][horizon][J], 0..1
+float32[] contact_points               # [K][horizon][J][xyz], predicted contact point of each region, metres

@@ -1,0 +1,26 @@
+# One human body at one instant.
+# Frame: header.frame_id, ROS REP-103 (x forward, y left, z up), metres.
+# Joints follow the SMPL-H body tree (22 joints, pelvis first); see joint_names.
+
+std_msgs/Header header
+
+# Which body model produced joint_positions from the rotations:
+# "coopdiff-free-v1" (the built-in skeleton) or "smplh".
+string body_model
+
+# Names of the joints, in the order of every per-joint array below.
+string[] joint_names
+
+# World position of the pelvis (joint 0), metres.
+geometry_msgs/Point root_translation
+
+# Per-joint rotation relative to the parent joint (SMPL-H pose parameters as
+# unit quaternions); entry 0 is the global orientation of the pelvis in the
+# header frame.
+geometry_msgs/Quaternion[] local_rotations
+
+# Per-joint world positions, metres.
+geometry_msgs/Point[] joint_positions
+
+# Body shape parameters (SMPL-H betas); empty when unknown.
+float32[] betas

@@ -1,0 +1,38 @@
+"""Shared fixtures: the real BEHAVE sample (skipped when absent) and small copies of it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BEHAVE_SAMPLE = Path(__file__).resolve().parents[1].parent / "shared" / "behave_sample"
+SAMPLE_NAME = "Date01_Sub01_backpack_back"
+
+
+@pytest.fixture(scope="session")
+def behave_sample() -> Path:
+    if not (BEHAVE_SAMPLE / "sequences" / SAMPLE_NAME).is_dir():
+        pytest.skip(f"BEHAVE sample not found at {BEHAVE_SAMPLE}")
+    return BEHAVE_SAMPLE
+
+
+def write_behave_copy(src: Path, dst: Path, frames: int, name: str = SAMPLE_NAME) -> Path:
+    """A BEHAVE-layout folder in `dst` holding the first `frames` frames of the sample
+    (test scratch only: BEHAVE data never goes into the repository)."""
+    seq_dst = dst / "sequences" / name
+    seq_dst.mkdir(parents=True)
+    for fname in ("smpl_fit_all.npz", "object_fit_all.npz"):
+        with np.load(src / "sequences" / SAMPLE_NAME / fname, allow_pickle=False) as data:
+            arrays = {k: (data[k][:frames] if data[k].ndim else data[k]) for k in data.files}
+        np.savez(seq_dst / fname, **arrays)
+    obj_dst = dst / "objects" / "backpack"
+    obj_dst.mkdir(parents=True)
+    (obj_dst / "backpack_f1000.ply").write_bytes((src / "objects" / "backpack" / "backpack_f1000.ply").read_bytes())
+    return dst
+
+
+@pytest.fixture
+def small_behave(behave_sample, tmp_path) -> Path:
+    return write_behave_copy(behave_sample, tmp_path / "behave", frames=60)
