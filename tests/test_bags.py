@@ -1,0 +1,89 @@
+"""In-memory Sequence -> rosbag2/MCAP bag -> in-memory, read by rosbags and by the mcap library."""
+
+import numpy as np
+import pytest
+import trimesh
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from scipy.spatial.transform import Rotation
+
+from coopdiff_core.objects import ObjectTemplate
+from coopdiff_core.sequence import build_sequence
+from coopdiff_ros import bagio
+
+
+def handmade_sequence(frames=40):
+    """A person standing still, facing +x, while a box slides into the right hand."""
+    t = np.arange(frames) / 30.0 + 12.5
+    up = Rotation.from_matrix([[0, 0, 1], [1, 0, 0], [0, 1, 0]]).as_matrix()
+    local = np.broadcast_to(np.eye(3), (frames, 22, 3, 3)).copy()
+    local[:, 0] = up
+    pelvis = np.tile([0.0, 0.0, 1.0], (frames, 1))
+    box = trimesh.creation.box(extents=(0.2, 0.2, 0.2)).subdivide().subdivide()
+    template = ObjectTemplate("handmade_box", box.vertices - box.vertices.mean(0), box.faces)
+    obj_rot = Rotation.from_euler("z", np.linspace(0, 0.5, frames)[:, None]).as_matrix()
+    # right hand (rest T-pose) reaches world y -0.77 .. -0.96 m, its top at z ~1.45 m
+    obj_trans = np.stack([np.zeros(frames), np.linspace(-0.3, -0.9, frames), np.full(frames, 1.56)], axis=1)
+    return build_sequence("handmade", t, local, pelvis, obj_rot, obj_trans, template, frame_id="map")
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    seq = handmade_sequence()
+    path = bagio.write_sequence_bag(seq, tmp_path_factory.mktemp("bags") / "handmade")
+    return seq, path
+
+
+def test_round_trip(bag):
+    seq, path = bag
+    back = bagio.read_sequence_bag(path)
+    for key in ("stamps", "local_rotations", "pelvis", "joints", "object_rotation", "object_translation",
+                "contact_regions", "betas"):
+        np.testing.assert_allclose(np.asarray(getattr(back, key), float), np.asarray(getattr(seq, key), float),
+                                   atol=1e-9, err_msg=key)
+    assert back.template.name == "handmade_box" and back.frame_id == "map" and back.body_model == seq.body_model
+    np.testing.assert_allclose(back.template.vertices, seq.template.vertices)
+    np.testing.assert_array_equal(back.template.faces, seq.template.faces)
+    assert (seq.contact_regions >= 0).any(), "the box must reach the hand in this hand-made case"
+
+
+def test_bag_readable_by_the_mcap_library(bag):
+    seq, path = bag
+    counts, humans = {}, []
+    with open(path / f"{path.name}.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == bagio.HUMAN_TOPIC:
+                humans.append(decoded)
+                assert schema.name == "coopdiff_msgs/msg/HumanPose" and schema.encoding == "ros2msg"
+    assert counts == {bagio.HUMAN_TOPIC: 40, bagio.OBJECT_TOPIC: 40, bagio.CONTACT_TOPIC: 40,
+                      bagio.MESH_TOPIC: 1, bagio.OBJECT_ID_TOPIC: 1}
+    p = humans[7].joint_positions[20]
+    np.testing.assert_allclose([p.x, p.y, p.z], seq.joints[7, 20])
+    assert humans[7].header.stamp.sec == 12 and humans[7].header.frame_id == "map"
+
+
+def test_schemas_come_from_msg_schemas(bag):
+    _, path = bag
+    text = (bagio.MSG_DIR / "HumanPose.msg").read_text()
+    with open(path / f"{path.name}.mcap", "rb") as f:
+        schemas = {s.name: s.data.decode() for s in make_reader(f).get_summary().schemas.values()}
+    assert "geometry_msgs/Point[] joint_positions" in text
+    assert "joint_positions" in schemas["coopdiff_msgs/msg/HumanPose"]
+    assert "root_translation" in schemas["coopdiff_msgs/msg/HumanPose"]
+
+
+def test_bad_bags(tmp_path, bag):
+    with pytest.raises(bagio.BagError, match="no metadata.yaml"):
+        bagio.read_sequence_bag(tmp_path)
+    _, path = bag
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "metadata.yaml").write_text((path / "metadata.yaml").read_text())
+    (broken / "broken.mcap").write_bytes((path / f"{path.name}.mcap").read_bytes()[:300])
+    with pytest.raises(bagio.BagError, match="broken"):
+        bagio.read_sequence_bag(broken)
+    with pytest.raises(bagio.BagError, match="no such bag"):
+        bagio.find_bags([tmp_path / "nothing"])
+    assert bagio.find_bags([path.parent]) == [path]

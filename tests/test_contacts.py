@@ -1,0 +1,44 @@
+import numpy as np
+import trimesh
+
+from coopdiff_core.body import JOINT, FreeBody
+from coopdiff_core.contacts import extract_contacts, nearest_joint, region_labels
+
+
+def posed_rest(n=1):
+    body = FreeBody()
+    return body, *body.forward(np.broadcast_to(np.eye(3), (n, 22, 3, 3)), np.zeros((n, 3)))
+
+
+def test_point_touching_a_hand_is_a_left_wrist_contact():
+    body, joints, glob = posed_rest()
+    # hand capsule of the left wrist runs along +x (rest frame) with radius 0.03
+    hand = joints[0, JOINT["left_wrist"]] + np.array([0.05, 0.0, 0.0])
+    pts = np.stack([hand + [0, 0.03 + 0.015, 0],   # 1.5 cm above the hand surface: contact
+                    hand + [0, 0.03 + 0.025, 0],   # 2.5 cm: not
+                    hand + [0, 0.01, 0],           # inside the hand: contact (penetration counts)
+                    joints[0, 0] + [0, 0, 1.0]])   # 1 m in front of the pelvis: not
+    regions = extract_contacts(body, joints, glob, pts[None])
+    assert regions.tolist() == [[JOINT["left_wrist"], -1, JOINT["left_wrist"], -1]]
+
+
+def test_box_on_the_back_touches_the_torso():
+    body, joints, glob = posed_rest()
+    spine = joints[0, JOINT["spine2"]]
+    box = trimesh.creation.box(extents=(0.3, 0.4, 0.15)).subdivide().subdivide()
+    # behind the back: the body faces +z in the rest frame; torso surface ~6 cm behind the spine
+    verts = np.asarray(box.vertices) + spine + np.array([0.0, 0.0, -0.06 - 0.075 - 0.005])
+    regions = extract_contacts(body, joints, glob, verts[None])
+    touched = set(regions[regions >= 0].tolist())
+    assert touched, "a box pressed to the back must touch"
+    assert touched <= {JOINT[n] for n in ("spine1", "spine2", "spine3", "pelvis", "left_collar", "right_collar",
+                                          "neck", "left_shoulder", "right_shoulder")}
+    labels = region_labels(regions, 22)
+    assert labels.shape == (1, 22) and labels[0, list(touched)].all() and labels.sum() == len(touched)
+
+
+def test_far_object_has_no_contact_and_nearest_joint():
+    body, joints, glob = posed_rest(3)
+    pts = np.full((3, 5, 3), 10.0)
+    assert (extract_contacts(body, joints, glob, pts) == -1).all()
+    assert nearest_joint(joints[0, [5, 20]] + 1e-3, joints[0]).tolist() == [5, 20]
