@@ -29,9 +29,12 @@ def test_window_shapes_and_canonical_frame():
 
 def test_contact_anchors_follow_the_object():
     seq = handmade_sequence(40)
-    w = make_window(seq, 5, WindowConfig())
+    w = make_window(seq, 5, WindowConfig(anchor_frames="window"))
     assert w["contact_mask"][JOINT["right_wrist"]], "the box reaches the right hand in this window"
     assert w["contact_mask"].sum() == w["contact_labels"].any(0).sum()
+    # by default anchors come from the history only: no history contact here, so no anchors
+    past_only = make_window(seq, 5, WindowConfig())
+    assert not past_only["contact_labels"][:10].any() and not past_only["contact_mask"].any()
     rot = sixd_to_matrix(w["obj_rot6d"].astype(np.float64))
     expected = np.einsum("tab,jsb->tjsa", rot, w["contact_anchors"]) + w["obj_trans"][:, None, None]
     np.testing.assert_allclose(w["contact_points"], expected, atol=1e-5)
@@ -41,7 +44,8 @@ def test_contact_anchors_follow_the_object():
     # empty regions carry zeros
     assert np.all(w["contact_anchors"][~w["contact_mask"]] == 0)
     # the same window gives the same subset every time
-    np.testing.assert_array_equal(make_window(seq, 5, WindowConfig())["contact_anchors"], w["contact_anchors"])
+    again = make_window(seq, 5, WindowConfig(anchor_frames="window"))
+    np.testing.assert_array_equal(again["contact_anchors"], w["contact_anchors"])
 
 
 def test_strides_and_dataset():

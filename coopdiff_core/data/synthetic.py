@@ -169,7 +169,11 @@ _SQUATS = np.linspace(0.0, 1.0, 6)
 _GAPS = np.linspace(0.2, 0.6, 5)  # pelvis to the object's near side, metres
 _HOLD_GAP = 0.2                   # pelvis to the near side of a held object
 _COMFORT_REACH = 0.5              # shoulder-to-wrist distance with the arm nearly straight
+# Joints kept out of the object's box, with how far their capsules reach beyond them.
 _PROBES = [JOINT[n] for n in ("left_knee", "right_knee", "spine3", "neck", "head")]
+_PROBE_MARGINS = np.array([0.1, 0.1, 0.15, 0.1, 0.2])
+_STRIDE_MARGIN = 0.15  # knees swing this far further forward when walking
+_APPROACH = 0.12       # hands come in to (and leave) a grasp along the surface normal from this far
 
 
 @lru_cache(maxsize=1)
@@ -185,11 +189,12 @@ def _shoulders(joints: np.ndarray, hands) -> np.ndarray:
     return joints[..., [JOINT[f"{_SIDES[h]}_shoulder"] for h in hands], :]
 
 
-def _choose_stance(wrists: np.ndarray, hands, box_max: np.ndarray):
+def _choose_stance(wrists: np.ndarray, hands, box_max: np.ndarray, walking: bool):
     """(lean, squat, gap) for wrist targets (K, H, 3) given relative to the
     object's near side (x = 0, facing +x) over K key moments: the least bent
     stance that keeps every reach comfortable and head, torso and knees out
-    of the object's box [0, box_max] (x, |y|, z)."""
+    of the object's box [0, box_max] (x, |y|, z), with room for strides when
+    `walking` with it."""
     lean, squat, joints = _posture_grid()
     cost = 0.3 * lean[None] ** 2 + 0.5 * squat[None] ** 2 + 2.0 * (_GAPS[:, None] - 0.35) ** 2
     shoulders = _shoulders(joints, hands)[None, :, None] - np.array([1.0, 0.0, 0.0]) * _GAPS[:, None, None, None, None]
@@ -197,7 +202,7 @@ def _choose_stance(wrists: np.ndarray, hands, box_max: np.ndarray):
     cost = cost + 1e3 * np.sum(np.maximum(0.0, reach - _COMFORT_REACH) ** 2, axis=(2, 3))
     cost = cost + 10.0 * np.sum(np.maximum(0.0, 0.25 - reach) ** 2, axis=(2, 3))
     probes = joints[None, :, _PROBES] - np.array([1.0, 0.0, 0.0]) * _GAPS[:, None, None, None]
-    margin = 0.08
+    margin = _PROBE_MARGINS + np.array([_STRIDE_MARGIN * walking] * 2 + [0.0] * 3)
     inside = ((probes[..., 0] > -margin) & (probes[..., 0] < box_max[0] + margin)
               & (np.abs(probes[..., 1]) < box_max[1] + margin) & (probes[..., 2] < box_max[2] + margin))
     cost = cost + 100.0 * inside.sum(axis=-1)
@@ -220,34 +225,46 @@ def _hold_height(wrists: np.ndarray, hands, lateral: float) -> float:
 
 # ------------------------------------------------------------------ objects
 
+_SPACING = 0.04  # surface point spacing (m): a few points under every hand at the 2 cm threshold
+
+
 def _object_mesh(shape: str, rng) -> trimesh.Trimesh:
     """A random-size object of `shape`, resting on z = 0, front towards +x,
-    subdivided so the surface has contact points every few centimetres."""
+    with vertices about _SPACING apart wherever a hand can hold it."""
     if shape == "box":
-        parts = [trimesh.creation.box(extents=rng.uniform(0.25, 0.6, 3))]
+        parts = [_fine(trimesh.creation.box(extents=rng.uniform(0.25, 0.6, 3)))]
     elif shape == "chair":
         depth, width = rng.uniform(0.4, 0.5, 2)
         seat, back, t = rng.uniform(0.42, 0.5), rng.uniform(0.35, 0.5), 0.04
-        parts = [trimesh.creation.box(extents=(depth, width, t), transform=_shift(0, 0, seat - t / 2)),
-                 trimesh.creation.box(extents=(t, width, back), transform=_shift(-(depth - t) / 2, 0, seat + back / 2))]
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                parts.append(trimesh.creation.box(extents=(t, t, seat - t), transform=_shift(
-                    sx * (depth - t) / 2, sy * (width - t) / 2, (seat - t) / 2)))
+        parts = [_fine(trimesh.creation.box(extents=(depth, width, t), transform=_shift(0, 0, seat - t / 2))),
+                 _fine(trimesh.creation.box(extents=(t, width, back),
+                                            transform=_shift(-(depth - t) / 2, 0, seat + back / 2)))]
+        parts += [trimesh.creation.box(extents=(t, t, seat - t), transform=_shift(
+            sx * (depth - t) / 2, sy * (width - t) / 2, (seat - t) / 2)) for sx in (-1, 1) for sy in (-1, 1)]
     elif shape == "cylinder":
-        parts = [trimesh.creation.cylinder(radius=rng.uniform(0.12, 0.25), height=rng.uniform(0.3, 0.8), sections=32)]
+        radius, height = rng.uniform(0.12, 0.25), rng.uniform(0.3, 0.8)
+        # revolve the outline (bottom, side, top) resampled at the spacing, so no thin triangles
+        outline = np.array([[0.0, 0.0], [radius, 0.0], [radius, height], [0.0, height]])
+        steps = [np.linspace(a, b, max(2, int(np.ceil(np.linalg.norm(b - a) / _SPACING)) + 1))[:-1]
+                 for a, b in zip(outline[:-1], outline[1:])]
+        profile = np.concatenate(steps + [outline[-1:]])
+        parts = [trimesh.creation.revolve(profile, sections=int(np.ceil(2 * np.pi * radius / _SPACING)))]
     elif shape == "backpack":
         # a capsule squashed front to back: rounded like a soft bag
         depth, width, height = rng.uniform(0.14, 0.22), rng.uniform(0.28, 0.38), rng.uniform(0.38, 0.5)
         unit = trimesh.creation.capsule(height=height / width - 1.0, radius=0.5, count=[16, 16])
         unit.apply_scale((depth, width, width))
-        parts = [unit]
+        parts = [_fine(unit)]
     else:
         raise ValueError(f"unknown shape '{shape}', expected one of {SHAPES}")
     mesh = trimesh.util.concatenate(parts)
     mesh.apply_translation((0.0, 0.0, -mesh.bounds[0, 2]))
-    edge = float(np.clip(np.sqrt(mesh.area / 250.0), 0.03, 0.1))
-    vertices, faces = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=edge)
+    return mesh
+
+
+def _fine(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """Split faces until no edge, diagonals included, is longer than 1.5 x _SPACING."""
+    vertices, faces = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=1.5 * _SPACING)
     return trimesh.Trimesh(vertices, faces)
 
 
@@ -436,14 +453,15 @@ def generate_sequence(seed: int, index: int, name: str | None = None, *,
     if action == "turn":  # the stance must suit the hands all through the spin
         axis = np.array([centre[0] - near, centre[1], 0.0])
         keys = [(wrists - axis) @ yaw_rotation(spin * k).T + axis for k in (0.5, 1.0)] + keys
-    lean, squat, gap = _choose_stance(np.stack(keys), hands, box_max)
+    lean, squat, gap = _choose_stance(np.stack(keys), hands, box_max, walking=action in ("push", "pull"))
 
     # the person ends the approach facing the object's +x, object near side `gap` ahead
     facing = rng.uniform(-np.pi, np.pi)
     ahead = np.array([np.cos(facing), np.sin(facing)])
     obj_rot = yaw_rotation(facing)
     obj_pos = np.append(rng.uniform(-1.5, 1.5, 2), 0.0) + obj_rot @ centre
-    stance = obj_pos[:2] - (centre[0] - near + gap) * ahead
+    origin = obj_pos - obj_rot @ centre  # the mesh frame's origin, on the floor under the object
+    stance = origin[:2] + (near - gap) * ahead
     approach = facing + np.pi + rng.uniform(-1.0, 1.0)
     start = obj_pos[:2] + rng.uniform(1.5, 4.0) * np.array([np.cos(approach), np.sin(approach)])
     travel = np.arctan2(*(stance - start)[::-1])
@@ -485,8 +503,7 @@ def generate_sequence(seed: int, index: int, name: str | None = None, *,
 
     plan = tl.arrays()
     stamps = rng.uniform(0.0, 0.5) + np.arange(len(plan["heading"])) / FPS
-    rot = _posed(plan, sites, centre)
-    pelvis, _, _ = _stand(rot, plan["root"])
+    rot, pelvis = _posed(plan, sites, centre)
     name = name or f"synth_s{seed}_{index:04d}_{shape}_{action}"
     return build_sequence(name, stamps, rot, pelvis, plan["obj_rot"], plan["obj_pos"], template, body=_BODY)
 
@@ -495,17 +512,18 @@ def _heading_dir(heading: float) -> np.ndarray:
     return np.array([np.cos(heading), np.sin(heading)])
 
 
-def _posed(plan, sites, centre) -> np.ndarray:
-    """Local rotations for the plan: free body, then each attached arm solved
+def _posed(plan, sites, centre):
+    """Local rotations and pelvis positions for the plan: free body, then each attached arm solved
     onto its grasp site on the posed object and blended in by its weight."""
     heading = plan["heading"]
     rot = _free_pose(heading, plan["lean"], plan["squat"], _gait_speed(plan["root"], heading))
-    _, joints, glob = _stand(rot, plan["root"])
+    pelvis, joints, glob = _stand(rot, plan["root"])
     for hand, point, normal, forward in sites:
         side, w = _SIDES[hand], plan["weight"][:, hand]
         on = w > 0
         obj_rot = plan["obj_rot"][on]
         target = np.einsum("nij,j->ni", obj_rot, _wrist_target(point - centre, normal, forward)) + plan["obj_pos"][on]
+        target += _APPROACH * (1 - w[on])[:, None] * (obj_rot @ normal)
         out = 1.0 if hand == 0 else -1.0
         pole = np.einsum("nij,j->ni", yaw_rotation(heading[on]), [-0.4, 0.8 * out, -1.0])
         solved = _arm_ik(side, joints[on, JOINT[f"{side}_shoulder"]], glob[on, JOINT[f"{side}_collar"]], target,
@@ -513,7 +531,7 @@ def _posed(plan, sites, centre) -> np.ndarray:
         for joint, local in zip(("shoulder", "elbow", "wrist"), solved):
             j = JOINT[f"{side}_{joint}"]
             rot[on, j] = _slerp(rot[on, j], local, w[on])
-    return rot
+    return rot, pelvis
 
 
 def generate_sequences(count: int, seed: int) -> list[Sequence]:

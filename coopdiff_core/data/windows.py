@@ -5,10 +5,12 @@ of the window's first frame, yaw-only rotation turning the body's facing to
 +x) and carries METHOD.md's contact representation:
   - N = 22 regions (one per body joint), labels M (per frame and per window);
   - a fixed subset c_i of S object points per region, chosen once per window
-    among the template vertices that touch region i anywhere in the window
-    (the paper samples over the window; `anchor_frames="past"` restricts the
-    choice to the history, as a live predictor must), tracked over all frames
-    as C_t = R_t c_i + L_t.
+    among the template vertices that touch region i, tracked over all frames
+    as C_t = R_t c_i + L_t. The paper samples c_i over the whole window, which
+    needs the future; a live predictor only knows the history, so by default
+    (`anchor_frames="past"`) c_i comes from the history frames, in training
+    and at inference alike. Regions without history contact have M_i = 0 and
+    c_i = 0 (their C is the object's centroid path).
 Train windows overlap (stride 1 by default); test windows do not.
 """
 
@@ -23,6 +25,7 @@ from torch.utils.data import Dataset
 
 from coopdiff_core.body import JOINT, NUM_JOINTS
 from coopdiff_core.geometry import canonical_frame, matrix_to_6d
+from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.sequence import Sequence
 
 
@@ -34,7 +37,7 @@ class WindowConfig:
     points_per_region: int = 1      # S, size of each fixed contact subset c_i
     object_points: int = 128        # template points fed to the shape encoder and metrics
     train_stride: int = 1
-    anchor_frames: str = "window"   # "window" (paper) or "past"
+    anchor_frames: str = "past"     # "past" (what a live predictor knows) or "window" (the paper)
 
     @property
     def length(self) -> int:
@@ -77,34 +80,41 @@ def window_starts(seq: Sequence, cfg: WindowConfig, test: bool) -> np.ndarray:
     return np.arange(0, len(seq) - span + 1, stride)
 
 
-def object_point_sample(seq: Sequence, count: int) -> np.ndarray:
-    """A fixed sample of template vertices (same for every window of an object)."""
-    rng = np.random.default_rng(_stable_seed(seq.template.name, len(seq.template.vertices)))
-    verts = seq.template.vertices
+def object_point_sample(template: ObjectTemplate, count: int) -> np.ndarray:
+    """A fixed sample of template vertices (the same for every window of an object)."""
+    rng = np.random.default_rng(_stable_seed(template.name, len(template.vertices)))
+    verts = template.vertices
     idx = rng.choice(len(verts), size=count, replace=len(verts) < count)
     return verts[idx]
 
 
 def make_window(seq: Sequence, start: int, cfg: WindowConfig) -> dict[str, np.ndarray]:
-    """One canonicalised window as float32 arrays (see module docstring)."""
-    step = frame_step(seq, cfg.fps)
-    frames = start + step * np.arange(cfg.length)
-    joints0 = seq.joints[frames[0]]
-    rot, origin = canonical_frame(joints0[JOINT["pelvis"]], joints0[JOINT["left_hip"]], joints0[JOINT["right_hip"]])
+    """One canonicalised window of `seq` starting at frame `start`."""
+    frames = start + frame_step(seq, cfg.fps) * np.arange(cfg.length)
+    return window_arrays(seq.joints[frames], seq.local_rotations[frames], seq.object_rotation[frames],
+                         seq.object_translation[frames], seq.contact_regions[frames], seq.template.vertices,
+                         object_point_sample(seq.template, cfg.object_points), cfg,
+                         seed=_stable_seed(seq.name, int(start)))
 
-    joints = (seq.joints[frames] - origin) @ rot.T
-    local = seq.local_rotations[frames].copy()
+
+def window_arrays(joints, local_rotations, object_rotation, object_translation, contact_regions,
+                  template_vertices, object_points, cfg: WindowConfig, seed: int = 0) -> dict[str, np.ndarray]:
+    """Canonicalise T frames of world-frame arrays (T = past + future for
+    training, T = past for a live history) into the dict the model reads."""
+    t = len(joints)
+    j0 = joints[0]
+    rot, origin = canonical_frame(j0[JOINT["pelvis"]], j0[JOINT["left_hip"]], j0[JOINT["right_hip"]])
+    local = np.array(local_rotations, dtype=np.float64)
     local[:, 0] = rot @ local[:, 0]
-    obj_rot = rot @ seq.object_rotation[frames]
-    obj_trans = (seq.object_translation[frames] - origin) @ rot.T
+    obj_rot = rot @ object_rotation
+    obj_trans = (object_translation - origin) @ rot.T
 
-    regions = seq.contact_regions[frames]                       # (T, V)
-    labels = np.zeros((cfg.length, NUM_JOINTS), dtype=bool)
+    regions = np.asarray(contact_regions)
+    labels = np.zeros((t, NUM_JOINTS), dtype=bool)
     rows, cols = np.nonzero(regions >= 0)
     labels[rows, regions[rows, cols]] = True
-    anchor_rows = slice(0, cfg.past) if cfg.anchor_frames == "past" else slice(None)
-    anchor_regions = regions[anchor_rows]
-    rng = np.random.default_rng(_stable_seed(seq.name, int(start)))
+    anchor_regions = regions[: cfg.past] if cfg.anchor_frames == "past" else regions
+    rng = np.random.default_rng(seed)
     s = cfg.points_per_region
     anchors = np.zeros((NUM_JOINTS, s, 3))
     mask = np.zeros(NUM_JOINTS, dtype=bool)
@@ -112,12 +122,12 @@ def make_window(seq: Sequence, start: int, cfg: WindowConfig) -> dict[str, np.nd
         candidates = np.unique(np.nonzero(anchor_regions == j)[1])
         if len(candidates):
             mask[j] = True
-            anchors[j] = seq.template.vertices[rng.choice(candidates, size=s, replace=len(candidates) < s)]
+            anchors[j] = template_vertices[rng.choice(candidates, size=s, replace=len(candidates) < s)]
     contact_points = np.einsum("tab,jsb->tjsa", obj_rot, anchors) + obj_trans[:, None, None, :]
 
     f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
     return {
-        "joints": f32(joints),                                  # (T, 22, 3)
+        "joints": f32((joints - origin) @ rot.T),               # (T, 22, 3)
         "rot6d": f32(matrix_to_6d(local)),                      # (T, 22, 6), joint 0 global
         "obj_trans": f32(obj_trans),                            # (T, 3)
         "obj_rot6d": f32(matrix_to_6d(obj_rot)),                # (T, 6)
@@ -125,8 +135,8 @@ def make_window(seq: Sequence, start: int, cfg: WindowConfig) -> dict[str, np.nd
         "contact_anchors": f32(anchors),                        # (22, S, 3) object frame
         "contact_mask": mask,                                   # (22,) M over the window
         "contact_labels": labels,                               # (T, 22) M per frame
-        "object_points": f32(object_point_sample(seq, cfg.object_points)),  # (P, 3) object frame
-        "canon_rot": f32(rot), "canon_origin": f32(origin),     # world = canon_rot.T @ x + origin
+        "object_points": f32(object_points),                    # (P, 3) object frame
+        "canon_rot": f32(rot), "canon_origin": f32(origin),     # world = x @ canon_rot + origin
     }
 
 

@@ -1,0 +1,1 @@
+"""CoopDiff: diffusion schedule and samplers, networks, losses, baselines."""

@@ -1,0 +1,337 @@
+"""CoopDiff (AAAI 2026) and its ablations, in one file.
+
+The denoised state per frame is one flat vector x = [human stream | object stream]:
+  human stream  h (198), plus contacts C (22*S*3) when the variant uses contacts;
+  object stream o (9).
+The Baseline (InterDiff-style) predicts x with ONE network; every other
+variant uses two branches that share only the contact anchors:
+  human branch : encoder E_H over history (+ raw history contacts), decoder D_H
+                 (self-attn, cross-attn to E_H, FF) over noisy [h, C], head -> [h0, C0];
+  object branch: encoder E_O over history + an object-shape token, decoder D_O
+                 whose blocks cross-attend to E_O AND to learnable tokens that
+                 aggregated the history contacts; head -> o0;
+  HIM          : a trainable copy of D_O; human decoder features enter each HIM
+                 block through zero-initialised FC layers, and each HIM block's
+                 output joins D_O through another zero-initialised FC layer.
+Losses: L_all = lambda_H L_human + lambda_O L_object + lambda_C L_consistency,
+with L_consistency = mean over regions with M_i = 1 of |C_H^i - (R_hat c_i + L_hat)|^2.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import asdict, dataclass, fields
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from coopdiff_core.body import NUM_JOINTS
+from coopdiff_core.geometry import sixd_to_matrix
+from coopdiff_core.model import features as feat
+from coopdiff_core.model.layers import ContactTokens, DecoderBlock, Encoder, SetEncoder, timestep_embedding, zero_linear
+from coopdiff_core.model.schedule import CosineSchedule
+
+# Each row of the paper's ablation, and the two symmetric variants.
+#   decoupled: two branches; contacts: C predicted by the human branch and fed to both;
+#   human_contacts / object_contacts: how history contacts enter a branch ("encoder" = raw
+#   sequence into the condition encoder, "tokens" = learnable-token aggregation).
+VARIANTS = {
+    "baseline": dict(decoupled=False, contacts=False, consistency=False, him=False),
+    "dcp": dict(decoupled=True, contacts=False, consistency=False, him=False),
+    "cont": dict(decoupled=True, contacts=True, consistency=False, him=False),
+    "ccc": dict(decoupled=True, contacts=True, consistency=True, him=False),
+    "coopdiff": dict(decoupled=True, contacts=True, consistency=True, him=True),
+    "human_aligned": dict(decoupled=True, contacts=True, consistency=True, him=True,
+                          human_contacts="encoder", object_contacts="encoder"),
+    "object_aligned": dict(decoupled=True, contacts=True, consistency=True, him=True,
+                           human_contacts="tokens", object_contacts="tokens"),
+}
+
+
+@dataclass
+class ModelConfig:
+    variant: str = "coopdiff"
+    past: int = 10
+    future: int = 25
+    points_per_region: int = 1
+    object_points: int = 128
+    width: int = 128
+    heads: int = 4
+    encoder_layers: int = 2
+    decoder_layers: int = 2
+    ff_mult: int = 2
+    dropout: float = 0.1
+    contact_tokens: int = 8
+    token_layers: int = 1
+    diffusion_steps: int = 1000
+    lambda_human: float = 1.0
+    lambda_object: float = 1.0
+    lambda_consistency: float = 1.0
+
+    def __post_init__(self):
+        if self.variant not in VARIANTS:
+            raise ValueError(f"unknown variant '{self.variant}', expected one of {sorted(VARIANTS)}")
+        if self.width % self.heads:
+            raise ValueError(f"width {self.width} is not divisible by heads {self.heads}")
+
+    @classmethod
+    def paper(cls, **overrides) -> "ModelConfig":
+        """The paper's size: 8 encoder + 8 decoder layers per branch, width 256, 4 heads."""
+        return cls(**{**dict(width=256, heads=4, encoder_layers=8, decoder_layers=8, ff_mult=4), **overrides})
+
+    @classmethod
+    def cpu(cls, **overrides) -> "ModelConfig":
+        """The shipped default, sized for real-time prediction on 2 CPU cores."""
+        return cls(**overrides)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "ModelConfig":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"model config has unknown fields {unknown}")
+        return cls(**data)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def flags(self) -> dict:
+        return {"human_contacts": "encoder", "object_contacts": "tokens", **VARIANTS[self.variant]}
+
+    @property
+    def frames(self) -> int:
+        return self.past + self.future
+
+    @property
+    def human_stream_dim(self) -> int:
+        return feat.HUMAN_DIM + (feat.contact_dim(self.points_per_region) if self.flags["contacts"] else 0)
+
+    @property
+    def state_dim(self) -> int:
+        return self.human_stream_dim + feat.OBJECT_DIM
+
+
+class Condition:
+    """Encoder outputs for one batch of histories, computed once and reused by every denoising step."""
+
+    def __init__(self, **memories):
+        self.memories = memories
+
+    def repeat(self, k: int) -> "Condition":
+        """Each history k times in a row (K samples in one batch)."""
+        return Condition(**{n: (m.repeat_interleave(k, dim=0) if m is not None else None)
+                            for n, m in self.memories.items()})
+
+    def __getitem__(self, name: str):
+        return self.memories[name]
+
+
+class StreamDecoder(nn.Module):
+    """Embeds a noisy stream, runs decoder blocks, projects back; exposes per-block features."""
+
+    def __init__(self, cfg: ModelConfig, dim: int, second_cross: bool):
+        super().__init__()
+        w = cfg.width
+        self.proj = nn.Linear(dim, w)
+        self.pos = nn.Parameter(torch.zeros(1, cfg.frames, w))
+        self.time = nn.Sequential(nn.Linear(w, w), nn.SiLU(), nn.Linear(w, w))
+        self.blocks = nn.ModuleList(DecoderBlock(w, cfg.heads, cfg.ff_mult, cfg.dropout, second_cross)
+                                    for _ in range(cfg.decoder_layers))
+        self.norm = nn.LayerNorm(w)
+        self.head = nn.Linear(w, dim)
+
+    def embed(self, x: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        temb = self.time(timestep_embedding(t, self.pos.shape[-1]))
+        return self.proj(x) + self.pos + temb[:, None]
+
+
+class CoopDiff(nn.Module):
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.cfg = cfg
+        self.schedule = CosineSchedule(cfg.diffusion_steps)
+        f = cfg.flags
+        w, c = cfg.width, feat.contact_dim(cfg.points_per_region)
+        hist_dim = feat.HUMAN_DIM + feat.OBJECT_DIM
+        contact_hist_dim = c + NUM_JOINTS  # contact positions + labels per history frame
+        enc = dict(width=w, heads=cfg.heads, layers=cfg.encoder_layers, ff_mult=cfg.ff_mult, dropout=cfg.dropout)
+        tok = dict(count=cfg.contact_tokens, width=w, heads=cfg.heads, layers=cfg.token_layers,
+                   ff_mult=cfg.ff_mult, dropout=cfg.dropout)
+        self.shape = SetEncoder(w)
+        if not f["decoupled"]:
+            self.encoder = Encoder(hist_dim, cfg.past, **enc)
+            self.decoder = StreamDecoder(cfg, cfg.state_dim, second_cross=False)
+            return
+        use = f["contacts"]
+        self.human_raw = use and f["human_contacts"] == "encoder"
+        self.human_tok = use and f["human_contacts"] == "tokens"
+        self.object_raw = use and f["object_contacts"] == "encoder"
+        self.object_tok = use and f["object_contacts"] == "tokens"
+        self.human_encoder = Encoder(hist_dim + (contact_hist_dim if self.human_raw else 0), cfg.past, **enc)
+        self.object_encoder = Encoder(hist_dim + (contact_hist_dim if self.object_raw else 0), cfg.past, **enc)
+        self.human_tokens = ContactTokens(contact_hist_dim, **tok) if self.human_tok else None
+        self.object_tokens = ContactTokens(contact_hist_dim, **tok) if self.object_tok else None
+        self.human_decoder = StreamDecoder(cfg, cfg.human_stream_dim, second_cross=self.human_tok)
+        self.object_decoder = StreamDecoder(cfg, feat.OBJECT_DIM, second_cross=self.object_tok)
+        if f["him"]:
+            self.him = StreamDecoder(cfg, feat.OBJECT_DIM, second_cross=self.object_tok)
+            del self.him.norm, self.him.head  # HIM ends in its per-block output FCs
+            self.him_in = nn.ModuleList(zero_linear(w, w) for _ in range(cfg.decoder_layers))
+            self.him_out = nn.ModuleList(zero_linear(w, w) for _ in range(cfg.decoder_layers))
+        self.use_him = False  # stage 1 trains without HIM
+
+    # ------------------------------------------------------------------ state layout
+    def pack(self, batch: dict) -> torch.Tensor:
+        """Clean state x0 (B, T, state_dim) of a batch of windows."""
+        parts = [feat.human(batch)]
+        if self.cfg.flags["contacts"]:
+            parts.append(feat.contacts(batch))
+        parts.append(feat.object_(batch))
+        return torch.cat(parts, dim=-1)
+
+    def split(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
+        """State -> human (..,198), contacts (.., 22*S*3) or None, object (.., 9)."""
+        h = x[..., : feat.HUMAN_DIM]
+        contacts = x[..., feat.HUMAN_DIM: self.cfg.human_stream_dim] if self.cfg.flags["contacts"] else None
+        return {"human": h, "contacts": contacts, "object": x[..., self.cfg.human_stream_dim:]}
+
+    # ------------------------------------------------------------------ conditioning
+    def encode(self, batch: dict) -> Condition:
+        """Encode the history (first `past` frames of the batch) once."""
+        p = self.cfg.past
+        hist = torch.cat([feat.human(batch), feat.object_(batch)], dim=-1)[:, :p]
+        shape = self.shape(batch["object_points"])
+        if not self.cfg.flags["decoupled"]:
+            return Condition(memory=self.encoder(hist, shape))
+        contact_hist = torch.cat([feat.contacts(batch), feat.labels(batch)], dim=-1)[:, :p]
+        human_in = torch.cat([hist, contact_hist], -1) if self.human_raw else hist
+        object_in = torch.cat([hist, contact_hist], -1) if self.object_raw else hist
+        return Condition(
+            human=self.human_encoder(human_in),
+            object=self.object_encoder(object_in, shape),
+            human_tokens=self.human_tokens(contact_hist) if self.human_tok else None,
+            object_tokens=self.object_tokens(contact_hist) if self.object_tok else None,
+        )
+
+    # ------------------------------------------------------------------ denoising
+    def forward(self, x_t: torch.Tensor, t: torch.Tensor, cond: Condition) -> torch.Tensor:
+        """x0 estimate (B, T, state_dim) from the noisy state at steps t (B,)."""
+        if not self.cfg.flags["decoupled"]:
+            d = self.decoder
+            y = d.embed(x_t, t)
+            for block in d.blocks:
+                y = block(y, cond["memory"])
+            return d.head(d.norm(y))
+        parts = self.split(x_t)
+        human_x = x_t[..., : self.cfg.human_stream_dim]
+        hd = self.human_decoder
+        y = hd.embed(human_x, t)
+        human_feats = []
+        for block in hd.blocks:
+            y = block(y, cond["human"], cond["human_tokens"])
+            human_feats.append(y)
+        human_out = hd.head(hd.norm(y))
+
+        od = self.object_decoder
+        z = od.embed(parts["object"], t)
+        use_him = self.use_him and hasattr(self, "him")
+        if use_him:
+            g = self.him.embed(parts["object"], t)
+        for i, block in enumerate(od.blocks):
+            z = block(z, cond["object"], cond["object_tokens"])
+            if use_him:
+                g = self.him.blocks[i](g + self.him_in[i](human_feats[i]), cond["object"], cond["object_tokens"])
+                z = z + self.him_out[i](g)
+        object_out = od.head(od.norm(z))
+        return torch.cat([human_out, object_out], dim=-1)
+
+    def init_him_from_object_branch(self) -> None:
+        """Stage 2 starts HIM as a copy of the trained object decoder (ControlNet)."""
+        state = {k: v for k, v in self.object_decoder.state_dict().items() if not k.startswith(("norm.", "head."))}
+        self.him.load_state_dict(copy.deepcopy(state))
+
+    # ------------------------------------------------------------------ losses
+    def losses(self, batch: dict, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+        x0 = self.pack(batch)
+        b = x0.shape[0]
+        t = torch.randint(0, self.schedule.steps, (b,), generator=generator, device=x0.device)
+        noise = torch.randn(x0.shape, generator=generator, device=x0.device)
+        pred = self(self.schedule.q_sample(x0, t, noise), t, self.encode(batch))
+        return self.loss_terms(pred, x0, batch)
+
+    def loss_terms(self, pred: torch.Tensor, x0: torch.Tensor, batch: dict) -> dict[str, torch.Tensor]:
+        cfg = self.cfg
+        hs = cfg.human_stream_dim
+        human = F.mse_loss(pred[..., :hs], x0[..., :hs])
+        obj = F.mse_loss(pred[..., hs:], x0[..., hs:])
+        out = {"human": human, "object": obj}
+        total = cfg.lambda_human * human + cfg.lambda_object * obj
+        if cfg.flags["consistency"]:
+            out["consistency"] = self.consistency(pred, batch)
+            total = total + cfg.lambda_consistency * out["consistency"]
+        out["total"] = total
+        return out
+
+    def object_contacts(self, x: torch.Tensor, anchors: torch.Tensor) -> torch.Tensor:
+        """C_O = R c + L: anchors (B, 22, S, 3) carried by the object state of x -> (B, T, 22, S, 3)."""
+        trans, rot6d = feat.split_object(self.split(x)["object"])
+        rot = sixd_to_matrix(rot6d)
+        return torch.einsum("btij,bnsj->btnsi", rot, anchors) + trans[:, :, None, None, :]
+
+    def consistency(self, x: torch.Tensor, batch: dict) -> torch.Tensor:
+        """Masked squared distance between the human branch's and the object branch's contacts."""
+        b, t = x.shape[:2]
+        s = self.cfg.points_per_region
+        c_h = self.split(x)["contacts"].reshape(b, t, NUM_JOINTS, s, 3)
+        c_o = self.object_contacts(x, batch["contact_anchors"])
+        err = ((c_h - c_o) ** 2).sum(-1).mean(dim=(1, 3))  # (B, 22)
+        mask = batch["contact_mask"].float()
+        return (err * mask).sum() / mask.sum().clamp(min=1.0)
+
+    # ------------------------------------------------------------------ sampling
+    @torch.inference_mode()
+    def sample(self, batch: dict, num_samples: int = 1, sampler: str = "ddim", steps: int = 10,
+               generator: torch.Generator | None = None) -> torch.Tensor:
+        """K futures per history: (B, K, T, state_dim), the past frames in-painted exactly."""
+        cond = self.encode(batch).repeat(num_samples)
+        past = self.pack(batch)[:, : self.cfg.past].repeat_interleave(num_samples, dim=0)
+        p = self.cfg.past
+
+        def denoise(x_t, t):
+            x0 = self(x_t, t, cond)
+            return torch.cat([past, x0[:, p:]], dim=1)  # in-painting: the known past replaces its estimate
+
+        b = batch["joints"].shape[0]
+        shape = (b * num_samples, self.cfg.frames, self.cfg.state_dim)
+        device = past.device
+        if sampler == "ddim":
+            x = self.schedule.ddim_sample(denoise, shape, steps, generator=generator, device=device)
+        elif sampler == "ddpm":
+            x = self.schedule.ddpm_sample(denoise, shape, generator=generator, device=device)
+        else:
+            raise ValueError(f"unknown sampler '{sampler}' (ddim or ddpm)")
+        return x.reshape(b, num_samples, *x.shape[1:])
+
+    def trainable_for_stage(self, stage: int) -> list[nn.Parameter]:
+        """Stage 1: branches (HIM off). Stage 2: HIM only. Stage 3: everything."""
+        him_params = [p for n, p in self.named_parameters() if n.startswith(("him.", "him_in.", "him_out."))]
+        if stage == 1:
+            self.use_him = False
+            ids = {id(p) for p in him_params}
+            params = [p for p in self.parameters() if id(p) not in ids]
+        elif stage == 2:
+            if not him_params:
+                raise ValueError(f"variant '{self.cfg.variant}' has no HIM: stage 2 does not apply")
+            self.use_him = True
+            params = him_params
+        elif stage == 3:
+            self.use_him = hasattr(self, "him")
+            params = list(self.parameters())
+        else:
+            raise ValueError(f"stage must be 1, 2 or 3, got {stage}")
+        chosen = {id(p) for p in params}
+        for p in self.parameters():
+            p.requires_grad_(id(p) in chosen)
+        return params

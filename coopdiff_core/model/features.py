@@ -1,0 +1,51 @@
+"""Flat per-frame feature vectors the networks see, packed from window dicts
+(`coopdiff_core.data.windows.make_window`, batched) and unpacked again.
+
+Human h: 22 joint positions (66) + 22 local 6D rotations (132) = 198.
+Object o: centroid (3) + 6D rotation (6) = 9.
+Contacts C: N = 22 regions x S points x 3 positions.
+No mean/std normalisation (InterDiff): canonical-frame metres and 6D values
+are already of order one.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from coopdiff_core.body import NUM_JOINTS
+
+HUMAN_DIM = NUM_JOINTS * 3 + NUM_JOINTS * 6
+OBJECT_DIM = 9
+
+
+def contact_dim(points_per_region: int) -> int:
+    return NUM_JOINTS * points_per_region * 3
+
+
+def human(batch: dict) -> torch.Tensor:
+    b, t = batch["joints"].shape[:2]
+    return torch.cat([batch["joints"].reshape(b, t, -1), batch["rot6d"].reshape(b, t, -1)], dim=-1)
+
+
+def object_(batch: dict) -> torch.Tensor:
+    return torch.cat([batch["obj_trans"], batch["obj_rot6d"]], dim=-1)
+
+
+def contacts(batch: dict) -> torch.Tensor:
+    b, t = batch["contact_points"].shape[:2]
+    return batch["contact_points"].reshape(b, t, -1)
+
+
+def labels(batch: dict) -> torch.Tensor:
+    return batch["contact_labels"].float()
+
+
+def split_human(h: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(..., 198) -> joints (..., 22, 3), rot6d (..., 22, 6)."""
+    lead = h.shape[:-1]
+    return h[..., : NUM_JOINTS * 3].reshape(*lead, NUM_JOINTS, 3), h[..., NUM_JOINTS * 3:].reshape(*lead, NUM_JOINTS, 6)
+
+
+def split_object(o: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(..., 9) -> centroid (..., 3), rot6d (..., 6)."""
+    return o[..., :3], o[..., 3:9]

@@ -1,0 +1,184 @@
+"""Three-stage training of CoopDiff and its ablations.
+
+Stage 1: both branches, HIM off. Stage 2: HIM only, branches frozen (HIM
+starts as a copy of the trained object decoder). Stage 3: everything.
+Variants without HIM train stage 1 only. Every stage minimises L_all.
+
+Runs on one process, or under `torchrun --nproc_per_node=N` with
+DistributedDataParallel (gloo on CPU, nccl on GPU). Resumable: `resume.pt`
+in the run folder (tensors and plain data only, loaded with weights_only).
+Writes `model.safetensors` (the result), `log.jsonl` (one line per logged step).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch import nn
+from torch.utils.data import DataLoader, Dataset, DistributedSampler, RandomSampler
+from tqdm import tqdm
+
+from coopdiff_core.data.windows import WindowConfig
+from coopdiff_core.model.checkpoint import save_checkpoint
+from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
+
+
+@dataclass
+class TrainConfig:
+    stage_steps: tuple[int, int, int] = (4000, 1000, 1000)
+    batch_size: int = 32
+    lr: float = 3e-4             # InterDiff: AdamW 3e-4, batch 32
+    weight_decay: float = 0.01
+    warmup_steps: int = 200
+    grad_clip: float = 1.0
+    seed: int = 0
+    log_every: int = 50
+    save_every: int = 500
+    device: str = "cpu"
+    threads: int = 0             # 0: torch's default
+
+
+class LossModel(nn.Module):
+    """Wraps the loss in forward() so DistributedDataParallel sees the whole step."""
+
+    def __init__(self, model: CoopDiff):
+        super().__init__()
+        self.model = model
+
+    def forward(self, batch: dict) -> dict[str, torch.Tensor]:
+        return self.model.losses(batch)
+
+
+def stages_for(cfg: ModelConfig) -> list[int]:
+    return [1, 2, 3] if cfg.flags["him"] else [1]
+
+
+def _seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)
+
+
+def _lr_at(step: int, total: int, cfg: TrainConfig) -> float:
+    """Linear warm-up, then cosine decay to 10%."""
+    if step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / cfg.warmup_steps
+    frac = (step - cfg.warmup_steps) / max(1, total - cfg.warmup_steps)
+    return cfg.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, frac))))
+
+
+def _distributed() -> tuple[int, int]:
+    """(rank, world size); starts the process group when launched by torchrun."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    return (dist.get_rank(), world) if world > 1 else (0, 1)
+
+
+def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, dataset: Dataset, out_dir: str | Path,
+          stages: list[int] | None = None, info: dict | None = None) -> Path:
+    """Train and write `out_dir/model.safetensors`; returns its path."""
+    out_dir = Path(out_dir)
+    rank, world = _distributed()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    if len(dataset) == 0:
+        raise ValueError("training set has no windows")
+    device = torch.device(cfg.device if cfg.device != "cuda" else f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}")
+    _seed_everything(cfg.seed)
+    model = CoopDiff(model_cfg).to(device)
+    stages = stages or stages_for(model_cfg)
+    resume_path = out_dir / "resume.pt"
+    state = {"stage_index": 0, "step": 0}
+    if resume_path.is_file():
+        saved = torch.load(resume_path, map_location=device, weights_only=True)
+        if saved["model_config"] != model_cfg.to_dict():
+            raise ValueError(f"{resume_path}: written for another model config; use a new run folder")
+        model.load_state_dict(saved["model"])
+        state = {"stage_index": saved["stage_index"], "step": saved["step"]}
+        if saved["step"] > 0:  # mid-stage: the optimizer's moments belong to this stage
+            state["optimizer"] = saved["optimizer"]
+        torch.set_rng_state(saved["rng"].cpu())
+    if rank == 0:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    log = open(out_dir / "log.jsonl", "a") if rank == 0 else None
+    try:
+        for si in range(state["stage_index"], len(stages)):
+            stage = stages[si]
+            total = cfg.stage_steps[stage - 1]
+            params = model.trainable_for_stage(stage)
+            if stage == 2 and state["step"] == 0:
+                model.init_him_from_object_branch()
+            optim = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+            if "optimizer" in state:
+                optim.load_state_dict(state.pop("optimizer"))
+            wrapped = LossModel(model)
+            if world > 1:
+                wrapped = nn.parallel.DistributedDataParallel(wrapped, find_unused_parameters=stage == 2)
+            sampler = (DistributedSampler(dataset, world, rank, seed=cfg.seed + stage) if world > 1 else
+                       RandomSampler(dataset, replacement=True, num_samples=10**9,
+                                     generator=torch.Generator().manual_seed(cfg.seed + stage)))
+            loader = iter(DataLoader(dataset, batch_size=cfg.batch_size, sampler=sampler, drop_last=True))
+            epoch = 0
+            model.train()
+            start = state["step"]
+            bar = tqdm(range(start, total), initial=start, total=total, desc=f"stage {stage}", disable=rank != 0,
+                       dynamic_ncols=True)
+            t0 = time.time()
+            for step in bar:
+                try:
+                    batch = next(loader)
+                except StopIteration:  # the distributed sampler ends with each epoch
+                    epoch += 1
+                    sampler.set_epoch(epoch)
+                    loader = iter(DataLoader(dataset, batch_size=cfg.batch_size, sampler=sampler, drop_last=True))
+                    batch = next(loader)
+                batch = {k: v.to(device) for k, v in batch.items()}
+                for group in optim.param_groups:
+                    group["lr"] = _lr_at(step, total, cfg)
+                losses = wrapped(batch)
+                optim.zero_grad(set_to_none=True)
+                losses["total"].backward()
+                grad_norm = torch.nn.utils.clip_grad_norm_(params, cfg.grad_clip)
+                optim.step()
+                if not torch.isfinite(losses["total"]):
+                    raise FloatingPointError(f"loss became {losses['total'].item()} at stage {stage} step {step}")
+                values = {k: round(float(v.detach()), 6) for k, v in losses.items()}
+                bar.set_postfix(loss=f"{values['total']:.4f}")
+                done = step + 1
+                if log and (done % cfg.log_every == 0 or done == total):
+                    log.write(json.dumps({"stage": stage, "step": done, "lr": optim.param_groups[0]["lr"],
+                                          "grad_norm": round(float(grad_norm), 4), **values,
+                                          "seconds": round(time.time() - t0, 2)}) + "\n")
+                    log.flush()
+                if rank == 0 and (done % cfg.save_every == 0 or done == total):
+                    _save_resume(resume_path, model, optim, si if done < total else si + 1,
+                                 done if done < total else 0, model_cfg)
+            state["step"] = 0
+        if rank == 0:
+            meta = {"train_config": asdict(cfg), "stages": stages, "windows": len(dataset), "world_size": world,
+                    **(info or {})}
+            return save_checkpoint(out_dir / "model.safetensors", model, window_cfg, meta)
+        return out_dir / "model.safetensors"
+    finally:
+        if log:
+            log.close()
+        if world > 1 and dist.is_initialized():
+            dist.barrier()
+            dist.destroy_process_group()
+
+
+def _save_resume(path: Path, model: CoopDiff, optim, stage_index: int, step: int, cfg: ModelConfig) -> None:
+    tmp = path.with_suffix(".tmp")
+    torch.save({"model": model.state_dict(), "optimizer": optim.state_dict(), "stage_index": stage_index,
+                "step": step, "rng": torch.get_rng_state(), "model_config": cfg.to_dict()}, tmp)
+    os.replace(tmp, path)
