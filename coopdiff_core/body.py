@@ -140,6 +140,15 @@ def forward_kinematics(local_rotmats: np.ndarray, pelvis: np.ndarray, rest_joint
     return pos, glob
 
 
+def global_rotations(local_rotmats: np.ndarray, parents=PARENTS) -> np.ndarray:
+    """Chain local rotations (..., J, 3, 3) down the joint tree (no positions)."""
+    out = np.empty_like(local_rotmats)
+    out[..., 0, :, :] = local_rotmats[..., 0, :, :]
+    for j in range(1, len(parents)):
+        out[..., j, :, :] = out[..., parents[j], :, :] @ local_rotmats[..., j, :, :]
+    return out
+
+
 def capsule_signed_distance(points: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray,
                             radius: np.ndarray) -> np.ndarray:
     """Signed distance of points (..., P, 3) to the union of capsules

@@ -98,13 +98,13 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
     model = CoopDiff(model_cfg).to(device)
     stages = stages or stages_for(model_cfg)
     resume_path = out_dir / "resume.pt"
-    state = {"stage_index": 0, "step": 0}
+    state = {"stage": stages[0], "step": 0}
     if resume_path.is_file():
         saved = torch.load(resume_path, map_location=device, weights_only=True)
         if saved["model_config"] != model_cfg.to_dict():
             raise ValueError(f"{resume_path}: written for another model config; use a new run folder")
         model.load_state_dict(saved["model"])
-        state = {"stage_index": saved["stage_index"], "step": saved["step"]}
+        state = {"stage": saved["stage"], "step": saved["step"]}
         if saved["step"] > 0:  # mid-stage: the optimizer's moments belong to this stage
             state["optimizer"] = saved["optimizer"]
         torch.set_rng_state(saved["rng"].cpu())
@@ -112,8 +112,11 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
         out_dir.mkdir(parents=True, exist_ok=True)
     log = open(out_dir / "log.jsonl", "a") if rank == 0 else None
     try:
-        for si in range(state["stage_index"], len(stages)):
-            stage = stages[si]
+        for stage in stages:
+            if stage < state["stage"]:
+                continue  # finished before the resume
+            if stage > state["stage"]:
+                state["step"] = 0
             total = cfg.stage_steps[stage - 1]
             params = model.trainable_for_stage(stage)
             if stage == 2 and state["step"] == 0:
@@ -161,9 +164,9 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
                                           "seconds": round(time.time() - t0, 2)}) + "\n")
                     log.flush()
                 if rank == 0 and (done % cfg.save_every == 0 or done == total):
-                    _save_resume(resume_path, model, optim, si if done < total else si + 1,
+                    _save_resume(resume_path, model, optim, stage if done < total else stage + 1,
                                  done if done < total else 0, model_cfg)
-            state["step"] = 0
+            state = {"stage": stage + 1, "step": 0}
         if rank == 0:
             meta = {"train_config": asdict(cfg), "stages": stages, "windows": len(dataset), "world_size": world,
                     **(info or {})}
@@ -177,8 +180,9 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
             dist.destroy_process_group()
 
 
-def _save_resume(path: Path, model: CoopDiff, optim, stage_index: int, step: int, cfg: ModelConfig) -> None:
+def _save_resume(path: Path, model: CoopDiff, optim, stage: int, step: int, cfg: ModelConfig) -> None:
+    """`stage` and `step` say where to continue (stage + 1, step 0 once a stage is done)."""
     tmp = path.with_suffix(".tmp")
-    torch.save({"model": model.state_dict(), "optimizer": optim.state_dict(), "stage_index": stage_index,
+    torch.save({"model": model.state_dict(), "optimizer": optim.state_dict(), "stage": stage,
                 "step": step, "rng": torch.get_rng_state(), "model_config": cfg.to_dict()}, tmp)
     os.replace(tmp, path)

@@ -32,9 +32,11 @@ def test_contact_anchors_follow_the_object():
     w = make_window(seq, 5, WindowConfig(anchor_frames="window"))
     assert w["contact_mask"][JOINT["right_wrist"]], "the box reaches the right hand in this window"
     assert w["contact_mask"].sum() == w["contact_labels"].any(0).sum()
-    # by default anchors come from the history only: no history contact here, so no anchors
+    # by default anchors come from the history only
     past_only = make_window(seq, 5, WindowConfig())
-    assert not past_only["contact_labels"][:10].any() and not past_only["contact_mask"].any()
+    np.testing.assert_array_equal(past_only["contact_mask"], past_only["contact_labels"][:10].any(0))
+    assert past_only["contact_mask"].sum() < w["contact_mask"].sum()
+    assert np.all(past_only["contact_anchors"][~past_only["contact_mask"]] == 0)
     rot = sixd_to_matrix(w["obj_rot6d"].astype(np.float64))
     expected = np.einsum("tab,jsb->tjsa", rot, w["contact_anchors"]) + w["obj_trans"][:, None, None]
     np.testing.assert_allclose(w["contact_points"], expected, atol=1e-5)

@@ -189,22 +189,22 @@ def _shoulders(joints: np.ndarray, hands) -> np.ndarray:
     return joints[..., [JOINT[f"{_SIDES[h]}_shoulder"] for h in hands], :]
 
 
-def _choose_stance(wrists: np.ndarray, hands, box_max: np.ndarray, walking: bool):
+def _choose_stance(wrists: np.ndarray, hands, box: np.ndarray, walking: bool):
     """(lean, squat, gap) for wrist targets (K, H, 3) given relative to the
     object's near side (x = 0, facing +x) over K key moments: the least bent
     stance that keeps every reach comfortable and head, torso and knees out
-    of the object's box [0, box_max] (x, |y|, z), with room for strides when
-    `walking` with it."""
+    of the space the object takes, box (2, 3) = (low, high) corners, with room
+    for strides when `walking` with it."""
     lean, squat, joints = _posture_grid()
+    back = np.array([1.0, 0.0, 0.0]) * _GAPS[:, None, None, None]  # the walker stands `gap` behind x = 0
     cost = 0.3 * lean[None] ** 2 + 0.5 * squat[None] ** 2 + 2.0 * (_GAPS[:, None] - 0.35) ** 2
-    shoulders = _shoulders(joints, hands)[None, :, None] - np.array([1.0, 0.0, 0.0]) * _GAPS[:, None, None, None, None]
-    reach = np.linalg.norm(wrists[None, None] - shoulders, axis=-1)          # (gaps, G, K, H)
+    shoulders = _shoulders(joints, hands)[None, :, None] - back[..., None, :]
+    reach = np.linalg.norm(wrists[None, None] - shoulders, axis=-1)  # (gaps, G, K, H)
     cost = cost + 1e3 * np.sum(np.maximum(0.0, reach - _COMFORT_REACH) ** 2, axis=(2, 3))
     cost = cost + 10.0 * np.sum(np.maximum(0.0, 0.25 - reach) ** 2, axis=(2, 3))
-    probes = joints[None, :, _PROBES] - np.array([1.0, 0.0, 0.0]) * _GAPS[:, None, None, None]
-    margin = _PROBE_MARGINS + np.array([_STRIDE_MARGIN * walking] * 2 + [0.0] * 3)
-    inside = ((probes[..., 0] > -margin) & (probes[..., 0] < box_max[0] + margin)
-              & (np.abs(probes[..., 1]) < box_max[1] + margin) & (probes[..., 2] < box_max[2] + margin))
+    probes = joints[None, :, _PROBES] - back
+    margin = (_PROBE_MARGINS + np.array([_STRIDE_MARGIN * walking] * 2 + [0.0] * 3))[:, None]
+    inside = np.all((probes > box[0] - margin) & (probes < box[1] + margin), axis=-1)
     cost = cost + 100.0 * inside.sum(axis=-1)
     g, p = np.unravel_index(np.argmin(cost), cost.shape)
     return float(lean[p]), float(squat[p]), float(_GAPS[g])
@@ -294,18 +294,22 @@ def _grasp_sites(mesh: trimesh.Trimesh, shape: str, grip: str, hands, rng):
     v = mesh.vertices
     x0, top, half_w = v[:, 0].min(), v[:, 2].max(), v[:, 1].max()
     smooth = shape in ("cylinder", "backpack")  # curved: take the surface normal at the vertex
+    if grip == "sides":  # both hands at one height, no lower than 35 cm under the top (no bending over it)
+        height = rng.uniform(max(0.35 * top, top - 0.35), max(0.6 * top, top - 0.15))
+    else:
+        height = top if grip == "top" else rng.uniform(0.65, 0.85) * top
     sites = []
     for hand in hands:
         side = 1.0 if hand == 0 else -1.0
         lateral = 0.0 if len(hands) == 1 else side * min(0.18, 0.6 * half_w)
         if grip == "sides":
-            x = x0 + 0.1 if shape == "box" else 0.0  # round shapes are widest mid-depth
-            point, normal, forward = (x, side * half_w, rng.uniform(0.35, 0.6) * top), (0, side, 0), (1, 0, 0)
+            x = x0 + 0.09 if shape == "box" else 0.0  # near the front edge, wrist outside; round: widest part
+            point, normal, forward = (x, side * half_w, height), (0, side, 0), (1, 0, 0)
         elif grip == "top":
             x = {"chair": x0 + 0.02, "backpack": 0.0}.get(shape, x0 + 0.1)  # chair: the backrest
-            point, normal, forward = (x, lateral, top), (0, 0, 1), (1, 0, 0)
+            point, normal, forward = (x, lateral, height), (0, 0, 1), (1, 0, 0)
         else:  # front: palms on the near side, fingers up
-            point, normal, forward = (x0, lateral, rng.uniform(0.65, 0.85) * top), (-1, 0, 0), (0, 0, 1)
+            point, normal, forward = (x0, lateral, height), (-1, 0, 0), (0, 0, 1)
         k = int(np.argmin(np.linalg.norm(v - np.asarray(point), axis=1)))
         normal = mesh.vertex_normals[k] if smooth else np.asarray(normal, dtype=np.float64)
         forward = _unit(np.asarray(forward, dtype=np.float64) - np.dot(forward, normal) * normal)
@@ -414,6 +418,9 @@ class _Timeline:
         spins = yaw_rotation(angle * _ease(np.arange(1, n + 1) / n))
         self._emit(*self._hold_still(n), obj_rot=spins @ self.obj_rot, obj_pos=np.repeat(self.obj_pos[None], n, 0))
 
+    def seconds(self) -> float:
+        return sum(len(h) for h in self.tracks["heading"]) / FPS
+
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: np.concatenate(v) for k, v in self.tracks.items()}
 
@@ -438,52 +445,43 @@ def generate_sequence(seed: int, index: int, name: str | None = None, *,
     shape, action = shape or drawn_shape, action or drawn_action
     if shape not in SHAPES or action not in ACTIONS:
         raise ValueError(f"shape must be one of {SHAPES} and action one of {ACTIONS}, got '{shape}', '{action}'")
-
     mesh = _object_mesh(shape, rng)
     centre = mesh.vertices.mean(axis=0)
     template = ObjectTemplate(f"synth_{shape}", mesh.vertices - centre, mesh.faces)
-    near = mesh.vertices[:, 0].min()
-    box_max = np.array([np.ptp(mesh.vertices[:, 0]), mesh.vertices[:, 1].max(), mesh.vertices[:, 2].max()])
-    grip, hands = _grip(shape, action, box_max[2], rng)
+    grip, hands = _grip(shape, action, mesh.bounds[1, 2], rng)
     sites = _grasp_sites(mesh, shape, grip, hands, rng)
-    # wrist targets with the object's near side at x = 0
-    wrists = np.stack([_wrist_target(p, n, f) for _, p, n, f in sites]) - np.array([near, 0.0, 0.0])
-    spin = rng.choice([-1.0, 1.0]) * rng.uniform(0.4, 0.9)
-    keys = [wrists]
-    if action == "turn":  # the stance must suit the hands all through the spin
-        axis = np.array([centre[0] - near, centre[1], 0.0])
-        keys = [(wrists - axis) @ yaw_rotation(spin * k).T + axis for k in (0.5, 1.0)] + keys
-    lean, squat, gap = _choose_stance(np.stack(keys), hands, box_max, walking=action in ("push", "pull"))
+    spin = rng.choice([-1.0, 1.0]) * rng.uniform(0.4, 0.9)  # used by "turn" only
 
-    # the person ends the approach facing the object's +x, object near side `gap` ahead
+    # Plan in the mesh frame shifted so the object's near side is x = 0: the
+    # walker ends the approach facing +x, `gap` behind it.
+    near = np.array([mesh.bounds[0, 0], 0.0, 0.0])
+    wrists = np.stack([_wrist_target(p, n, f) for _, p, n, f in sites]) - near
+    keys, box = [wrists], mesh.bounds - near
+    if action == "turn":  # the stance must suit the hands, and clear the object, all through the spin
+        axis = np.array([centre[0] - near[0], centre[1], 0.0])
+        spins = yaw_rotation(spin * np.linspace(0.0, 1.0, 9))
+        keys = [(wrists - axis) @ r.T + axis for r in spins[::4]]
+        swept = np.einsum("kij,vj->kvi", spins, mesh.vertices - near - axis) + axis
+        box = np.stack([swept.min(axis=(0, 1)), swept.max(axis=(0, 1))])
+    lean, squat, gap = _choose_stance(np.stack(keys), hands, box, walking=action in ("push", "pull"))
+
     facing = rng.uniform(-np.pi, np.pi)
-    ahead = np.array([np.cos(facing), np.sin(facing)])
     obj_rot = yaw_rotation(facing)
-    obj_pos = np.append(rng.uniform(-1.5, 1.5, 2), 0.0) + obj_rot @ centre
-    origin = obj_pos - obj_rot @ centre  # the mesh frame's origin, on the floor under the object
-    stance = origin[:2] + (near - gap) * ahead
-    approach = facing + np.pi + rng.uniform(-1.0, 1.0)
-    start = obj_pos[:2] + rng.uniform(1.5, 4.0) * np.array([np.cos(approach), np.sin(approach)])
-    travel = np.arctan2(*(stance - start)[::-1])
+    origin = np.append(rng.uniform(-1.5, 1.5, 2), 0.0)  # the mesh frame's origin, on the floor
+    obj_pos = origin + obj_rot @ centre
+    stance = origin[:2] + (near[0] - gap) * _heading_dir(facing)
+    approach = facing + np.pi + rng.uniform(-1.0, 1.0)  # start somewhere behind the near side
+    start = obj_pos[:2] + rng.uniform(1.5, 4.0) * _heading_dir(approach)
 
-    tl = _Timeline(start, travel, obj_rot, obj_pos)
+    tl = _Timeline(start, np.arctan2(*(stance - start)[::-1]), obj_rot, obj_pos)
     tl.idle(rng.uniform(0.2, 0.6))
     tl.walk(stance, rng.uniform(0.6, 1.4), heading_end=facing)
     weight = np.isin([0, 1], hands).astype(np.float64)
     tl.blend(rng.uniform(0.8, 1.3), lean, squat, weight)
-
     if action in ("lift", "carry"):
-        floor_rel = tl.grab()
-        lateral = 0.0 if len(hands) == 2 else (0.12 if hands[0] == 0 else -0.12)
-        hold_rel = floor_rel + np.array([_HOLD_GAP - gap, lateral, _hold_height(wrists, hands, lateral)])
-        tl.blend(rng.uniform(0.8, 1.4), 0.0, 0.0, weight, rel_pos=hold_rel)
-        tl.idle(rng.uniform(0.3, 1.2))
-        if action == "carry":
-            tl.turn(tl.heading + rng.uniform(-1.6, 1.6))
-            tl.walk(tl.root + rng.uniform(1.0, 2.5) * _heading_dir(tl.heading), rng.uniform(0.5, 1.0))
-        elif rng.random() < 0.5:  # put it down somewhere else
-            tl.turn(tl.heading + rng.choice([-1.0, 1.0]) * rng.uniform(0.6, 1.6))
-        tl.blend(rng.uniform(0.8, 1.3), lean, squat, weight, rel_pos=floor_rel)
+        lateral = 0.0 if len(hands) == 2 else (0.12 if hands[0] == 0 else -0.12)  # one hand: hold it at that side
+        lift = np.array([_HOLD_GAP - gap, lateral, _hold_height(wrists, hands, lateral)])
+        _lift_and_set_down(tl, rng, action == "carry", lift, (lean, squat, weight))
     elif action in ("push", "pull"):
         tl.grab()
         direction = 1.0 if action == "push" else -1.0
@@ -492,20 +490,39 @@ def generate_sequence(seed: int, index: int, name: str | None = None, *,
         tl.rotate_object(spin, rng.uniform(1.5, 2.5))
     tl.let_go()
     tl.blend(rng.uniform(0.6, 1.0), 0.0, 0.0, np.zeros(2))
-
-    ending = rng.integers(3)
-    if ending == 0:
-        tl.walk(tl.root - rng.uniform(0.3, 0.6) * _heading_dir(tl.heading), 0.4)
-    elif ending == 1:
-        tl.turn(tl.heading + rng.choice([-1.0, 1.0]) * rng.uniform(2.0, 3.0))
-        tl.walk(tl.root + rng.uniform(1.0, 2.0) * _heading_dir(tl.heading), rng.uniform(0.7, 1.3))
-    tl.idle(rng.uniform(0.3, 1.0))
+    _walk_off(tl, rng)
 
     plan = tl.arrays()
     stamps = rng.uniform(0.0, 0.5) + np.arange(len(plan["heading"])) / FPS
     rot, pelvis = _posed(plan, sites, centre)
     name = name or f"synth_s{seed}_{index:04d}_{shape}_{action}"
     return build_sequence(name, stamps, rot, pelvis, plan["obj_rot"], plan["obj_pos"], template, body=_BODY)
+
+
+def _lift_and_set_down(tl: _Timeline, rng, carry: bool, lift: np.ndarray, stance) -> None:
+    """Lift the grasped object by `lift` (ground frame), hold it, maybe turn
+    (lift) or turn and walk (carry) with it, and set it down on the floor."""
+    on_floor = tl.grab()
+    tl.blend(rng.uniform(0.8, 1.4), 0.0, 0.0, stance[2], rel_pos=on_floor + lift)
+    tl.idle(rng.uniform(0.3, 1.0))
+    if carry:
+        tl.turn(tl.heading + rng.uniform(-1.6, 1.6))
+        tl.walk(tl.root + rng.uniform(1.0, 2.0) * _heading_dir(tl.heading), rng.uniform(0.6, 1.1))
+    elif rng.random() < 0.5:  # put it down somewhere else
+        tl.turn(tl.heading + rng.choice([-1.0, 1.0]) * rng.uniform(0.6, 1.6))
+    tl.blend(rng.uniform(0.8, 1.3), *stance, rel_pos=on_floor)
+
+
+def _walk_off(tl: _Timeline, rng, budget_s: float = 11.0) -> None:
+    """Step back, or turn and walk away, or just stand, within about `budget_s` in all."""
+    left = budget_s - tl.seconds()
+    ending = rng.integers(3)
+    if ending == 0 and left > 2.5:
+        tl.walk(tl.root - rng.uniform(0.3, 0.6) * _heading_dir(tl.heading), 0.4)
+    elif ending == 1 and left > 4.5:
+        tl.turn(tl.heading + rng.choice([-1.0, 1.0]) * rng.uniform(2.0, 3.0))
+        tl.walk(tl.root + rng.uniform(1.0, 2.0) * _heading_dir(tl.heading), rng.uniform(0.8, 1.3))
+    tl.idle(rng.uniform(0.3, 1.0))
 
 
 def _heading_dir(heading: float) -> np.ndarray:
@@ -523,14 +540,15 @@ def _posed(plan, sites, centre):
         on = w > 0
         obj_rot = plan["obj_rot"][on]
         target = np.einsum("nij,j->ni", obj_rot, _wrist_target(point - centre, normal, forward)) + plan["obj_pos"][on]
-        target += _APPROACH * (1 - w[on])[:, None] * (obj_rot @ normal)
+        # first half of the weight swings the arm to a point off the surface, the second moves it in
+        target += _APPROACH * (1 - _ease(2 * w[on] - 1))[:, None] * (obj_rot @ normal)
         out = 1.0 if hand == 0 else -1.0
         pole = np.einsum("nij,j->ni", yaw_rotation(heading[on]), [-0.4, 0.8 * out, -1.0])
         solved = _arm_ik(side, joints[on, JOINT[f"{side}_shoulder"]], glob[on, JOINT[f"{side}_collar"]], target,
                          obj_rot @ forward, obj_rot @ normal, pole)
         for joint, local in zip(("shoulder", "elbow", "wrist"), solved):
             j = JOINT[f"{side}_{joint}"]
-            rot[on, j] = _slerp(rot[on, j], local, w[on])
+            rot[on, j] = _slerp(rot[on, j], local, _ease(2 * w[on]))
     return rot, pelvis
 
 

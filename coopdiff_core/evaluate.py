@@ -1,0 +1,65 @@
+"""Offline evaluation: every method predicts through `Predictor` on the same
+non-overlapping test windows with the same seeds, scored by `metrics`."""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm import tqdm
+
+from coopdiff_core.data.windows import WindowConfig, make_window, window_starts
+from coopdiff_core.geometry import sixd_to_matrix
+from coopdiff_core.metrics import aggregate, window_metrics
+from coopdiff_core.predictor import History, Predictor
+from coopdiff_core.sequence import Sequence
+
+
+def evaluation_windows(sequences: list[Sequence], cfg: WindowConfig) -> list[tuple[Sequence, int]]:
+    """(sequence, first frame) of every non-overlapping window; sequences shorter than one window are an error."""
+    if not sequences:
+        raise ValueError("no sequences to evaluate")
+    return [(seq, int(s)) for seq in sequences for s in window_starts(seq, cfg, test=True)]
+
+
+def history_of(seq: Sequence, start: int, cfg: WindowConfig) -> History:
+    frames = np.arange(start, start + cfg.past)
+    return History(seq.joints[frames], seq.local_rotations[frames], seq.object_rotation[frames],
+                   seq.object_translation[frames], seq.template, seq.contact_regions[frames])
+
+
+def ground_truth(seq: Sequence, start: int, cfg: WindowConfig) -> tuple[dict, np.ndarray]:
+    """Canonical future of a window, and its object point sample."""
+    w = make_window(seq, start, cfg)
+    f = slice(cfg.past, None)
+    gt = {"joints": w["joints"][f].astype(np.float64),
+          "local_rotations": sixd_to_matrix(w["rot6d"][f].astype(np.float64)),
+          "object_rotation": sixd_to_matrix(w["obj_rot6d"][f].astype(np.float64)),
+          "object_translation": w["obj_trans"][f].astype(np.float64),
+          "contact_labels": w["contact_labels"][f]}
+    return gt, w["object_points"].astype(np.float64)
+
+
+def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: WindowConfig, seed: int = 0,
+             batch_size: int = 16, progress: bool = True) -> dict:
+    """{"methods": {name: metrics}, "windows": N, "curves": {name: {metric: per-frame list}}}."""
+    windows = evaluation_windows(sequences, cfg)
+    truths = [ground_truth(seq, s, cfg) for seq, s in windows]
+    results, curves = {}, {}
+    for name, predictor in predictors.items():
+        if (predictor.cfg.past, predictor.cfg.future) != (cfg.past, cfg.future):
+            raise ValueError(f"method '{name}' predicts {predictor.cfg.past}+{predictor.cfg.future} frames, "
+                             f"the evaluation uses {cfg.past}+{cfg.future}")
+        predictor.reseed(seed)
+        per_window, h_curve, t_curve = [], [], []
+        chunks = range(0, len(windows), batch_size)
+        for i in tqdm(chunks, desc=name, disable=not progress, leave=False):
+            chunk = windows[i:i + batch_size]
+            preds = predictor.predict_batch([history_of(seq, s, cfg) for seq, s in chunk])
+            for pred, (gt, points) in zip(preds, truths[i:i + batch_size]):
+                per_window.append(window_metrics(pred.canonical, gt, points))
+                c = pred.canonical
+                h_curve.append(1000 * np.linalg.norm(c["joints"][0] - gt["joints"], axis=-1).mean(-1))
+                t_curve.append(1000 * np.linalg.norm(c["object_translation"][0] - gt["object_translation"], axis=-1))
+        results[name] = aggregate(per_window)
+        curves[name] = {"mpjpe_h_mm": np.mean(h_curve, 0).round(2).tolist(),
+                        "trans_mm": np.mean(t_curve, 0).round(2).tolist()}
+    return {"methods": results, "windows": len(windows), "curves": curves}

@@ -1,0 +1,187 @@
+"""`Predictor`: the one inference API. History in (world frame), K futures out.
+
+The node, the replay tools and the evaluation all predict through it. A
+method (CoopDiff or any ablation from a checkpoint, or a non-learned
+baseline) maps canonical history windows to canonical futures; the Predictor
+does the canonicalisation, the way back to the world frame, and the contacts
+of each predicted future.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from coopdiff_core.body import NUM_JOINTS, FreeBody, global_rotations
+from coopdiff_core.contacts import extract_contacts
+from coopdiff_core.data.windows import WindowConfig, object_point_sample, window_arrays
+from coopdiff_core.geometry import sixd_to_matrix
+from coopdiff_core.model import baselines
+from coopdiff_core.model import features as feat
+from coopdiff_core.model.checkpoint import load_checkpoint
+from coopdiff_core.objects import ObjectTemplate
+
+EMBEDDED_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "coopdiff_cpu.safetensors"
+BASELINES = ("zero_velocity", "constant_velocity")
+
+
+@dataclass
+class History:
+    """The last T_p frames, world frame (REP-103), oldest first."""
+
+    joints: np.ndarray              # (Tp, 22, 3)
+    local_rotations: np.ndarray     # (Tp, 22, 3, 3)
+    object_rotation: np.ndarray     # (Tp, 3, 3)
+    object_translation: np.ndarray  # (Tp, 3)
+    template: ObjectTemplate
+    contact_regions: np.ndarray | None = None  # (Tp, V); computed from the body model when None
+
+    def validate(self, past: int) -> None:
+        expected = {"joints": (past, NUM_JOINTS, 3), "local_rotations": (past, NUM_JOINTS, 3, 3),
+                    "object_rotation": (past, 3, 3), "object_translation": (past, 3)}
+        for key, shape in expected.items():
+            value = np.asarray(getattr(self, key))
+            if value.shape != shape:
+                raise ValueError(f"history {key} has shape {value.shape}, expected {shape}")
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"history {key} contains NaN or inf")
+
+
+@dataclass
+class Prediction:
+    """K futures of T_f frames, world frame."""
+
+    joints: np.ndarray              # (K, Tf, 22, 3)
+    local_rotations: np.ndarray     # (K, Tf, 22, 3, 3)
+    global_rotations: np.ndarray    # (K, Tf, 22, 3, 3)
+    object_rotation: np.ndarray     # (K, Tf, 3, 3)
+    object_translation: np.ndarray  # (K, Tf, 3)
+    contact_points: np.ndarray      # (K, Tf, 22, 3) predicted contact point per region
+    contact_labels: np.ndarray      # (K, Tf, 22) 1 where the predicted object touches the region
+    frame_period: float
+    canonical: dict = field(default_factory=dict)  # the same futures in the window's canonical frame
+
+
+class DiffusionMethod:
+    def __init__(self, model, sampler: str = "ddim", steps: int = 10):
+        self.model, self.sampler, self.steps = model, sampler, steps
+        self.name = model.cfg.variant
+
+    def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
+        x = self.model.sample(batch, num_samples, self.sampler, self.steps, generator)[:, :, self.model.cfg.past:]
+        parts = self.model.split(x)
+        joints, rot6d = feat.split_human(parts["human"])
+        trans, obj6d = feat.split_object(parts["object"])
+        out = {"joints": joints, "rot6d": rot6d, "obj_trans": trans, "obj_rot6d": obj6d}
+        if parts["contacts"] is not None:
+            b, k, t = x.shape[:3]
+            out["contacts"] = parts["contacts"].reshape(b, k, t, NUM_JOINTS, -1, 3).mean(dim=-2)
+        return out
+
+
+class BaselineMethod:
+    def __init__(self, name: str, past: int, future: int):
+        if name not in BASELINES:
+            raise ValueError(f"unknown baseline '{name}', expected one of {BASELINES}")
+        self.name, self.past, self.future = name, past, future
+
+    def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
+        out = baselines.extrapolate(batch, self.past, self.future, self.name == "constant_velocity")
+        return {k: v.expand(-1, num_samples, *v.shape[2:]) for k, v in out.items()}
+
+
+class Predictor:
+    def __init__(self, method, window_cfg: WindowConfig, num_samples: int = 1, seed: int = 0,
+                 device: str = "cpu", body=None):
+        if num_samples < 1:
+            raise ValueError(f"num_samples must be at least 1, got {num_samples}")
+        self.method, self.cfg, self.num_samples = method, window_cfg, num_samples
+        self.device = torch.device(device)
+        self.seed = seed
+        self.generator = torch.Generator(device=self.device).manual_seed(seed)
+        self.body = body or FreeBody()
+        self._points_cache: dict[tuple, np.ndarray] = {}
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path | None = None, num_samples: int = 1, sampler: str = "ddim",
+                        steps: int = 10, seed: int = 0, device: str = "cpu") -> "Predictor":
+        """A checkpoint's model (default: the embedded one shipped in the package)."""
+        model, window_cfg, _ = load_checkpoint(path or EMBEDDED_CHECKPOINT, device=device)
+        return cls(DiffusionMethod(model, sampler, steps), window_cfg, num_samples, seed, device)
+
+    @classmethod
+    def baseline(cls, name: str, window_cfg: WindowConfig = WindowConfig(), num_samples: int = 1) -> "Predictor":
+        return cls(BaselineMethod(name, window_cfg.past, window_cfg.future), window_cfg, num_samples)
+
+    @property
+    def name(self) -> str:
+        return self.method.name
+
+    def reseed(self, seed: int) -> None:
+        self.generator.manual_seed(seed)
+
+    def _object_points(self, template: ObjectTemplate) -> np.ndarray:
+        key = (template.name, len(template.vertices))
+        if key not in self._points_cache:
+            self._points_cache[key] = object_point_sample(template, self.cfg.object_points)
+        return self._points_cache[key]
+
+    def history_window(self, history: History) -> dict[str, np.ndarray]:
+        """The canonical arrays the method reads (the same code as training windows)."""
+        history.validate(self.cfg.past)
+        regions = history.contact_regions
+        if regions is None:
+            joints, glob = self.body.forward(history.local_rotations, history.joints[:, 0])
+            posed = history.template.posed(history.object_rotation, history.object_translation)
+            regions = extract_contacts(self.body, joints, glob, posed)
+        return window_arrays(history.joints, history.local_rotations, history.object_rotation,
+                             history.object_translation, regions, history.template.vertices,
+                             self._object_points(history.template), self.cfg)
+
+    def predict(self, history: History) -> Prediction:
+        return self.predict_batch([history])[0]
+
+    def predict_batch(self, histories: list[History]) -> list[Prediction]:
+        windows = [self.history_window(h) for h in histories]
+        batch = {k: torch.from_numpy(np.stack([w[k] for w in windows])).to(self.device) for k in windows[0]}
+        with torch.inference_mode():
+            out = self.method(batch, self.num_samples, self.generator)
+        out = {k: v.detach().double().cpu().numpy() for k, v in out.items()}
+        return [self._to_world(i, windows[i], histories[i].template, out) for i in range(len(histories))]
+
+    def _to_world(self, i: int, window: dict, template: ObjectTemplate, out: dict) -> Prediction:
+        rot = window["canon_rot"].astype(np.float64)
+        origin = window["canon_origin"].astype(np.float64)
+        joints_c = out["joints"][i]
+        local_c = sixd_to_matrix(out["rot6d"][i])
+        obj_rot_c = sixd_to_matrix(out["obj_rot6d"][i])
+        obj_trans_c = out["obj_trans"][i]
+        canonical = {"joints": joints_c, "local_rotations": local_c, "object_rotation": obj_rot_c,
+                     "object_translation": obj_trans_c}
+        local = local_c.copy()
+        local[..., 0, :, :] = rot.T @ local_c[..., 0, :, :]
+        glob = global_rotations(local)
+        joints = joints_c @ rot + origin
+        obj_rot = rot.T @ obj_rot_c
+        obj_trans = obj_trans_c @ rot + origin
+        points = self._object_points(template)
+        posed = np.einsum("ktab,pb->ktpa", obj_rot, points) + obj_trans[..., None, :]
+        k, t = joints.shape[:2]
+        regions = extract_contacts(self.body, joints.reshape(k * t, NUM_JOINTS, 3),
+                                   glob.reshape(k * t, NUM_JOINTS, 3, 3), posed.reshape(k * t, -1, 3))
+        labels = np.zeros((k * t, NUM_JOINTS), dtype=np.float32)
+        rows, cols = np.nonzero(regions >= 0)
+        labels[rows, regions[rows, cols]] = 1.0
+        if "contacts" in out:
+            contact_points = out["contacts"][i] @ rot + origin
+        else:  # no contact head: the predicted object point nearest to each joint
+            d = np.linalg.norm(posed[:, :, None] - joints[:, :, :, None], axis=-1)  # (K, T, 22, P)
+            contact_points = np.take_along_axis(posed[:, :, None], d.argmin(-1)[..., None, None], axis=3)[:, :, :, 0]
+        canonical["contact_labels"] = labels.reshape(k, t, NUM_JOINTS)
+        return Prediction(joints=joints, local_rotations=local, global_rotations=glob, object_rotation=obj_rot,
+                          object_translation=obj_trans, contact_points=contact_points,
+                          contact_labels=labels.reshape(k, t, NUM_JOINTS), frame_period=1.0 / self.cfg.fps,
+                          canonical=canonical)

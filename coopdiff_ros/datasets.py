@@ -1,0 +1,23 @@
+"""Sequences from bag folders, split the way the benchmark splits them."""
+
+from __future__ import annotations
+
+from tqdm import tqdm
+
+from coopdiff_core.data.windows import is_test_sequence
+from coopdiff_core.sequence import Sequence
+from coopdiff_ros.bagio import BagError, find_bags, read_sequence_bag
+
+
+def load_sequences(paths, split: str | None = None, progress: bool = True) -> list[Sequence]:
+    """Read every bag under `paths`; keep only `split` ("train"/"test") when given."""
+    bags = find_bags(paths)
+    if not bags:
+        raise BagError(f"no bags found under {', '.join(map(str, paths))}")
+    seqs = [read_sequence_bag(b) for b in tqdm(bags, desc="reading bags", unit="bag", disable=not progress,
+                                                  leave=False)]
+    if split is not None:
+        seqs = [s for s in seqs if is_test_sequence(s.name) == (split == "test")]
+        if not seqs:
+            raise BagError(f"no {split} sequences among {len(bags)} bags under {', '.join(map(str, paths))}")
+    return seqs

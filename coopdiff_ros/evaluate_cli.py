@@ -1,0 +1,87 @@
+"""coopdiff-evaluate: score methods on the test windows of bags.
+
+    coopdiff-evaluate bags/synthetic --methods constant_velocity coopdiff=runs/coopdiff/model.safetensors \\
+        --json out/eval.json --samples 8
+
+A method is a baseline name (zero_velocity, constant_velocity), `embedded`
+(the shipped checkpoint), or NAME=CHECKPOINT. Writes the JSON, the same table
+as markdown (OUT with .md) and a plot of error against future frame (.png).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from coopdiff_core.data.windows import WindowConfig, WindowError
+from coopdiff_core.evaluate import evaluate
+from coopdiff_core.model.checkpoint import CheckpointError
+from coopdiff_core.predictor import BASELINES, Predictor
+from coopdiff_core.report import markdown_table, plot_curves
+from coopdiff_ros.bagio import BagError
+from coopdiff_ros.cli import fail
+from coopdiff_ros.datasets import load_sequences
+
+
+def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, seed: int, device: str):
+    predictors = {}
+    for spec in specs:
+        if spec in BASELINES:
+            predictors[spec] = Predictor.baseline(spec, num_samples=samples)
+            continue
+        name, _, path = spec.partition("=")
+        if spec == "embedded":
+            name, path = "coopdiff (embedded)", None
+        elif not path:
+            fail(f"method '{spec}': expected a baseline ({', '.join(BASELINES)}), 'embedded' or NAME=CHECKPOINT")
+        predictors[name] = Predictor.from_checkpoint(path, samples, sampler, steps, seed, device)
+    return predictors
+
+
+def write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="coopdiff-evaluate", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("bags", nargs="+", help="bag folders or bags")
+    p.add_argument("--methods", nargs="+", default=["zero_velocity", "constant_velocity", "embedded"])
+    p.add_argument("--json", required=True, help="output JSON path (.md and .png written beside it)")
+    p.add_argument("--samples", type=int, default=1, help="K samples per window (best-of-K metrics when > 1)")
+    p.add_argument("--sampler", default="ddim", choices=["ddim", "ddpm"])
+    p.add_argument("--steps", type=int, default=10, help="DDIM steps")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--split", default="test", choices=["test", "train", "all"],
+                   help="which sequences (default: the test split)")
+    p.add_argument("--title", default="", help="caption for the markdown table")
+    args = p.parse_args(argv)
+    out = Path(args.json)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        predictors = build_predictors(args.methods, args.samples, args.sampler, args.steps, args.seed, args.device)
+        seqs = load_sequences(args.bags, None if args.split == "all" else args.split)
+        cfg = next(iter(predictors.values())).cfg if predictors else WindowConfig()
+        result = evaluate(predictors, seqs, cfg, seed=args.seed)
+    except (BagError, CheckpointError, WindowError, ValueError) as exc:
+        fail(str(exc))
+    result["config"] = {"bags": args.bags, "split": args.split, "samples": args.samples, "sampler": args.sampler,
+                        "steps": args.steps, "seed": args.seed, "past": cfg.past, "future": cfg.future,
+                        "fps": cfg.fps, "sequences": [s.name for s in seqs]}
+    write_atomic(out, json.dumps(result, indent=2))
+    table = markdown_table(result, args.title)
+    write_atomic(out.with_suffix(".md"), table)
+    plot_curves(result, out.with_suffix(".png"), 1.0 / cfg.fps)
+    print(table)
+    print(f"wrote {out}, {out.with_suffix('.md')}, {out.with_suffix('.png')}")
+
+
+if __name__ == "__main__":
+    main()

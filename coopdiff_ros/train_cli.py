@@ -1,0 +1,67 @@
+"""coopdiff-train: train CoopDiff (or an ablation) on bags.
+
+    coopdiff-train bags/synthetic --out runs/coopdiff                 # all stages
+    coopdiff-train bags/synthetic --out runs/x --variant baseline
+    coopdiff-train bags/synthetic --out runs/coopdiff --stages 2 3    # resume with stages 2 and 3
+    torchrun --nproc_per_node=2 -m coopdiff_ros.train_cli ...         # DistributedDataParallel
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+
+from coopdiff_core.data.windows import WindowConfig, WindowDataset, WindowError
+from coopdiff_core.model.coopdiff import VARIANTS, ModelConfig
+from coopdiff_core.train import TrainConfig, train
+from coopdiff_ros.bagio import BagError
+from coopdiff_ros.cli import fail
+from coopdiff_ros.datasets import load_sequences
+
+SIZES = {"cpu": ModelConfig.cpu, "paper": ModelConfig.paper}
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    p = argparse.ArgumentParser(prog="coopdiff-train", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("bags", nargs="+", help="bag folders; their train split is used")
+    p.add_argument("--out", required=True, help="run folder: model.safetensors, log.jsonl, resume.pt")
+    p.add_argument("--variant", default="coopdiff", choices=sorted(VARIANTS))
+    p.add_argument("--size", default="cpu", choices=sorted(SIZES), help="cpu: the shipped default; paper: 8+8 layers, width 256")
+    p.add_argument("--model-config", help="JSON object of ModelConfig fields overriding the size")
+    p.add_argument("--stages", nargs="+", type=int, help="stages to run (default: 1 2 3 with HIM, else 1)")
+    p.add_argument("--steps", nargs=3, type=int, metavar=("S1", "S2", "S3"), default=TrainConfig.stage_steps)
+    p.add_argument("--batch-size", type=int, default=TrainConfig.batch_size)
+    p.add_argument("--lr", type=float, default=TrainConfig.lr)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--threads", type=int, default=0)
+    p.add_argument("--all-sequences", action="store_true", help="train on every bag, ignoring the split")
+    args = p.parse_args(argv)
+    try:
+        overrides = json.loads(args.model_config) if args.model_config else {}
+        model_cfg = SIZES[args.size](variant=args.variant, **overrides)
+    except (ValueError, TypeError) as exc:
+        fail(f"--model-config: {exc}")
+    window_cfg = WindowConfig(past=model_cfg.past, future=model_cfg.future, points_per_region=model_cfg.points_per_region,
+                              object_points=model_cfg.object_points)
+    train_cfg = TrainConfig(stage_steps=tuple(args.steps), batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+                            device=args.device, threads=args.threads)
+    try:
+        seqs = load_sequences(args.bags, None if args.all_sequences else "train")
+        dataset = WindowDataset(seqs, window_cfg)
+    except (BagError, WindowError) as exc:
+        fail(str(exc))
+    info = {"command": "coopdiff-train " + shlex.join(argv), "sequences": len(seqs)}
+    try:
+        path = train(model_cfg, window_cfg, train_cfg, dataset, args.out, stages=args.stages, info=info)
+    except ValueError as exc:
+        fail(str(exc))
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,185 @@
+"""CoopDiff: shapes, masks, HIM initialisation, loss terms, in-painting, overfitting, checkpoints."""
+
+import json
+
+import pytest
+import torch
+from torch.utils.data import DataLoader
+
+from coopdiff_core.data.windows import WindowConfig, WindowDataset
+from coopdiff_core.model import features as feat
+from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from coopdiff_core.model.coopdiff import VARIANTS, CoopDiff, ModelConfig
+from coopdiff_core.model.schedule import CosineSchedule
+
+from .test_bags import handmade_sequence
+
+TINY = dict(width=32, heads=2, encoder_layers=1, decoder_layers=2, contact_tokens=4, object_points=32)
+
+
+@pytest.fixture(scope="module")
+def batch():
+    ds = WindowDataset([handmade_sequence(60)], WindowConfig(object_points=32))
+    return next(iter(DataLoader(ds, batch_size=4, shuffle=False)))
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_every_variant_builds_from_its_config(variant, batch):
+    cfg = ModelConfig(variant=variant, **TINY)
+    model = CoopDiff(cfg)
+    x0 = model.pack(batch)
+    assert x0.shape == (4, 35, cfg.state_dim)
+    has_contacts = VARIANTS[variant]["contacts"]
+    assert cfg.state_dim == feat.HUMAN_DIM + feat.OBJECT_DIM + (66 if has_contacts else 0)
+    losses = model.losses(batch)
+    assert set(losses) >= {"human", "object", "total"}
+    assert ("consistency" in losses) == VARIANTS[variant]["consistency"]
+    assert torch.isfinite(losses["total"])
+    out = model.sample(batch, num_samples=3, steps=2)
+    assert out.shape == (4, 3, 35, cfg.state_dim)
+    # config fields reach the code they name
+    widths = {m.embed_dim for m in model.modules() if isinstance(m, torch.nn.MultiheadAttention)}
+    assert widths == {32}
+
+
+def test_config_fields_change_the_network():
+    small = sum(p.numel() for p in CoopDiff(ModelConfig(**TINY)).parameters())
+    deeper = sum(p.numel() for p in CoopDiff(ModelConfig(**{**TINY, "decoder_layers": 3})).parameters())
+    wider = sum(p.numel() for p in CoopDiff(ModelConfig(**{**TINY, "width": 64})).parameters())
+    assert small < deeper and small < wider
+    paper = ModelConfig.paper()
+    assert (paper.encoder_layers, paper.decoder_layers, paper.width, paper.heads) == (8, 8, 256, 4)
+    with pytest.raises(ValueError, match="unknown variant"):
+        ModelConfig(variant="nope")
+    with pytest.raises(ValueError, match="unknown fields"):
+        ModelConfig.from_dict({"variant": "coopdiff", "layers": 3})
+
+
+def test_zero_initialised_him_leaves_stage_one_outputs_unchanged(batch):
+    torch.manual_seed(0)
+    model = CoopDiff(ModelConfig(**TINY)).eval()
+    model.trainable_for_stage(1)
+    cond = model.encode(batch)
+    x_t = torch.randn(4, 35, model.cfg.state_dim)
+    t = torch.tensor([10, 200, 600, 999])
+    before = model(x_t, t, cond)
+    params = model.trainable_for_stage(2)
+    model.init_him_from_object_branch()
+    assert model.use_him
+    after = model(x_t, t, cond)
+    torch.testing.assert_close(after, before, atol=1e-5, rtol=0)
+    # stage 2 trains HIM only
+    names = {n for n, p in model.named_parameters() if p.requires_grad}
+    assert names and all(n.startswith(("him.", "him_in.", "him_out.")) for n in names)
+    assert len(params) == len(names)
+    # and HIM is a copy of the object decoder
+    torch.testing.assert_close(model.him.blocks[0].ff[0].weight, model.object_decoder.blocks[0].ff[0].weight)
+
+
+def test_consistency_loss_is_zero_exactly_for_consistent_contacts(batch):
+    model = CoopDiff(ModelConfig(**TINY))
+    x0 = model.pack(batch)
+    assert batch["contact_mask"].any()
+    assert model.consistency(x0, batch).item() == pytest.approx(0.0, abs=1e-9)
+    shifted = x0.clone()
+    shifted[..., feat.HUMAN_DIM:model.cfg.human_stream_dim] += 0.1  # move C_H 0.1 m on each axis
+    assert model.consistency(shifted, batch).item() == pytest.approx(3 * 0.01, rel=1e-4)
+    # masked regions do not count
+    no_mask = dict(batch, contact_mask=torch.zeros_like(batch["contact_mask"]))
+    assert model.consistency(shifted, no_mask).item() == 0.0
+
+
+def test_loss_terms_are_zero_for_a_perfect_prediction(batch):
+    model = CoopDiff(ModelConfig(**TINY))
+    x0 = model.pack(batch)
+    terms = model.loss_terms(x0, x0, batch)
+    assert all(v.item() == pytest.approx(0.0, abs=1e-9) for v in terms.values())
+    worse = model.loss_terms(x0 + 0.5, x0, batch)
+    assert worse["human"].item() == pytest.approx(0.25) and worse["object"].item() == pytest.approx(0.25)
+
+
+@pytest.mark.parametrize("sampler", ["ddim", "ddpm"])
+def test_inpainting_keeps_the_past_exact(batch, sampler):
+    cfg = ModelConfig(**{**TINY, "diffusion_steps": 50})
+    model = CoopDiff(cfg).eval()
+    out = model.sample(batch, num_samples=2, sampler=sampler, steps=5, generator=torch.Generator().manual_seed(1))
+    past = model.pack(batch)[:, : cfg.past]
+    assert torch.equal(out[:, 0, : cfg.past], past) and torch.equal(out[:, 1, : cfg.past], past)
+    assert not torch.equal(out[:, 0, cfg.past:], out[:, 1, cfg.past:])  # K samples differ
+
+
+def test_schedule():
+    s = CosineSchedule(1000)
+    ab = s.alphas_cumprod
+    assert ab[0] > 0.999 and ab[-1] < 1e-3 and torch.all(ab[1:] < ab[:-1])
+    steps = s.ddim_timesteps(10)
+    assert steps[0] == 999 and steps[-1] == 0 and len(steps) == 10
+    with pytest.raises(ValueError):
+        s.ddim_timesteps(0)
+    # x0-prediction that is exact gives back x0 from any sampler
+    x0 = torch.randn(2, 5, 3)
+    for out in (s.ddim_sample(lambda x, t: x0, x0.shape, 7), s.ddpm_sample(lambda x, t: x0, x0.shape)):
+        torch.testing.assert_close(out, x0)
+
+
+def test_tiny_model_overfits_one_window(batch):
+    torch.manual_seed(0)
+    one = {k: v[:1] for k, v in batch.items()}
+    cfg = ModelConfig(**{**TINY, "dropout": 0.0, "variant": "ccc"})
+    model = CoopDiff(cfg)
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    gen = torch.Generator().manual_seed(0)
+    first = None
+    for step in range(300):
+        loss = model.losses(one, generator=gen)["total"]
+        first = first if first is not None else loss.item()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    model.eval()
+    out = model.sample(one, steps=10, generator=torch.Generator().manual_seed(0))[0, 0, cfg.past:]
+    target = model.pack(one)[0, cfg.past:]
+    err = (out - target).abs().mean().item()
+    assert loss.item() < 0.1 * first
+    assert err < 0.05, f"mean abs error {err:.3f} after overfitting"
+
+
+def test_checkpoint_round_trip_and_errors(tmp_path, batch):
+    cfg = ModelConfig(**TINY)
+    model = CoopDiff(cfg).eval()
+    model.trainable_for_stage(3)
+    path = save_checkpoint(tmp_path / "m.safetensors", model, WindowConfig(object_points=32), {"note": "test"})
+    back, wcfg, info = load_checkpoint(path)
+    assert back.cfg == cfg and wcfg.object_points == 32 and info == {"note": "test"} and back.use_him
+    cond_a, cond_b = model.encode(batch), back.encode(batch)
+    x_t, t = torch.randn(4, 35, cfg.state_dim), torch.full((4,), 300)
+    torch.testing.assert_close(back(x_t, t, cond_b), model(x_t, t, cond_a))
+    with pytest.raises(CheckpointError, match="another config"):
+        load_checkpoint(path, expect_config=ModelConfig(**{**TINY, "width": 64}))
+    truncated = tmp_path / "truncated.safetensors"
+    truncated.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(CheckpointError, match="truncated"):
+        load_checkpoint(truncated)
+    foreign = tmp_path / "foreign.safetensors"
+    from safetensors.torch import save_file
+
+    save_file({"w": torch.zeros(2)}, foreign)
+    with pytest.raises(CheckpointError, match="not a CoopDiff checkpoint"):
+        load_checkpoint(foreign)
+    pickled = tmp_path / "model.pt"
+    torch.save({"w": torch.zeros(2)}, pickled)
+    with pytest.raises(CheckpointError, match="not a safetensors"):
+        load_checkpoint(pickled)
+    with pytest.raises(CheckpointError, match="not found"):
+        load_checkpoint(tmp_path / "missing.safetensors")
+    # weights that do not fit the declared config
+    from safetensors.torch import load_file
+
+    tensors = load_file(str(path))
+    tensors.pop(next(iter(tensors)))
+    with open(path, "rb") as f:
+        header_len = int.from_bytes(f.read(8), "little")
+        meta = json.loads(f.read(header_len))["__metadata__"]
+    save_file(tensors, tmp_path / "short.safetensors", metadata=meta)
+    with pytest.raises(CheckpointError, match="missing"):
+        load_checkpoint(tmp_path / "short.safetensors")
