@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from tqdm import tqdm
 
-from coopdiff_core.data.windows import WindowConfig, make_window, window_starts
+from coopdiff_core.data.windows import WindowConfig, frame_step, make_window, window_starts
 from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.metrics import aggregate, window_metrics
 from coopdiff_core.predictor import History, Predictor
@@ -21,7 +21,8 @@ def evaluation_windows(sequences: list[Sequence], cfg: WindowConfig) -> list[tup
 
 
 def history_of(seq: Sequence, start: int, cfg: WindowConfig) -> History:
-    frames = np.arange(start, start + cfg.past)
+    """The first `past` frames of the window at `start`, at the config's frame rate."""
+    frames = start + frame_step(seq, cfg.fps) * np.arange(cfg.past)
     return History(seq.joints[frames], seq.local_rotations[frames], seq.object_rotation[frames],
                    seq.object_translation[frames], seq.template, seq.contact_regions[frames])
 

@@ -126,7 +126,7 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
                 optim.load_state_dict(state.pop("optimizer"))
             wrapped = LossModel(model)
             if world > 1:
-                wrapped = nn.parallel.DistributedDataParallel(wrapped, find_unused_parameters=stage == 2)
+                wrapped = nn.parallel.DistributedDataParallel(wrapped)
             sampler = (DistributedSampler(dataset, world, rank, seed=cfg.seed + stage) if world > 1 else
                        RandomSampler(dataset, replacement=True, num_samples=10**9,
                                      generator=torch.Generator().manual_seed(cfg.seed + stage)))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 
@@ -51,7 +52,8 @@ def main(argv: list[str] | None = None) -> None:
     train_cfg = TrainConfig(stage_steps=tuple(args.steps), batch_size=args.batch_size, lr=args.lr, seed=args.seed,
                             device=args.device, threads=args.threads)
     try:
-        seqs = load_sequences(args.bags, None if args.all_sequences else "train")
+        rank0 = os.environ.get("RANK", "0") == "0"
+        seqs = load_sequences(args.bags, None if args.all_sequences else "train", progress=rank0)
         dataset = WindowDataset(seqs, window_cfg)
     except (BagError, WindowError) as exc:
         fail(str(exc))
@@ -60,7 +62,8 @@ def main(argv: list[str] | None = None) -> None:
         path = train(model_cfg, window_cfg, train_cfg, dataset, args.out, stages=args.stages, info=info)
     except ValueError as exc:
         fail(str(exc))
-    print(f"wrote {path}")
+    if rank0:
+        print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -62,6 +62,11 @@ def _ease(u) -> np.ndarray:
     return u ** 3 * (10 - 15 * u + 6 * u ** 2)
 
 
+def _ramp(u) -> np.ndarray:
+    """Raised-cosine 0 -> 1 over u in [0, 1]: speeding up without a jolt."""
+    return 0.5 * (1 - np.cos(np.pi * np.clip(u, 0.0, 1.0)))
+
+
 def _wrap(angle: float) -> float:
     return float((angle + np.pi) % (2 * np.pi) - np.pi)
 
@@ -164,15 +169,17 @@ def _slerp(r0: np.ndarray, r1: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 # ------------------------------------------------------------ stance choice
 
-_LEANS = np.linspace(0.0, 1.4, 8)
-_SQUATS = np.linspace(0.0, 1.0, 6)
-_GAPS = np.linspace(0.2, 0.6, 5)  # pelvis to the object's near side, metres
+_LEANS = np.linspace(0.0, 1.5, 11)
+_SQUATS = np.linspace(0.0, 1.3, 11)
+_GAPS = np.linspace(0.15, 0.6, 10)  # pelvis to the object's near side, metres
 _HOLD_GAP = 0.2                   # pelvis to the near side of a held object
 _COMFORT_REACH = 0.5              # shoulder-to-wrist distance with the arm nearly straight
-# Joints kept out of the object's box, with how far their capsules reach beyond them.
-_PROBES = [JOINT[n] for n in ("left_knee", "right_knee", "spine3", "neck", "head")]
-_PROBE_MARGINS = np.array([0.1, 0.1, 0.15, 0.1, 0.2])
-_STRIDE_MARGIN = 0.15  # knees swing this far further forward when walking
+# Joints kept out of the object's box, with how far their capsules reach beyond
+# them (the toes also by the last, slow steps of the approach); legs swing
+# _STRIDE_MARGIN further forward when walking with the object.
+_PROBES = [JOINT[n] for n in ("left_knee", "right_knee", "left_foot", "right_foot", "spine3", "neck", "head")]
+_PROBE_MARGINS = np.array([0.1, 0.1, 0.16, 0.16, 0.15, 0.1, 0.12])
+_STRIDE_MARGIN = 0.15
 _APPROACH = 0.12       # hands come in to (and leave) a grasp along the surface normal from this far
 
 
@@ -203,7 +210,7 @@ def _choose_stance(wrists: np.ndarray, hands, box: np.ndarray, walking: bool):
     cost = cost + 1e3 * np.sum(np.maximum(0.0, reach - _COMFORT_REACH) ** 2, axis=(2, 3))
     cost = cost + 10.0 * np.sum(np.maximum(0.0, 0.25 - reach) ** 2, axis=(2, 3))
     probes = joints[None, :, _PROBES] - back
-    margin = (_PROBE_MARGINS + np.array([_STRIDE_MARGIN * walking] * 2 + [0.0] * 3))[:, None]
+    margin = (_PROBE_MARGINS + np.array([_STRIDE_MARGIN * walking] * 4 + [0.0] * 3))[:, None]
     inside = np.all((probes > box[0] - margin) & (probes < box[1] + margin), axis=-1)
     cost = cost + 100.0 * inside.sum(axis=-1)
     g, p = np.unravel_index(np.argmin(cost), cost.shape)
@@ -225,6 +232,7 @@ def _hold_height(wrists: np.ndarray, hands, lateral: float) -> float:
 
 # ------------------------------------------------------------------ objects
 
+_LOWEST_GRASP = 0.22  # m above the floor: lower side grips are out of a squatting walker's reach
 _SPACING = 0.04  # surface point spacing (m): a few points under every hand at the 2 cm threshold
 
 
@@ -280,8 +288,8 @@ def _grip(shape: str, action: str, height: float, rng) -> tuple[str, tuple[int, 
         return ("front" if action == "push" else "top"), both
     if shape == "backpack" and action in ("lift", "carry", "pull"):
         return "top", one  # by the handle
-    if action in ("lift", "carry", "turn"):
-        return "sides", both
+    if action in ("lift", "carry") or (action == "turn" and shape == "backpack"):
+        return "sides", both  # others are turned by their top: hands on wide sides would sweep too far
     if action == "push" and height >= 0.35:
         return "front", both
     return "top", both
@@ -294,8 +302,9 @@ def _grasp_sites(mesh: trimesh.Trimesh, shape: str, grip: str, hands, rng):
     v = mesh.vertices
     x0, top, half_w = v[:, 0].min(), v[:, 2].max(), v[:, 1].max()
     smooth = shape in ("cylinder", "backpack")  # curved: take the surface normal at the vertex
-    if grip == "sides":  # both hands at one height, no lower than 35 cm under the top (no bending over it)
-        height = rng.uniform(max(0.35 * top, top - 0.35), max(0.6 * top, top - 0.15))
+    if grip == "sides":  # both hands at one height, no lower than 25 cm under the top (no bending over it)
+        height = rng.uniform(max(0.35 * top, top - 0.25), max(0.6 * top, top - 0.1))
+        height = min(max(height, _LOWEST_GRASP), top - 0.05)
     else:
         height = top if grip == "top" else rng.uniform(0.65, 0.85) * top
     sites = []
@@ -369,22 +378,27 @@ class _Timeline:
     def idle(self, seconds):
         self._emit(*self._hold_still(max(1, round(seconds * FPS))))
 
-    def walk(self, goal, speed, heading_end=None, ramp=0.6):
-        """Straight to `goal` (forwards or backwards, facing stays put unless
-        `heading_end`): speeds up and slows to a stop over `ramp` seconds, and
-        turns to `heading_end` over the second half of the path."""
-        delta = np.asarray(goal, dtype=np.float64) - self.root
-        dist = float(np.linalg.norm(delta))
-        n = max(2, round(max(dist / speed + ramp, 2 * ramp) * FPS))
+    def walk(self, goal, speed, via=None, backward=False, ramp=0.6):
+        """To `goal` along a straight line, or along a quadratic Bezier curve
+        bent towards `via`, facing along the path (or away from it when
+        `backward`); speeds up and slows to a stop over `ramp` seconds."""
+        start, goal = self.root, np.asarray(goal, dtype=np.float64)
+        via = (start + goal) / 2 if via is None else np.asarray(via, dtype=np.float64)
+
+        def curve(p):
+            return (1 - p) ** 2 * start + 2 * p * (1 - p) * via + p ** 2 * goal
+
+        samples = np.linspace(0.0, 1.0, 200)[:, None]
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve(samples), axis=0), axis=1))])
+        n = max(2, round(max(arc[-1] / speed + ramp, 2 * ramp) * FPS))
         t = np.arange(1, n + 1) / FPS
-        up = lambda x: 0.5 * (1 - np.cos(np.pi * np.clip(x, 0.0, 1.0)))  # noqa: E731
-        s = np.cumsum(up(t / ramp) * up((n / FPS - t) / ramp))
-        s = s / s[-1]
-        turn = _wrap((self.heading if heading_end is None else heading_end) - self.heading)
-        heading = self.heading + turn * _ease((s - 0.5) / 0.5)
-        root = self.root + s[:, None] * delta
+        travelled = np.cumsum(_ramp(t / ramp) * _ramp((n / FPS - t) / ramp))  # speed profile, integrated
+        p = np.interp(travelled / travelled[-1] * arc[-1], arc, samples[:, 0])[:, None]
+        tangent = 2 * (1 - p) * (via - start) + 2 * p * (goal - via)
+        heading = np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0]) + (np.pi if backward else 0.0))
+        heading += 2 * np.pi * np.round((self.heading - heading[0]) / (2 * np.pi))  # carry on from the current heading
         _, _, lean, squat, weight = self._hold_still(n)
-        self._emit(root, heading, lean, squat, weight)
+        self._emit(curve(p), heading, lean, squat, weight)
 
     def turn(self, heading, rate=1.5):
         """Turn in place (stepping, see `_gait_speed`) to `heading`."""
@@ -439,7 +453,7 @@ def _gait_speed(root: np.ndarray, heading: np.ndarray) -> np.ndarray:
 def generate_sequence(seed: int, index: int, name: str | None = None, *,
                       shape: str | None = None, action: str | None = None) -> Sequence:
     """One interaction, fully determined by (seed, index); `shape` and `action`
-    override the random choice without changing the other draws."""
+    override the random choice of object and action."""
     rng = np.random.default_rng([seed, index])
     drawn_shape, drawn_action = SHAPES[rng.integers(len(SHAPES))], ACTIONS[rng.integers(len(ACTIONS))]
     shape, action = shape or drawn_shape, action or drawn_action
@@ -459,6 +473,8 @@ def generate_sequence(seed: int, index: int, name: str | None = None, *,
     keys, box = [wrists], mesh.bounds - near
     if action == "turn":  # the stance must suit the hands, and clear the object, all through the spin
         axis = np.array([centre[0] - near[0], centre[1], 0.0])
+        radius = np.linalg.norm((wrists - axis)[:, :2], axis=1).max()
+        spin = np.sign(spin) * min(abs(spin), 0.25 / radius)  # the hands travel at most 25 cm
         spins = yaw_rotation(spin * np.linspace(0.0, 1.0, 9))
         keys = [(wrists - axis) @ r.T + axis for r in spins[::4]]
         swept = np.einsum("kij,vj->kvi", spins, mesh.vertices - near - axis) + axis
@@ -471,11 +487,14 @@ def generate_sequence(seed: int, index: int, name: str | None = None, *,
     obj_pos = origin + obj_rot @ centre
     stance = origin[:2] + (near[0] - gap) * _heading_dir(facing)
     approach = facing + np.pi + rng.uniform(-1.0, 1.0)  # start somewhere behind the near side
-    start = obj_pos[:2] + rng.uniform(1.5, 4.0) * _heading_dir(approach)
+    far = 2.5 if action == "carry" else 4.0  # carrying takes longest: start nearer to stay near 12 s
+    start = obj_pos[:2] + rng.uniform(1.5, far) * _heading_dir(approach)
+    # curve in to arrive facing the object, never coming alongside it
+    via = stance - 0.4 * np.linalg.norm(stance - start) * _heading_dir(facing)
 
-    tl = _Timeline(start, np.arctan2(*(stance - start)[::-1]), obj_rot, obj_pos)
+    tl = _Timeline(start, np.arctan2(*(via - start)[::-1]), obj_rot, obj_pos)
     tl.idle(rng.uniform(0.2, 0.6))
-    tl.walk(stance, rng.uniform(0.6, 1.4), heading_end=facing)
+    tl.walk(stance, rng.uniform(0.6, 1.4), via=via)
     weight = np.isin([0, 1], hands).astype(np.float64)
     tl.blend(rng.uniform(0.8, 1.3), lean, squat, weight)
     if action in ("lift", "carry"):
@@ -485,7 +504,8 @@ def generate_sequence(seed: int, index: int, name: str | None = None, *,
     elif action in ("push", "pull"):
         tl.grab()
         direction = 1.0 if action == "push" else -1.0
-        tl.walk(tl.root + direction * rng.uniform(0.6, 1.8) * _heading_dir(tl.heading), rng.uniform(0.3, 0.6))
+        tl.walk(tl.root + direction * rng.uniform(0.6, 1.5) * _heading_dir(tl.heading), rng.uniform(0.3, 0.6),
+                backward=action == "pull")
     else:
         tl.rotate_object(spin, rng.uniform(1.5, 2.5))
     tl.let_go()
@@ -504,10 +524,10 @@ def _lift_and_set_down(tl: _Timeline, rng, carry: bool, lift: np.ndarray, stance
     (lift) or turn and walk (carry) with it, and set it down on the floor."""
     on_floor = tl.grab()
     tl.blend(rng.uniform(0.8, 1.4), 0.0, 0.0, stance[2], rel_pos=on_floor + lift)
-    tl.idle(rng.uniform(0.3, 1.0))
+    tl.idle(rng.uniform(0.2, 0.8))
     if carry:
         tl.turn(tl.heading + rng.uniform(-1.6, 1.6))
-        tl.walk(tl.root + rng.uniform(1.0, 2.0) * _heading_dir(tl.heading), rng.uniform(0.6, 1.1))
+        tl.walk(tl.root + rng.uniform(0.8, 1.8) * _heading_dir(tl.heading), rng.uniform(0.7, 1.1))
     elif rng.random() < 0.5:  # put it down somewhere else
         tl.turn(tl.heading + rng.choice([-1.0, 1.0]) * rng.uniform(0.6, 1.6))
     tl.blend(rng.uniform(0.8, 1.3), *stance, rel_pos=on_floor)
@@ -518,7 +538,7 @@ def _walk_off(tl: _Timeline, rng, budget_s: float = 11.0) -> None:
     left = budget_s - tl.seconds()
     ending = rng.integers(3)
     if ending == 0 and left > 2.5:
-        tl.walk(tl.root - rng.uniform(0.3, 0.6) * _heading_dir(tl.heading), 0.4)
+        tl.walk(tl.root - rng.uniform(0.3, 0.6) * _heading_dir(tl.heading), 0.4, backward=True)
     elif ending == 1 and left > 4.5:
         tl.turn(tl.heading + rng.choice([-1.0, 1.0]) * rng.uniform(2.0, 3.0))
         tl.walk(tl.root + rng.uniform(1.0, 2.0) * _heading_dir(tl.heading), rng.uniform(0.8, 1.3))
@@ -530,8 +550,9 @@ def _heading_dir(heading: float) -> np.ndarray:
 
 
 def _posed(plan, sites, centre):
-    """Local rotations and pelvis positions for the plan: free body, then each attached arm solved
-    onto its grasp site on the posed object and blended in by its weight."""
+    """Local rotations and pelvis positions for the plan: the free body, then
+    each attached arm solved onto its grasp site on the posed object and
+    blended in by its weight."""
     heading = plan["heading"]
     rot = _free_pose(heading, plan["lean"], plan["squat"], _gait_speed(plan["root"], heading))
     pelvis, joints, glob = _stand(rot, plan["root"])

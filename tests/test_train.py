@@ -1,0 +1,77 @@
+"""coopdiff-train: three stages, JSONL log, resume, and DistributedDataParallel on CPU (gloo)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from coopdiff_core.model.checkpoint import load_checkpoint
+from coopdiff_ros.bagio import write_sequence_bag
+from coopdiff_ros.train_cli import main as train_main
+
+from .test_bags import handmade_sequence
+
+TINY = json.dumps(dict(width=32, heads=2, encoder_layers=1, decoder_layers=1, contact_tokens=4, object_points=32))
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory):
+    root = tmp_path_factory.mktemp("bags")
+    seq = handmade_sequence(60)
+    for name in ("synth_s0_0000_box_lift", "synth_s0_0001_box_lift", "synth_s1_0000_box_lift"):
+        seq.name = name
+        write_sequence_bag(seq, root / name)
+    return root
+
+
+def log_lines(run):
+    return [json.loads(line) for line in (run / "log.jsonl").read_text().splitlines()]
+
+
+def test_three_stages_log_and_resume(bags, tmp_path):
+    run = tmp_path / "run"
+    args = [str(bags), "--out", str(run), "--model-config", TINY, "--steps", "6", "4", "4", "--batch-size", "4"]
+    train_main(args + ["--stages", "1"])
+    assert [(e["stage"], e["step"]) for e in log_lines(run)] == [(1, 6)]
+    train_main(args)  # resumes after stage 1: runs stages 2 and 3 only
+    entries = log_lines(run)
+    assert [(e["stage"], e["step"]) for e in entries] == [(1, 6), (2, 4), (3, 4)]
+    assert all({"total", "human", "object", "consistency", "lr"} <= set(e) for e in entries)
+    model, window_cfg, info = load_checkpoint(run / "model.safetensors")
+    assert model.use_him and model.cfg.width == 32 and info["stages"] == [1, 2, 3]
+    assert info["sequences"] == 2  # the train split only (seed 0)
+    assert info["command"].startswith("coopdiff-train ")
+    train_main(args)  # everything done: nothing more is trained
+    assert len(log_lines(run)) == 3
+
+
+def test_resume_refuses_another_config(bags, tmp_path):
+    run = tmp_path / "run"
+    base = [str(bags), "--out", str(run), "--steps", "2", "1", "1", "--batch-size", "4", "--stages", "1"]
+    train_main(base + ["--model-config", TINY])
+    with pytest.raises(SystemExit) as exc:
+        train_main(base + ["--model-config", json.dumps({**json.loads(TINY), "width": 16})])
+    assert exc.value.code == 2
+
+
+def test_no_train_sequences(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        train_main([str(tmp_path), "--out", str(tmp_path / "run")])
+    assert "no bags found" in capsys.readouterr().err
+
+
+def test_distributed_data_parallel_two_processes(bags, tmp_path):
+    run = tmp_path / "ddp"
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+           "-m", "coopdiff_ros.train_cli", str(bags), "--out", str(run), "--model-config", TINY,
+           "--steps", "3", "2", "2", "--batch-size", "2"]
+    done = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    _, _, info = load_checkpoint(run / "model.safetensors")
+    assert info["world_size"] == 2
+    assert [(e["stage"], e["step"]) for e in log_lines(run)] == [(1, 3), (2, 2), (3, 2)]
