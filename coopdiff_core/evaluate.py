@@ -24,7 +24,7 @@ def history_of(seq: Sequence, start: int, cfg: WindowConfig) -> History:
     """The first `past` frames of the window at `start`, at the config's frame rate."""
     frames = start + frame_step(seq, cfg.fps) * np.arange(cfg.past)
     return History(seq.joints[frames], seq.local_rotations[frames], seq.object_rotation[frames],
-                   seq.object_translation[frames], seq.template, seq.contact_regions[frames])
+                   seq.object_translation[frames], seq.template, seq.contact_regions[frames], seq.stamps[frames])
 
 
 def ground_truth(seq: Sequence, start: int, cfg: WindowConfig) -> tuple[dict, np.ndarray]:
@@ -49,7 +49,7 @@ def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: W
         if (predictor.cfg.past, predictor.cfg.future) != (cfg.past, cfg.future):
             raise ValueError(f"method '{name}' predicts {predictor.cfg.past}+{predictor.cfg.future} frames, "
                              f"the evaluation uses {cfg.past}+{cfg.future}")
-        predictor.reseed(seed)
+        predictor.seed = seed  # each window is sampled with prediction_seed(seed, its last stamp)
         per_window, h_curve, t_curve = [], [], []
         chunks = range(0, len(windows), batch_size)
         for i in tqdm(chunks, desc=name, disable=not progress, leave=False):

@@ -38,6 +38,7 @@ class History:
     object_translation: np.ndarray  # (Tp, 3)
     template: ObjectTemplate
     contact_regions: np.ndarray | None = None  # (Tp, V); computed from the body model when None
+    stamps: np.ndarray | None = None           # (Tp,) seconds; seeds the sampler (see prediction_seed)
 
     def validate(self, past: int) -> None:
         expected = {"joints": (past, NUM_JOINTS, 3), "local_rotations": (past, NUM_JOINTS, 3, 3),
@@ -63,6 +64,12 @@ class Prediction:
     contact_labels: np.ndarray      # (K, Tf, 22) 1 where the predicted object touches the region
     frame_period: float
     canonical: dict = field(default_factory=dict)  # the same futures in the window's canonical frame
+
+
+def prediction_seed(seed: int, stamp: float) -> int:
+    """The sampler's seed for the history ending at `stamp`: the same history
+    gives the same samples whether predicted live, replayed or offline."""
+    return (seed * 1_000_003 + int(round(stamp * 1e6))) % (2**63 - 1)
 
 
 class DiffusionMethod:
@@ -120,9 +127,6 @@ class Predictor:
     def name(self) -> str:
         return self.method.name
 
-    def reseed(self, seed: int) -> None:
-        self.generator.manual_seed(seed)
-
     def _object_points(self, template: ObjectTemplate) -> np.ndarray:
         key = (template.name, len(template.vertices))
         if key not in self._points_cache:
@@ -145,10 +149,17 @@ class Predictor:
         return self.predict_batch([history])[0]
 
     def predict_batch(self, histories: list[History]) -> list[Prediction]:
+        """Histories with stamps are sampled with their own seeds (`prediction_seed`),
+        independent of batching; without stamps the predictor's running generator is used."""
         windows = [self.history_window(h) for h in histories]
         batch = {k: torch.from_numpy(np.stack([w[k] for w in windows])).to(self.device) for k in windows[0]}
+        if all(h.stamps is not None for h in histories):
+            generator = [torch.Generator(device=self.device).manual_seed(prediction_seed(self.seed, h.stamps[-1]))
+                         for h in histories]
+        else:
+            generator = self.generator
         with torch.inference_mode():
-            out = self.method(batch, self.num_samples, self.generator)
+            out = self.method(batch, self.num_samples, generator)
         out = {k: v.detach().double().cpu().numpy() for k, v in out.items()}
         return [self._to_world(i, windows[i], histories[i].template, out) for i in range(len(histories))]
 

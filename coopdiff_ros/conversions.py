@@ -142,3 +142,37 @@ def contact_regions_array(msg, num_vertices: int) -> np.ndarray:
         raise ValueError(f"ContactSet names vertex {idx.max()} but the template has {num_vertices}")
     out[idx] = np.asarray(msg.point_regions, dtype=np.int8)
     return out
+
+
+def prediction_msg(types: TypeLookup, seconds: float, frame_id: str, object_id: str, pred) -> object:
+    """coopdiff_core.predictor.Prediction -> HOIPrediction (layouts in the .msg file)."""
+    k, t = pred.joints.shape[:2]
+    period_ns = int(round(pred.frame_period * 1e9))
+    poses = [pose_msg(types, pred.object_rotation[i, f], pred.object_translation[i, f])
+             for i in range(k) for f in range(t)]
+    quats = matrix_to_quaternion(pred.global_rotations)
+    return types("coopdiff_msgs/msg/HOIPrediction")(
+        header=header_msg(types, seconds, frame_id),
+        frame_period=types("builtin_interfaces/msg/Duration")(sec=period_ns // 1_000_000_000,
+                                                              nanosec=period_ns % 1_000_000_000),
+        horizon=t, num_samples=k, object_id=object_id, joint_names=list(JOINT_NAMES),
+        joint_positions=np.asarray(pred.joints, dtype=np.float32).ravel(),
+        joint_rotations=np.asarray(quats, dtype=np.float32).ravel(),
+        object_poses=poses,
+        contact_probability=np.asarray(pred.contact_labels, dtype=np.float32).ravel(),
+        contact_points=np.asarray(pred.contact_points, dtype=np.float32).ravel())
+
+
+def prediction_arrays(msg) -> dict[str, np.ndarray]:
+    """HOIPrediction -> arrays shaped (K, T, ...), for planners and scoring."""
+    k, t, j = msg.num_samples, msg.horizon, len(msg.joint_names)
+    rot_t = [pose_arrays(p) for p in msg.object_poses]
+    return {
+        "joints": np.asarray(msg.joint_positions, dtype=np.float64).reshape(k, t, j, 3),
+        "joint_rotations": np.asarray(msg.joint_rotations, dtype=np.float64).reshape(k, t, j, 4),
+        "object_rotation": np.stack([r for r, _ in rot_t]).reshape(k, t, 3, 3),
+        "object_translation": np.stack([p for _, p in rot_t]).reshape(k, t, 3),
+        "contact_probability": np.asarray(msg.contact_probability, dtype=np.float64).reshape(k, t, j),
+        "contact_points": np.asarray(msg.contact_points, dtype=np.float64).reshape(k, t, j, 3),
+        "frame_period": msg.frame_period.sec + msg.frame_period.nanosec * 1e-9,
+    }

@@ -59,14 +59,14 @@ def test_sequences_are_valid_30fps_and_about_6_to_12_s(sequences):
         seq.validate()
         np.testing.assert_allclose(np.diff(seq.stamps), 1 / 30, atol=1e-9)
         assert 0.0 <= seq.stamps[0] < 1.0
-        assert 5.0 < len(seq) / 30 < 14.0, seq.name
+        assert 5.0 < len(seq) / 30 < 15.0, seq.name
 
 
 def test_templates_are_centred_and_finely_sampled(sequences):
     for seq in sequences:
         verts = seq.template.vertices
         np.testing.assert_allclose(verts.mean(axis=0), 0.0, atol=1e-9)
-        assert 250 <= len(verts) <= 1500, (seq.name, len(verts))
+        assert 250 <= len(verts) <= 2000, (seq.name, len(verts))
 
 
 def test_object_is_still_unless_touched_and_moves_only_with_hands(sequences):

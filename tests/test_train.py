@@ -2,6 +2,7 @@
 
 import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -70,8 +71,15 @@ def test_distributed_data_parallel_two_processes(bags, tmp_path):
     cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
            "-m", "coopdiff_ros.train_cli", str(bags), "--out", str(run), "--model-config", TINY,
            "--steps", "3", "2", "2", "--batch-size", "2"]
-    done = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr[-3000:]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)  # its own process group, so a hang kills the workers too
+    try:
+        _, err = proc.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        raise
+    assert proc.returncode == 0, err[-3000:]
     _, _, info = load_checkpoint(run / "model.safetensors")
     assert info["world_size"] == 2
     assert [(e["stage"], e["step"]) for e in log_lines(run)] == [(1, 3), (2, 2), (3, 2)]

@@ -1,8 +1,8 @@
 """Procedural BEHAVE-like interactions: walk to an object, grasp it, act on it, let go.
 
 Each sequence is drawn from `np.random.default_rng([seed, index])`: a person
-starts 1.5-4 m from an object resting on the floor, walks to it (decelerating
-to a stop and turning to face it), bends and reaches with one or two hands,
+starts 1.5-4 m from an object resting on the floor, walks to it on a curve
+that ends facing it (slowing to a stop), bends and reaches with one or two hands,
 then lifts, carries, pushes, pulls or turns the object, sets it down, lets go
 and steps back, walks away or stands. The object moves only while held, and
 then rigidly with the hands: its pose is planned in the walker's ground frame
@@ -305,8 +305,10 @@ def _grasp_sites(mesh: trimesh.Trimesh, shape: str, grip: str, hands, rng):
     if grip == "sides":  # both hands at one height, no lower than 25 cm under the top (no bending over it)
         height = rng.uniform(max(0.35 * top, top - 0.25), max(0.6 * top, top - 0.1))
         height = min(max(height, _LOWEST_GRASP), top - 0.05)
-    else:
-        height = top if grip == "top" else rng.uniform(0.65, 0.85) * top
+    elif grip == "top":
+        height = top
+    else:  # a chair is pushed by the top of its backrest
+        height = rng.uniform(0.85, 0.95) * top if shape == "chair" else rng.uniform(0.65, 0.85) * top
     sites = []
     for hand in hands:
         side = 1.0 if hand == 0 else -1.0
@@ -348,6 +350,8 @@ class _Timeline:
         self._emit(self.root[None], np.array([self.heading]), np.zeros(1), np.zeros(1), np.zeros((1, 2)))
 
     def _emit(self, root, heading, lean, squat, weight, obj_rot=None, obj_pos=None, rel_pos=None):
+        """Append n frames; the object follows `held` (at `rel_pos`, if given,
+        instead of the held position), or the given pose, or stays put."""
         n = len(heading)
         if obj_rot is None and self.held is not None:
             rel_rot, rel = self.held
@@ -368,6 +372,7 @@ class _Timeline:
                 np.full(n, self.squat), np.repeat(self.weight[None], n, 0))
 
     def grab(self):
+        """From now on the object keeps its current pose in the ground frame; returns its position there."""
         yaw = yaw_rotation(self.heading)
         self.held = (yaw.T @ self.obj_rot, yaw.T @ (self.obj_pos - np.append(self.root, 0.0)))
         return self.held[1]
@@ -493,8 +498,8 @@ def generate_sequence(seed: int, index: int, name: str | None = None, *,
     via = stance - 0.4 * np.linalg.norm(stance - start) * _heading_dir(facing)
 
     tl = _Timeline(start, np.arctan2(*(via - start)[::-1]), obj_rot, obj_pos)
-    tl.idle(rng.uniform(0.2, 0.6))
-    tl.walk(stance, rng.uniform(0.6, 1.4), via=via)
+    tl.idle(rng.uniform(0.1, 0.4))
+    tl.walk(stance, rng.uniform(0.6, 1.4), via=via, ramp=1.4)  # slow last steps: toes stay off the object
     weight = np.isin([0, 1], hands).astype(np.float64)
     tl.blend(rng.uniform(0.8, 1.3), lean, squat, weight)
     if action in ("lift", "carry"):
@@ -542,7 +547,7 @@ def _walk_off(tl: _Timeline, rng, budget_s: float = 11.0) -> None:
     elif ending == 1 and left > 4.5:
         tl.turn(tl.heading + rng.choice([-1.0, 1.0]) * rng.uniform(2.0, 3.0))
         tl.walk(tl.root + rng.uniform(1.0, 2.0) * _heading_dir(tl.heading), rng.uniform(0.8, 1.3))
-    tl.idle(rng.uniform(0.3, 1.0))
+    tl.idle(rng.uniform(0.3, 0.8))
 
 
 def _heading_dir(heading: float) -> np.ndarray:

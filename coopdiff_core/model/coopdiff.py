@@ -30,7 +30,7 @@ from coopdiff_core.body import NUM_JOINTS
 from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.layers import ContactTokens, DecoderBlock, Encoder, SetEncoder, timestep_embedding, zero_linear
-from coopdiff_core.model.schedule import CosineSchedule
+from coopdiff_core.model.schedule import CosineSchedule, gaussian
 
 # Each row of the paper's ablation, and the two symmetric variants.
 #   decoupled: two branches; contacts: C predicted by the human branch and fed to both;
@@ -56,7 +56,7 @@ class ModelConfig:
     future: int = 25
     points_per_region: int = 1
     object_points: int = 128
-    width: int = 128
+    width: int = 96
     heads: int = 4
     encoder_layers: int = 2
     decoder_layers: int = 2
@@ -293,8 +293,11 @@ class CoopDiff(nn.Module):
     # ------------------------------------------------------------------ sampling
     @torch.inference_mode()
     def sample(self, batch: dict, num_samples: int = 1, sampler: str = "ddim", steps: int = 10,
-               generator: torch.Generator | None = None) -> torch.Tensor:
-        """K futures per history: (B, K, T, state_dim), the past frames in-painted exactly."""
+               generator: torch.Generator | list[torch.Generator] | None = None) -> torch.Tensor:
+        """K futures per history: (B, K, T, state_dim), the past frames in-painted exactly.
+
+        `generator` may be one generator for the batch, or one per history, which
+        makes each history's samples independent of what else is in the batch."""
         cond = self.encode(batch).repeat(num_samples)
         past = self.pack(batch)[:, : self.cfg.past].repeat_interleave(num_samples, dim=0)
         p = self.cfg.past
@@ -306,10 +309,18 @@ class CoopDiff(nn.Module):
         b = batch["joints"].shape[0]
         shape = (b * num_samples, self.cfg.frames, self.cfg.state_dim)
         device = past.device
+        if isinstance(generator, (list, tuple)):
+            if len(generator) != b:
+                raise ValueError(f"{len(generator)} generators for {b} histories")
+            def noise(shape_):  # noqa: E306 - one generator per history: rows i*K .. i*K+K-1
+                return torch.cat([torch.randn((num_samples, *shape_[1:]), generator=g, device=device)
+                                  for g in generator])
+        else:
+            noise = gaussian(generator, device)
         if sampler == "ddim":
-            x = self.schedule.ddim_sample(denoise, shape, steps, generator=generator, device=device)
+            x = self.schedule.ddim_sample(denoise, shape, steps, noise=noise, device=device)
         elif sampler == "ddpm":
-            x = self.schedule.ddpm_sample(denoise, shape, generator=generator, device=device)
+            x = self.schedule.ddpm_sample(denoise, shape, noise=noise, device=device)
         else:
             raise ValueError(f"unknown sampler '{sampler}' (ddim or ddpm)")
         return x.reshape(b, num_samples, *x.shape[1:])

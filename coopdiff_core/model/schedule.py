@@ -15,6 +15,11 @@ from typing import Callable
 import torch
 
 Denoiser = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+Noise = Callable[[tuple], torch.Tensor]  # shape -> standard normal noise
+
+
+def gaussian(generator: torch.Generator | None = None, device="cpu") -> Noise:
+    return lambda shape: torch.randn(shape, generator=generator, device=device)
 
 
 class CosineSchedule:
@@ -36,9 +41,10 @@ class CosineSchedule:
         ab = self._at(self.alphas_cumprod, t, x0)
         return ab.sqrt() * x0 + (1 - ab).sqrt() * noise
 
-    def ddpm_sample(self, denoise_fn: Denoiser, shape, generator=None, device="cpu") -> torch.Tensor:
+    def ddpm_sample(self, denoise_fn: Denoiser, shape, noise: Noise | None = None, device="cpu") -> torch.Tensor:
         """Ancestral sampling over every training step (the posterior q(x_{t-1} | x_t, x0))."""
-        x = torch.randn(shape, generator=generator, device=device)
+        noise = noise or gaussian(device=device)
+        x = noise(shape)
         ac = self.alphas_cumprod
         for step in range(self.steps - 1, -1, -1):
             t = torch.full((shape[0],), step, dtype=torch.long, device=device)
@@ -49,8 +55,7 @@ class CosineSchedule:
             coef_x0 = (ab_prev.sqrt() * beta / (1 - ab)).item()
             coef_xt = ((1 - beta).sqrt() * (1 - ab_prev) / (1 - ab)).item()
             var = (beta * (1 - ab_prev) / (1 - ab)).item()
-            noise = torch.randn(shape, generator=generator, device=device)
-            x = coef_x0 * x0 + coef_xt * x + math.sqrt(var) * noise
+            x = coef_x0 * x0 + coef_xt * x + math.sqrt(var) * noise(shape)
         return x
 
     def ddim_timesteps(self, num_steps: int) -> list[int]:
@@ -58,10 +63,11 @@ class CosineSchedule:
             raise ValueError(f"DDIM steps must be in 1..{self.steps}, got {num_steps}")
         return torch.linspace(self.steps - 1, 0, num_steps).round().long().unique_consecutive().tolist()
 
-    def ddim_sample(self, denoise_fn: Denoiser, shape, num_steps: int = 10, eta: float = 0.0, generator=None,
-                    device="cpu") -> torch.Tensor:
+    def ddim_sample(self, denoise_fn: Denoiser, shape, num_steps: int = 10, eta: float = 0.0,
+                    noise: Noise | None = None, device="cpu") -> torch.Tensor:
         """DDIM (Song et al. 2021) over `num_steps` of the training steps; eta = 0 is deterministic given the noise."""
-        x = torch.randn(shape, generator=generator, device=device)
+        noise = noise or gaussian(device=device)
+        x = noise(shape)
         ac = self.alphas_cumprod
         steps = self.ddim_timesteps(num_steps)
         for i, step in enumerate(steps):
@@ -74,5 +80,5 @@ class CosineSchedule:
             sigma = (eta * ((1 - ab_prev) / (1 - ab) * (1 - ab / ab_prev)).sqrt()).item()
             x = ab_prev.sqrt().item() * x0 + math.sqrt(max(1 - ab_prev.item() - sigma ** 2, 0.0)) * eps
             if sigma > 0:
-                x = x + sigma * torch.randn(shape, generator=generator, device=device)
+                x = x + sigma * noise(shape)
         return x

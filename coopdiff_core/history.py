@@ -1,0 +1,133 @@
+"""HistoryBuffer: live human and object streams -> a sliding history at the model's rate.
+
+Human and object messages arrive separately; a frame is made when both carry
+stamps within `tolerance` of each other. Frames are kept at the model's
+frame period: faster input is decimated, slower input is filled by
+interpolation, up to `max_gap`. The history restarts on a longer gap, on time
+going back, and on a new object. Pure logic, no ROS: the node feeds it.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from coopdiff_core.objects import ObjectTemplate
+from coopdiff_core.predictor import History
+
+
+@dataclass
+class Frame:
+    stamp: float
+    joints: np.ndarray            # (22, 3)
+    local_rotations: np.ndarray   # (22, 3, 3)
+    object_rotation: np.ndarray   # (3, 3)
+    object_translation: np.ndarray  # (3,)
+
+
+def _interpolate(a: Frame, b: Frame, stamp: float) -> Frame:
+    w = (stamp - a.stamp) / (b.stamp - a.stamp)
+    rots = Rotation.from_matrix(np.concatenate([a.local_rotations, b.local_rotations, a.object_rotation[None],
+                                                b.object_rotation[None]]))
+    n = len(a.local_rotations)
+
+    def slerp(i, j):
+        return Slerp([0.0, 1.0], Rotation.concatenate([rots[i], rots[j]]))(w).as_matrix()
+
+    local = np.stack([slerp(k, n + k) for k in range(n)])
+    return Frame(stamp, (1 - w) * a.joints + w * b.joints, local, slerp(2 * n, 2 * n + 1),
+                 (1 - w) * a.object_translation + w * b.object_translation)
+
+
+class HistoryBuffer:
+    def __init__(self, past: int, fps: float, tolerance: float = 0.01, max_gap: float = 0.2, pending: int = 30):
+        self.past, self.period = past, 1.0 / fps
+        self.tolerance, self.max_gap = tolerance, max_gap
+        self.frames: deque[Frame] = deque(maxlen=past)
+        self._humans: deque = deque(maxlen=pending)   # (stamp, joints, local rotations) not yet paired
+        self._objects: deque = deque(maxlen=pending)  # (stamp, rotation, translation)
+        self.template: ObjectTemplate | None = None
+        self.last_reset_reason = "started"
+        self.resets = 0
+
+    # ---------------------------------------------------------------- input
+    def set_template(self, template: ObjectTemplate) -> None:
+        if self.template is not None and (template.name != self.template.name or
+                                          template.vertices.shape != self.template.vertices.shape or
+                                          not np.allclose(template.vertices, self.template.vertices)):
+            self.reset("new object")
+        self.template = template
+
+    def add_human(self, stamp: float, joints: np.ndarray, local_rotations: np.ndarray) -> bool:
+        """Returns True when a new history frame was added."""
+        self._humans.append((stamp, joints, local_rotations))
+        return self._pair()
+
+    def add_object(self, stamp: float, rotation: np.ndarray, translation: np.ndarray) -> bool:
+        self._objects.append((stamp, rotation, translation))
+        return self._pair()
+
+    def reset(self, reason: str) -> None:
+        self.frames.clear()
+        self._humans.clear()
+        self._objects.clear()
+        self.last_reset_reason = reason
+        self.resets += 1
+
+    # ---------------------------------------------------------------- output
+    @property
+    def fill(self) -> float:
+        return len(self.frames) / self.past
+
+    def ready(self) -> bool:
+        return len(self.frames) == self.past and self.template is not None
+
+    def history(self) -> History:
+        f = list(self.frames)
+        return History(np.stack([x.joints for x in f]), np.stack([x.local_rotations for x in f]),
+                       np.stack([x.object_rotation for x in f]), np.stack([x.object_translation for x in f]),
+                       self.template)
+
+    @property
+    def last_stamp(self) -> float | None:
+        return self.frames[-1].stamp if self.frames else None
+
+    # ---------------------------------------------------------------- pairing and resampling
+    def _pair(self) -> bool:
+        added = False
+        while self._humans and self._objects:
+            hs, os_ = self._humans[0][0], self._objects[0][0]
+            if abs(hs - os_) <= self.tolerance:
+                (stamp, joints, local), (_, rot, trans) = self._humans.popleft(), self._objects.popleft()
+                added |= self._accept(Frame(stamp, joints, local, rot, trans))
+            elif hs < os_:
+                self._humans.popleft()   # no object pose this close to it will come
+            else:
+                self._objects.popleft()
+        return added
+
+    def _accept(self, frame: Frame) -> bool:
+        last = self.frames[-1] if self.frames else None
+        if last is None:
+            self.frames.append(frame)
+            return True
+        dt = frame.stamp - last.stamp
+        if dt <= 0:
+            self.reset("time went back" if dt < 0 else "repeated stamp")
+            self.frames.append(frame)
+            return True
+        if dt > self.max_gap:
+            self.reset(f"gap of {dt:.3f} s")
+            self.frames.append(frame)
+            return True
+        if dt < self.period - self.tolerance:
+            return False  # faster than the model's rate: decimate
+        t = last.stamp + self.period
+        while t < frame.stamp - self.tolerance:  # slower input: fill the model's frames in between
+            self.frames.append(_interpolate(last, frame, t))
+            t += self.period
+        self.frames.append(frame)
+        return True

@@ -1,0 +1,51 @@
+"""RViz / Foxglove markers of a prediction: skeleton lines, the object mesh,
+contact spheres; one namespace per sample."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coopdiff_core.body import PARENTS
+from coopdiff_ros.conversions import TypeLookup, _points, header_msg, pose_msg
+
+SKELETON_FRAMES = (4, 14, 24)   # future frames drawn (0.17, 0.5, 0.83 s ahead)
+LIFETIME_S = 1.0                 # stale markers vanish when predictions stop
+
+
+def _color(types: TypeLookup, rgb, alpha: float):
+    return types("std_msgs/msg/ColorRGBA")(r=float(rgb[0]), g=float(rgb[1]), b=float(rgb[2]), a=float(alpha))
+
+
+def prediction_markers(types: TypeLookup, seconds: float, frame_id: str, pred, template) -> object:
+    marker_cls = types("visualization_msgs/msg/Marker")
+    header = header_msg(types, seconds, frame_id)
+    lifetime = types("builtin_interfaces/msg/Duration")(sec=int(LIFETIME_S), nanosec=0)
+    identity = pose_msg(types, np.eye(3), np.zeros(3))
+    bones = [(j, p) for j, p in enumerate(PARENTS) if p >= 0]
+    tris = template.vertices[template.faces.ravel()] if len(template.faces) else template.vertices
+    markers = []
+    frames = [f for f in SKELETON_FRAMES if f < pred.joints.shape[1]] or [pred.joints.shape[1] - 1]
+    for k in range(pred.joints.shape[0]):
+        alpha = 1.0 if k == 0 else 0.35
+        ns = f"sample_{k}"
+        segs = np.array([[pred.joints[k, f, j], pred.joints[k, f, p]] for f in frames for j, p in bones])
+        markers.append(marker_cls(header=header, ns=ns, id=0, type=marker_cls.LINE_LIST, action=marker_cls.ADD,
+                                  pose=identity, scale=types("geometry_msgs/msg/Vector3")(x=0.02, y=0.0, z=0.0),
+                                  color=_color(types, (0.15, 0.4, 0.9), alpha), lifetime=lifetime,
+                                  points=_points(types, segs.reshape(-1, 3))))
+        last = pred.joints.shape[1] - 1
+        mesh = len(template.faces) > 0
+        size = 1.0 if mesh else 0.01  # triangles are drawn at scale 1; bare vertices as 1 cm spheres
+        markers.append(marker_cls(header=header, ns=ns, id=1,
+                                  type=marker_cls.TRIANGLE_LIST if mesh else marker_cls.SPHERE_LIST,
+                                  action=marker_cls.ADD,
+                                  pose=pose_msg(types, pred.object_rotation[k, last], pred.object_translation[k, last]),
+                                  scale=types("geometry_msgs/msg/Vector3")(x=size, y=size, z=size),
+                                  color=_color(types, (0.95, 0.55, 0.1), 0.8 * alpha), lifetime=lifetime,
+                                  points=_points(types, tris)))
+        touching = pred.contact_points[k][pred.contact_labels[k] > 0.5]
+        markers.append(marker_cls(header=header, ns=ns, id=2, type=marker_cls.SPHERE_LIST, action=marker_cls.ADD,
+                                  pose=identity, scale=types("geometry_msgs/msg/Vector3")(x=0.04, y=0.04, z=0.04),
+                                  color=_color(types, (0.85, 0.1, 0.1), alpha), lifetime=lifetime,
+                                  points=_points(types, touching.reshape(-1, 3))))
+    return types("visualization_msgs/msg/MarkerArray")(markers=markers)
