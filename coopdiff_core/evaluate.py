@@ -21,10 +21,13 @@ def evaluation_windows(sequences: list[Sequence], cfg: WindowConfig) -> list[tup
 
 
 def history_of(seq: Sequence, start: int, cfg: WindowConfig) -> History:
-    """The first `past` frames of the window at `start`, at the config's frame rate."""
+    """The first `past` frames of the window at `start`, at the config's frame rate.
+
+    History contacts are left to the Predictor, which computes them from the
+    poses exactly as the live node does, so offline and live predictions agree."""
     frames = start + frame_step(seq, cfg.fps) * np.arange(cfg.past)
     return History(seq.joints[frames], seq.local_rotations[frames], seq.object_rotation[frames],
-                   seq.object_translation[frames], seq.template, seq.contact_regions[frames], seq.stamps[frames])
+                   seq.object_translation[frames], seq.template, None, seq.stamps[frames])
 
 
 def ground_truth(seq: Sequence, start: int, cfg: WindowConfig) -> tuple[dict, np.ndarray]:

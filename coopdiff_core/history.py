@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from coopdiff_core.body import FreeBody
+from coopdiff_core.contacts import extract_contacts
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.predictor import History
 
@@ -26,6 +28,7 @@ class Frame:
     local_rotations: np.ndarray   # (22, 3, 3)
     object_rotation: np.ndarray   # (3, 3)
     object_translation: np.ndarray  # (3,)
+    contact_regions: np.ndarray | None = None  # (V,), filled once when the frame enters the history
 
 
 def _interpolate(a: Frame, b: Frame, stamp: float) -> Frame:
@@ -43,21 +46,26 @@ def _interpolate(a: Frame, b: Frame, stamp: float) -> Frame:
 
 
 class HistoryBuffer:
-    def __init__(self, past: int, fps: float, tolerance: float = 0.01, max_gap: float = 0.2, pending: int = 30):
+    def __init__(self, past: int, fps: float, tolerance: float = 0.01, max_gap: float = 0.2, pending: int = 30,
+                 body=None):
         self.past, self.period = past, 1.0 / fps
         self.tolerance, self.max_gap = tolerance, max_gap
         self.frames: deque[Frame] = deque(maxlen=past)
         self._humans: deque = deque(maxlen=pending)   # (stamp, joints, local rotations) not yet paired
         self._objects: deque = deque(maxlen=pending)  # (stamp, rotation, translation)
         self.template: ObjectTemplate | None = None
+        self.body = body or FreeBody()
         self.last_reset_reason = "started"
         self.resets = 0
 
     # ---------------------------------------------------------------- input
     def set_template(self, template: ObjectTemplate) -> None:
-        if self.template is not None and (template.name != self.template.name or
-                                          template.vertices.shape != self.template.vertices.shape or
-                                          not np.allclose(template.vertices, self.template.vertices)):
+        """A different object restarts the history (its contacts were computed against the old one)."""
+        old = self.template
+        if old is not None and template.name == old.name and template.vertices.shape == old.vertices.shape \
+                and np.allclose(template.vertices, old.vertices):
+            return
+        if old is not None:
             self.reset("new object")
         self.template = template
 
@@ -89,7 +97,7 @@ class HistoryBuffer:
         f = list(self.frames)
         return History(np.stack([x.joints for x in f]), np.stack([x.local_rotations for x in f]),
                        np.stack([x.object_rotation for x in f]), np.stack([x.object_translation for x in f]),
-                       self.template)
+                       self.template, np.stack([x.contact_regions for x in f]), np.array([x.stamp for x in f]))
 
     @property
     def last_stamp(self) -> float | None:
@@ -109,25 +117,30 @@ class HistoryBuffer:
                 self._objects.popleft()
         return added
 
+    def _append(self, frame: Frame) -> None:
+        """Contacts are computed once per frame, here, not at every prediction."""
+        if self.template is not None:
+            joints, glob = self.body.forward(frame.local_rotations[None], frame.joints[None, 0])
+            posed = self.template.posed(frame.object_rotation[None], frame.object_translation[None])
+            frame.contact_regions = extract_contacts(self.body, joints, glob, posed)[0]
+            self.frames.append(frame)
+
     def _accept(self, frame: Frame) -> bool:
+        if self.template is None:
+            return False  # contacts need the object's shape: wait for it
         last = self.frames[-1] if self.frames else None
-        if last is None:
-            self.frames.append(frame)
-            return True
-        dt = frame.stamp - last.stamp
-        if dt <= 0:
-            self.reset("time went back" if dt < 0 else "repeated stamp")
-            self.frames.append(frame)
-            return True
-        if dt > self.max_gap:
-            self.reset(f"gap of {dt:.3f} s")
-            self.frames.append(frame)
-            return True
-        if dt < self.period - self.tolerance:
-            return False  # faster than the model's rate: decimate
-        t = last.stamp + self.period
-        while t < frame.stamp - self.tolerance:  # slower input: fill the model's frames in between
-            self.frames.append(_interpolate(last, frame, t))
-            t += self.period
-        self.frames.append(frame)
+        if last is not None:
+            dt = frame.stamp - last.stamp
+            if dt <= 0:
+                self.reset("time went back" if dt < 0 else "repeated stamp")
+            elif dt > self.max_gap:
+                self.reset(f"gap of {dt:.3f} s")
+            elif dt < self.period - self.tolerance:
+                return False  # faster than the model's rate: decimate
+            else:
+                t = last.stamp + self.period
+                while t < frame.stamp - self.tolerance:  # slower input: fill the model's frames in between
+                    self._append(_interpolate(last, frame, t))
+                    t += self.period
+        self._append(frame)
         return True

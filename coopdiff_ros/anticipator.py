@@ -24,7 +24,6 @@ from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from shape_msgs.msg import Mesh
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
@@ -35,8 +34,8 @@ from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_msgs.msg import HOIPrediction, HumanPose
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.markers import prediction_markers
+from coopdiff_ros.qos import LATCHED, SENSOR
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STALE_INPUT_S = 1.0   # no human pose for this long (wall clock) -> diagnostics warn
 THROTTLE_S = 5.0      # at most one log line per cause this often
 
@@ -70,8 +69,8 @@ class Anticipator(Node):
         self.pub_prediction = self.create_publisher(HOIPrediction, "/hoi/prediction", 10)
         self.pub_markers = self.create_publisher(MarkerArray, "/hoi/prediction/markers", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(HumanPose, "/hoi/human/pose", self.on_human, qos_profile_sensor_data)
-        self.create_subscription(PoseStamped, "/hoi/object/pose", self.on_object, qos_profile_sensor_data)
+        self.create_subscription(HumanPose, "/hoi/human/pose", self.on_human, SENSOR)
+        self.create_subscription(PoseStamped, "/hoi/object/pose", self.on_object, SENSOR)
         self.create_subscription(Mesh, "/hoi/object/mesh", self.on_mesh, LATCHED)
         self.create_subscription(String, "/hoi/object/id", self.on_object_id, LATCHED)
         self.create_timer(1.0, self.publish_diagnostics)
@@ -179,9 +178,7 @@ class Anticipator(Node):
             elif self.last_object_wall is None:
                 self.get_logger().info("waiting for /hoi/object/pose", throttle_duration_sec=THROTTLE_S)
             return
-        stamps = np.array([f.stamp for f in self.buffer.frames])
         history = self.buffer.history()
-        history.stamps = stamps
         frame_id = self.frame_id or self.input_frame
         with self._wake:
             if self._pending is not None:
@@ -237,9 +234,9 @@ class Anticipator(Node):
 
     def publish_diagnostics(self) -> None:
         level, message = self.status()
-        lat = np.array(self.latencies) if self.latencies else np.array([np.nan])
-        values = {"inference_latency_ms_p50": f"{np.nanpercentile(lat, 50):.2f}",
-                  "inference_latency_ms_p95": f"{np.nanpercentile(lat, 95):.2f}",
+        lat = np.array(self.latencies)
+        p50, p95 = (f"{np.percentile(lat, q):.2f}" for q in (50, 95)) if len(lat) else ("-", "-")
+        values = {"inference_latency_ms_p50": p50, "inference_latency_ms_p95": p95,
                   "buffer_fill": f"{self.buffer.fill:.2f}", "history_resets": str(self.buffer.resets),
                   "last_reset_reason": self.buffer.last_reset_reason, "method": self.predictor.name,
                   **{k: str(v) for k, v in self.counts.items()}}

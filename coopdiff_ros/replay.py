@@ -1,0 +1,125 @@
+"""coopdiff-replay: publish a bag's topics with their original timing.
+
+    coopdiff-replay bags/synthetic/test/synth_s1_0001_cylinder_carry --clock
+    coopdiff-replay BAG --rate 0.5 --loop
+
+Messages are published as their recorded CDR bytes (no decoding), latched
+topics (mesh, object id) as transient-local. With --clock, /clock follows the
+bag's time so nodes with use_sim_time run on bag time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosbags.rosbag2 import Reader
+from rosgraph_msgs.msg import Clock
+
+from coopdiff_ros import conversions as conv
+from coopdiff_ros.bagio import LATCHED_TOPICS, BagError, TOPIC_TYPES
+from coopdiff_ros.cli import fail
+from coopdiff_ros.qos import LATCHED, STREAM
+
+
+def read_bag(bag: str | Path, topics=None) -> list[tuple[int, str, str, bytes]]:
+    """(timestamp ns, topic, type, raw CDR) of every message, in time order."""
+    bag = Path(bag)
+    if not (bag / "metadata.yaml").is_file():
+        raise BagError(f"{bag}: not a rosbag2 directory (no metadata.yaml)")
+    wanted = set(topics or TOPIC_TYPES)
+    try:
+        with Reader(bag) as reader:
+            conns = [c for c in reader.connections if c.topic in wanted]
+            missing = sorted(wanted - {c.topic for c in conns})
+            if topics and missing:
+                raise BagError(f"{bag}: missing topics {missing}")
+            return [(ts, c.topic, c.msgtype, bytes(raw)) for c, ts, raw in reader.messages(connections=conns)]
+    except BagError:
+        raise
+    except Exception as exc:  # rosbags raises several reader errors
+        raise BagError(f"{bag}: cannot read bag ({exc})") from exc
+
+
+class BagPlayer(Node):
+    """Publishes the messages of one bag; `play()` blocks until done (or stopped)."""
+
+    def __init__(self, messages, rate: float = 1.0, clock: bool = False, loop: bool = False, **kwargs):
+        super().__init__("coopdiff_replay", **kwargs)
+        if rate <= 0:
+            raise ValueError(f"rate must be positive, got {rate}")
+        self.messages, self.rate, self.loop = messages, rate, loop
+        self.publishers_ = {}
+        for _, topic, msgtype, _ in messages:
+            if topic not in self.publishers_:
+                qos = LATCHED if topic in LATCHED_TOPICS else STREAM
+                self.publishers_[topic] = self.create_publisher(conv.live_types(msgtype), topic, qos)
+        self.clock_pub = self.create_publisher(Clock, "/clock", 10) if clock else None
+        self.stop = threading.Event()
+        self.published = 0
+
+    def wait_for_subscribers(self, topic: str, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while self.publishers_[topic].get_subscription_count() == 0:
+            if time.monotonic() > deadline or self.stop.is_set():
+                return False
+            time.sleep(0.05)
+        return True
+
+    def play(self) -> None:
+        while not self.stop.is_set():
+            t0_bag = self.messages[0][0]
+            t0_wall = time.monotonic()
+            for ts, topic, _, raw in self.messages:
+                delay = t0_wall + (ts - t0_bag) * 1e-9 / self.rate - time.monotonic()
+                if delay > 0 and self.stop.wait(delay):
+                    return
+                if self.clock_pub is not None:
+                    self.clock_pub.publish(Clock(clock=conv.stamp_msg(conv.live_types, ts * 1e-9)))
+                self.publishers_[topic].publish(raw)
+                self.published += 1
+            if not self.loop:
+                return
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="coopdiff-replay", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("bag")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
+    p.add_argument("--clock", action="store_true", help="publish /clock from the bag's time")
+    p.add_argument("--loop", action="store_true", help="start again at the end")
+    p.add_argument("--wait", type=float, default=2.0, help="seconds to wait for a subscriber before playing")
+    args, ros_args = p.parse_known_args(argv)
+    try:
+        messages = read_bag(args.bag)
+    except BagError as exc:
+        fail(str(exc))
+    if not messages:
+        fail(f"{args.bag}: no messages on the coopdiff topics")
+    if args.rate <= 0:
+        fail(f"--rate must be positive, got {args.rate}")
+    rclpy.init(args=ros_args or None)
+    player = BagPlayer(messages, args.rate, args.clock, args.loop)
+    spinner = threading.Thread(target=rclpy.spin, args=(player,), daemon=True)
+    spinner.start()
+    try:
+        player.wait_for_subscribers(messages[-1][1], args.wait)
+        player.play()
+        print(f"published {player.published} messages from {args.bag}")
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        player.stop.set()
+        player.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
