@@ -95,6 +95,9 @@ class HistoryBuffer:
 
     def history(self) -> History:
         f = list(self.frames)
+        for frame in f:
+            if frame.contact_regions is None:
+                self._contacts(frame)
         return History(np.stack([x.joints for x in f]), np.stack([x.local_rotations for x in f]),
                        np.stack([x.object_rotation for x in f]), np.stack([x.object_translation for x in f]),
                        self.template, np.stack([x.contact_regions for x in f]), np.array([x.stamp for x in f]))
@@ -117,17 +120,18 @@ class HistoryBuffer:
                 self._objects.popleft()
         return added
 
+    def _contacts(self, frame: Frame) -> None:
+        """Contacts are computed once per frame, not at every prediction."""
+        joints, glob = self.body.forward(frame.local_rotations[None], frame.joints[None, 0])
+        posed = self.template.posed(frame.object_rotation[None], frame.object_translation[None])
+        frame.contact_regions = extract_contacts(self.body, joints, glob, posed)[0]
+
     def _append(self, frame: Frame) -> None:
-        """Contacts are computed once per frame, here, not at every prediction."""
-        if self.template is not None:
-            joints, glob = self.body.forward(frame.local_rotations[None], frame.joints[None, 0])
-            posed = self.template.posed(frame.object_rotation[None], frame.object_translation[None])
-            frame.contact_regions = extract_contacts(self.body, joints, glob, posed)[0]
-            self.frames.append(frame)
+        if self.template is not None:  # else later, once the object's shape is known
+            self._contacts(frame)
+        self.frames.append(frame)
 
     def _accept(self, frame: Frame) -> bool:
-        if self.template is None:
-            return False  # contacts need the object's shape: wait for it
         last = self.frames[-1] if self.frames else None
         if last is not None:
             dt = frame.stamp - last.stamp

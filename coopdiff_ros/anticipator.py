@@ -53,12 +53,14 @@ class Anticipator(Node):
         cfg = self.predictor.cfg
         self.buffer = HistoryBuffer(cfg.past, cfg.fps, p["stamp_tolerance"], p["max_gap"])
         self.object_id = "object"
+        self.id_received = False
         self.mesh_msg = None
         if p["template_file"]:
             template, _ = load_template(p["template_file"])
             self.buffer.set_template(template)
             self.object_id = template.name
         self.counts = {"predictions": 0, "dropped": 0, "rejected": 0}
+        self._last_logged: dict[tuple, float] = {}
         self.latencies = deque(maxlen=200)
         self.last_human_wall = None
         self.last_human_stamp = None
@@ -120,8 +122,13 @@ class Anticipator(Node):
 
     # ------------------------------------------------------------------ input
     def _reject(self, what: str, why: str) -> None:
+        """Count and log a dropped message; each kind of problem is throttled on its own."""
         self.counts["rejected"] += 1
-        self.get_logger().warning(f"dropped {what}: {why}", throttle_duration_sec=THROTTLE_S)
+        cause = (what, "".join(c for c in why if not c.isdigit()))
+        now = time.monotonic()
+        if now - self._last_logged.get(cause, -np.inf) >= THROTTLE_S:
+            self._last_logged[cause] = now
+            self.get_logger().warning(f"dropped {what}: {why}")
 
     def on_human(self, msg: HumanPose) -> None:
         self.last_human_wall = time.monotonic()
@@ -139,6 +146,8 @@ class Anticipator(Node):
         self.input_frame = msg.header.frame_id or self.input_frame
         if self.buffer.add_human(stamp, arrays["joints"], arrays["local_rotations"]):
             self._on_new_frame()
+        elif self.last_object_wall is None:
+            self.get_logger().info("waiting for /hoi/object/pose", throttle_duration_sec=THROTTLE_S)
 
     def on_object(self, msg: PoseStamped) -> None:
         self.last_object_wall = time.monotonic()
@@ -157,12 +166,20 @@ class Anticipator(Node):
         except ValueError as exc:
             return self._reject("Mesh", str(exc))
         self.mesh_msg = msg
+        if self.buffer.ready():  # poses that came before the mesh complete a history now
+            self._on_new_frame()
 
     def on_object_id(self, msg: String) -> None:
-        if msg.data != self.object_id:
-            self.object_id = msg.data
-            if self.mesh_msg is not None:  # re-name the template; a new object restarts the history
-                self.buffer.set_template(conv.template_from_mesh(self.object_id, self.mesh_msg))
+        if msg.data == self.object_id:
+            return
+        first_id = not self.id_received
+        self.object_id, self.id_received = msg.data, True
+        if self.buffer.template is None:
+            return
+        if first_id:  # the mesh came first under a placeholder name: it is the same object
+            self.buffer.template.name = msg.data
+        elif self.mesh_msg is not None:  # another object: restarts the history
+            self.buffer.set_template(conv.template_from_mesh(self.object_id, self.mesh_msg))
 
     def _on_new_frame(self) -> None:
         if self.params["rate"] == 0:
@@ -175,8 +192,6 @@ class Anticipator(Node):
             if self.buffer.template is None:
                 self.get_logger().info("waiting for the object mesh (/hoi/object/mesh or template_file)",
                                        throttle_duration_sec=THROTTLE_S)
-            elif self.last_object_wall is None:
-                self.get_logger().info("waiting for /hoi/object/pose", throttle_duration_sec=THROTTLE_S)
             return
         history = self.buffer.history()
         frame_id = self.frame_id or self.input_frame

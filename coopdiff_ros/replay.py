@@ -22,7 +22,7 @@ from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 
 from coopdiff_ros import conversions as conv
-from coopdiff_ros.bagio import LATCHED_TOPICS, BagError, TOPIC_TYPES
+from coopdiff_ros.bagio import CONTACT_TOPIC, LATCHED_TOPICS, TOPIC_TYPES, BagError
 from coopdiff_ros.cli import fail
 from coopdiff_ros.qos import LATCHED, STREAM
 
@@ -63,9 +63,12 @@ class BagPlayer(Node):
         self.stop = threading.Event()
         self.published = 0
 
-    def wait_for_subscribers(self, topic: str, timeout: float) -> bool:
+    def wait_for_subscribers(self, timeout: float) -> bool:
+        """Until every input topic of the node has a subscriber (or timeout): a late
+        match would miss the first frames."""
         deadline = time.monotonic() + timeout
-        while self.publishers_[topic].get_subscription_count() == 0:
+        inputs = [p for topic, p in self.publishers_.items() if topic != CONTACT_TOPIC]
+        while any(p.get_subscription_count() == 0 for p in inputs):
             if time.monotonic() > deadline or self.stop.is_set():
                 return False
             time.sleep(0.05)
@@ -109,7 +112,7 @@ def main(argv: list[str] | None = None) -> None:
     spinner = threading.Thread(target=rclpy.spin, args=(player,), daemon=True)
     spinner.start()
     try:
-        player.wait_for_subscribers(messages[-1][1], args.wait)
+        player.wait_for_subscribers(args.wait)
         player.play()
         print(f"published {player.published} messages from {args.bag}")
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -43,8 +43,17 @@ def test_human_without_object_waits():
     buf = make()
     for i in range(12):
         feed(buf, i, obj=False)
-    assert len(buf.frames) == 0
-    assert not make().add_object(SEQ.stamps[0], SEQ.object_rotation[0], SEQ.object_translation[0])
+    assert len(buf.frames) == 0 and not buf.ready()
+
+
+def test_frames_before_the_mesh_are_kept():
+    buf = HistoryBuffer(past=10, fps=30.0)
+    for i in range(10):
+        feed(buf, i)
+    assert not buf.ready()  # no object shape yet
+    buf.set_template(SEQ.template)
+    assert buf.ready()
+    np.testing.assert_array_equal(buf.history().contact_regions, SEQ.contact_regions[:10])
 
 
 def test_pairing_tolerance():

@@ -1,0 +1,240 @@
+"""The anticipator node in its own process, a planner-like subscriber and the replay in this one,
+over real Fast DDS on loopback."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import qos_profile_sensor_data
+
+from coopdiff_msgs.msg import HOIPrediction, HumanPose
+from coopdiff_ros import conversions as conv
+from coopdiff_ros.bagio import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, write_sequence_bag
+from coopdiff_ros.qos import LATCHED, STREAM
+from coopdiff_ros.replay import BagPlayer, read_bag
+
+from .test_bags import handmade_sequence
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    return write_sequence_bag(handmade_sequence(45), tmp_path_factory.mktemp("bags") / "handmade")
+
+
+class NodeProcess:
+    """`anticipator` started as its console script would be, with parameters."""
+
+    def __init__(self, tmp_path, **params):
+        args = [x for k, v in params.items() for x in ("-p", f"{k}:={v}")]
+        self.log_path = tmp_path / "node.log"
+        self.log = open(self.log_path, "w")
+        self.proc = subprocess.Popen([sys.executable, "-m", "coopdiff_ros.anticipator", "--ros-args", *args],
+                                     cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0"))
+
+    def text(self) -> str:
+        self.log.flush()
+        return self.log_path.read_text()
+
+    def rss_mb(self) -> float:
+        for line in Path(f"/proc/{self.proc.pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+        raise RuntimeError("no VmRSS")
+
+    def stop(self):
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGINT)
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+        self.log.close()
+
+
+class Planner:
+    """A subscriber like a planner's: predictions and diagnostics, spun in a thread."""
+
+    def __init__(self):
+        self.node = rclpy.create_node("test_planner")
+        self.predictions: list[HOIPrediction] = []
+        self.diagnostics: list[DiagnosticArray] = []
+        self.node.create_subscription(HOIPrediction, "/hoi/prediction", self.predictions.append, 100)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 10)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def wait_for(self, condition, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            time.sleep(0.05)
+        return condition()
+
+    def last_status(self):
+        return self.diagnostics[-1].status[0] if self.diagnostics else None
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def ros():
+    rclpy.init()
+    yield
+    rclpy.shutdown()
+
+
+def wait_node_ready(planner: Planner, node: NodeProcess, timeout=60.0):
+    ok = planner.wait_for(lambda: planner.diagnostics or node.proc.poll() is not None, timeout)
+    assert ok and node.proc.poll() is None, f"node did not come up:\n{node.text()[-3000:]}"
+
+
+def play(bag_messages, rate=1.0, **kwargs):
+    player = BagPlayer(bag_messages, rate, **kwargs)
+    executor = SingleThreadedExecutor()
+    executor.add_node(player)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    assert player.wait_for_subscribers(20.0)
+    time.sleep(0.5)  # let the latched mesh reach the node first
+    player.play()
+    return player, executor
+
+
+def test_replay_yields_one_prediction_per_history_frame(ros, bag, tmp_path):
+    node = NodeProcess(tmp_path, checkpoint="constant_velocity", num_samples=2)
+    planner = Planner()
+    try:
+        wait_node_ready(planner, node)
+        messages = read_bag(bag)
+        frames = sum(1 for m in messages if m[1] == HUMAN_TOPIC)
+        player, executor = play(messages, rate=0.5)  # slow enough that no history is superseded
+        expected = frames - 10 + 1
+        planner.wait_for(lambda: len(planner.predictions) >= expected, 20.0)
+        time.sleep(1.0)
+        got = sorted(round(conv.stamp_seconds(m.header.stamp), 4) for m in planner.predictions)
+        assert len(planner.predictions) == expected, (got, node.text()[-2000:])
+        msg = planner.predictions[-1]
+        assert (msg.num_samples, msg.horizon, len(msg.joint_names)) == (2, 25, 22)
+        arrays = conv.prediction_arrays(msg)
+        assert arrays["joints"].shape == (2, 25, 22, 3) and arrays["object_translation"].shape == (2, 25, 3)
+        assert arrays["contact_probability"].shape == (2, 25, 22) and arrays["contact_points"].shape == (2, 25, 22, 3)
+        assert all(np.all(np.isfinite(v)) for v in arrays.values() if isinstance(v, np.ndarray))
+        assert msg.header.frame_id == "map"
+        stamps = sorted(conv.stamp_seconds(m.header.stamp) for m in planner.predictions)
+        seq = handmade_sequence(45)
+        np.testing.assert_allclose(stamps, seq.stamps[9:], atol=1e-6)  # stamped with the last history frame
+        # human stream stops: predictions stop, diagnostics say why
+        count = len(planner.predictions)
+        assert planner.wait_for(lambda: "no human pose" in planner.last_status().message, 5.0)
+        assert len(planner.predictions) == count
+        values = {kv.key: kv.value for kv in planner.last_status().values}
+        assert int(values["predictions"]) == expected and values["dropped"] == "0"
+        assert float(values["inference_latency_ms_p50"]) > 0
+        executor.shutdown()
+        player.destroy_node()
+    finally:
+        planner.close()
+        node.stop()
+
+
+def test_bad_messages_are_dropped_and_the_node_keeps_running(ros, bag, tmp_path):
+    node = NodeProcess(tmp_path, checkpoint="constant_velocity")
+    planner = Planner()
+    pub_node = rclpy.create_node("test_bad_publisher")
+    try:
+        wait_node_ready(planner, node)
+        human = pub_node.create_publisher(HumanPose, HUMAN_TOPIC, STREAM)
+        obj = pub_node.create_publisher(conv.live_types("geometry_msgs/msg/PoseStamped"), OBJECT_TOPIC, STREAM)
+        mesh = pub_node.create_publisher(conv.live_types("shape_msgs/msg/Mesh"), MESH_TOPIC, LATCHED)
+        ident = pub_node.create_publisher(conv.live_types("std_msgs/msg/String"), OBJECT_ID_TOPIC, LATCHED)
+        seq = handmade_sequence(45)
+        t = conv.live_types
+        deadline = time.monotonic() + 20
+        while human.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+
+        def human_msg(i, stamp=None, joints=None):
+            return conv.human_pose_msg(t, seq.stamps[i] if stamp is None else stamp, "map", seq.body_model,
+                                       seq.local_rotations[i], seq.pelvis[i],
+                                       seq.joints[i] if joints is None else joints, seq.betas)
+
+        # no object pose yet: the node waits and says so
+        for i in range(12):
+            human.publish(human_msg(i))
+            time.sleep(0.02)
+        mesh.publish(conv.mesh_msg(t, seq.template))
+        ident.publish(t("std_msgs/msg/String")(data=seq.template.name))
+        n_diag = len(planner.diagnostics)
+        for i in range(12, 24):
+            human.publish(human_msg(i))
+            time.sleep(0.2)  # 2.4 s of human poses alone
+        messages = [d.status[0].message for d in planner.diagnostics[n_diag:]]
+        assert any("waiting for /hoi/object/pose" in m for m in messages), (messages, node.text())
+        assert planner.predictions == []
+        # now bad messages among good ones
+        for i in range(24, 45):
+            obj.publish(conv.object_pose_msg(t, seq.stamps[i], "map", seq.object_rotation[i],
+                                             seq.object_translation[i]))
+            if i == 30:
+                wrong = human_msg(i)
+                wrong.joint_positions = wrong.joint_positions[:10]
+                human.publish(wrong)                                   # wrong joint count
+            elif i == 32:
+                human.publish(human_msg(i, joints=np.full((22, 3), np.nan)))  # NaN
+            elif i == 34:
+                human.publish(human_msg(i, stamp=seq.stamps[i - 3]))   # stamp goes back
+            else:
+                human.publish(human_msg(i))
+            time.sleep(0.03)
+        assert planner.wait_for(lambda: len(planner.predictions) > 0, 10.0), node.text()[-3000:]
+        assert planner.wait_for(lambda: int({kv.key: kv.value for kv in planner.last_status().values}
+                                            ["rejected"]) == 3, 5.0)
+        assert node.proc.poll() is None
+        log = node.text()
+        assert "waiting for /hoi/object/pose" in log
+        assert "dropped HumanPose" in log and "NaN" in log
+        # a burst of 1000 messages in one second: the node survives and its memory stays flat
+        def burst(offset):
+            for k in range(1000):
+                i = k % 45
+                stamp = offset + k / 1000.0
+                human.publish(human_msg(i, stamp=stamp))
+                obj.publish(conv.object_pose_msg(t, stamp, "map", seq.object_rotation[i], seq.object_translation[i]))
+                time.sleep(0.001)
+
+        burst(100.0)
+        time.sleep(2.0)
+        before = node.rss_mb()
+        burst(200.0)
+        burst(300.0)
+        time.sleep(2.0)
+        after = node.rss_mb()
+        assert node.proc.poll() is None
+        assert after - before < 30, f"memory grew from {before:.0f} to {after:.0f} MB"
+        planner.wait_for(lambda: False, 1.5)
+        values = {kv.key: kv.value for kv in planner.last_status().values}
+        assert int(values["predictions"]) > 0
+    finally:
+        pub_node.destroy_node()
+        planner.close()
+        node.stop()
