@@ -31,15 +31,28 @@ def history_of(seq: Sequence, start: int, cfg: WindowConfig) -> History:
 
 
 def ground_truth(seq: Sequence, start: int, cfg: WindowConfig) -> tuple[dict, np.ndarray]:
-    """Canonical future of a window, and its object point sample."""
+    """Canonical future of a window (with the window's canonical transform), and its object point sample."""
     w = make_window(seq, start, cfg)
     f = slice(cfg.past, None)
     gt = {"joints": w["joints"][f].astype(np.float64),
           "local_rotations": sixd_to_matrix(w["rot6d"][f].astype(np.float64)),
           "object_rotation": sixd_to_matrix(w["obj_rot6d"][f].astype(np.float64)),
           "object_translation": w["obj_trans"][f].astype(np.float64),
-          "contact_labels": w["contact_labels"][f]}
+          "contact_labels": w["contact_labels"][f],
+          "canon_rot": w["canon_rot"].astype(np.float64), "canon_origin": w["canon_origin"].astype(np.float64)}
     return gt, w["object_points"].astype(np.float64)
+
+
+def score(predictions: list[dict], truths: list[tuple[dict, np.ndarray]]) -> tuple[dict, dict]:
+    """Aggregate metrics and per-frame error curves (sample 0) of canonical predictions
+    (`Prediction.canonical`) against `ground_truth` of the same windows."""
+    per_window = [window_metrics(pred, gt, points) for pred, (gt, points) in zip(predictions, truths)]
+    h_curve = [1000 * np.linalg.norm(p["joints"][0] - gt["joints"], axis=-1).mean(-1)
+               for p, (gt, _) in zip(predictions, truths)]
+    t_curve = [1000 * np.linalg.norm(p["object_translation"][0] - gt["object_translation"], axis=-1)
+               for p, (gt, _) in zip(predictions, truths)]
+    curves = {"mpjpe_h_mm": np.mean(h_curve, 0).round(2).tolist(), "trans_mm": np.mean(t_curve, 0).round(2).tolist()}
+    return aggregate(per_window), curves
 
 
 def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: WindowConfig, seed: int = 0,
@@ -53,17 +66,9 @@ def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: W
             raise ValueError(f"method '{name}' predicts {predictor.cfg.past}+{predictor.cfg.future} frames, "
                              f"the evaluation uses {cfg.past}+{cfg.future}")
         predictor.seed = seed  # each window is sampled with prediction_seed(seed, its last stamp)
-        per_window, h_curve, t_curve = [], [], []
-        chunks = range(0, len(windows), batch_size)
-        for i in tqdm(chunks, desc=name, disable=not progress, leave=False):
+        canonical = []
+        for i in tqdm(range(0, len(windows), batch_size), desc=name, disable=not progress, leave=False):
             chunk = windows[i:i + batch_size]
-            preds = predictor.predict_batch([history_of(seq, s, cfg) for seq, s in chunk])
-            for pred, (gt, points) in zip(preds, truths[i:i + batch_size]):
-                per_window.append(window_metrics(pred.canonical, gt, points))
-                c = pred.canonical
-                h_curve.append(1000 * np.linalg.norm(c["joints"][0] - gt["joints"], axis=-1).mean(-1))
-                t_curve.append(1000 * np.linalg.norm(c["object_translation"][0] - gt["object_translation"], axis=-1))
-        results[name] = aggregate(per_window)
-        curves[name] = {"mpjpe_h_mm": np.mean(h_curve, 0).round(2).tolist(),
-                        "trans_mm": np.mean(t_curve, 0).round(2).tolist()}
+            canonical += [p.canonical for p in predictor.predict_batch([history_of(seq, s, cfg) for seq, s in chunk])]
+        results[name], curves[name] = score(canonical, truths)
     return {"methods": results, "windows": len(windows), "curves": curves}

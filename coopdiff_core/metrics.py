@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from coopdiff_core.body import FreeBody, global_rotations
+from coopdiff_core.body import FreeBody
 from coopdiff_core.geometry import matrix_to_quaternion, quaternion_distance_l1
 
 LOWER_IS_BETTER = ("mpjpe_h_mm", "mpjpe_o_mm", "trans_mm", "rot_q1e3", "rot_deg", "pene_permille", "contact_dist_mm")
@@ -28,7 +28,7 @@ COUNTS = ("tp", "fp", "fn")
 def window_metrics(pred: dict, gt: dict, object_points: np.ndarray, body=None) -> dict[str, np.ndarray]:
     """Metrics (K,) of K predicted futures against one ground-truth future.
 
-    pred: joints (K,T,22,3), local_rotations (K,T,22,3,3), object_rotation (K,T,3,3),
+    pred: joints (K,T,22,3), global_rotations (K,T,22,3,3) of the joints, object_rotation (K,T,3,3),
           object_translation (K,T,3), contact_labels (K,T,22);
     gt:   the same keys without K (contact_labels as bool); object_points (P, 3) in the object frame."""
     body = body or FreeBody()
@@ -46,7 +46,7 @@ def window_metrics(pred: dict, gt: dict, object_points: np.ndarray, body=None) -
     out["rot_deg"] = np.degrees(np.arccos(cos)).mean(1)
 
     k, t = pred["joints"].shape[:2]
-    glob = global_rotations(pred["local_rotations"])
+    glob = pred["global_rotations"]
     sdf = body.signed_distance(pred["joints"].reshape(k * t, -1, 3), glob.reshape(k * t, -1, 3, 3),
                                pts.reshape(k * t, -1, 3)).reshape(k, t, -1)
     out["pene_permille"] = 1000 * (sdf < 0).mean(axis=(1, 2))

@@ -170,8 +170,8 @@ class Predictor:
         local_c = sixd_to_matrix(out["rot6d"][i])
         obj_rot_c = sixd_to_matrix(out["obj_rot6d"][i])
         obj_trans_c = out["obj_trans"][i]
-        canonical = {"joints": joints_c, "local_rotations": local_c, "object_rotation": obj_rot_c,
-                     "object_translation": obj_trans_c}
+        canonical = {"joints": joints_c, "local_rotations": local_c, "global_rotations": global_rotations(local_c),
+                     "object_rotation": obj_rot_c, "object_translation": obj_trans_c}
         local = local_c.copy()
         local[..., 0, :, :] = rot.T @ local_c[..., 0, :, :]
         glob = global_rotations(local)
