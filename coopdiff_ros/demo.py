@@ -1,7 +1,10 @@
 """coopdiff-demo: the main job on the embedded default.
 
-For now (the model and node are being built): convert the real BEHAVE sample
-to a bag, read it and the bundled synthetic bags back, and print a summary.
+1. Convert the real BEHAVE sample (if present) into a bag and summarise it
+   with the bundled synthetic bags.
+2. Replay a bundled test bag through the anticipator node with the embedded
+   checkpoint, record /hoi/prediction, and print the metrics table.
+3. Render one picture of a predicted window.
 """
 
 from __future__ import annotations
@@ -15,12 +18,17 @@ import numpy as np
 from coopdiff_core.body import JOINT_NAMES
 from coopdiff_core.data.behave import BehaveFormatError, list_sequences, read_sequence
 from coopdiff_core.data.windows import WindowConfig, WindowError, is_test_sequence, window_starts
+from coopdiff_core.evaluate import evaluation_windows, history_of
+from coopdiff_core.predictor import Predictor
+from coopdiff_core.render import render_window
 from coopdiff_ros.bagio import BagError, find_bags, read_sequence_bag, write_sequence_bag
 from coopdiff_ros.cli import fail, writable_dir
+from coopdiff_ros.evaluate_bag import run, score_recording
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_BEHAVE = REPO.parent / "shared" / "behave_sample"
 BUNDLED_BAGS = REPO / "bags"
+DEFAULT_BAG = BUNDLED_BAGS / "synthetic" / "test" / "synth_s1_0001_cylinder_carry"
 
 
 def summarize(bag: Path, cfg: WindowConfig) -> str:
@@ -38,36 +46,55 @@ def summarize(bag: Path, cfg: WindowConfig) -> str:
             f"{top or '-'} | {windows} |")
 
 
+def convert_and_summarize(behave: Path, out: Path) -> None:
+    bags = []
+    if (behave / "sequences").is_dir():
+        for seq_dir in list_sequences(behave):
+            seq = read_sequence(behave, seq_dir.name)
+            bags.append(write_sequence_bag(seq, out / "behave" / seq_dir.name, overwrite=True))
+            print(f"converted {seq_dir.name} -> {bags[-1]}")
+    else:
+        print(f"no BEHAVE sample at {behave}; summarising the bundled bags only")
+    bags += find_bags([BUNDLED_BAGS]) if BUNDLED_BAGS.is_dir() else []
+    cfg = WindowConfig()
+    print(f"\n| bag | split | frames | fps | seconds | object | frames in contact | top contact regions | "
+          f"windows ({cfg.past}+{cfg.future}) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for bag in bags:
+        print(summarize(bag, cfg))
+
+
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="coopdiff-demo", description=__doc__)
+    parser = argparse.ArgumentParser(prog="coopdiff-demo", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--behave", default=os.environ.get("BEHAVE_SAMPLE", str(DEFAULT_BEHAVE)),
                         help="BEHAVE folder to convert (default: the shared sample)")
-    parser.add_argument("--out", default=str(REPO / "out" / "demo"), help="where converted bags go")
+    parser.add_argument("--bag", default=str(DEFAULT_BAG), help="bag to replay through the node")
+    parser.add_argument("--checkpoint", default="", help="default: the embedded checkpoint")
+    parser.add_argument("--rate", type=float, default=0.5, help="replay speed factor")
+    parser.add_argument("--out", default=str(REPO / "out" / "demo"), help="output folder")
     args = parser.parse_args(argv)
-
     out = writable_dir(args.out)
-    bags = []
-    if (Path(args.behave) / "sequences").is_dir():
-        try:
-            for seq_dir in list_sequences(args.behave):
-                seq = read_sequence(args.behave, seq_dir.name)
-                bags.append(write_sequence_bag(seq, out / seq_dir.name, overwrite=True))
-                print(f"converted {seq_dir.name} -> {bags[-1]}")
-        except (BehaveFormatError, ValueError) as exc:
-            fail(str(exc))
-    else:
-        print(f"no BEHAVE sample at {args.behave}; summarising the bundled bags only")
     try:
-        bags += find_bags([BUNDLED_BAGS]) if BUNDLED_BAGS.is_dir() else []
-        if not bags:
-            fail("no bags to summarise")
-        cfg = WindowConfig()
-        print(f"\n| bag | split | frames | fps | seconds | object | frames in contact | top contact regions | "
-              f"windows ({cfg.past}+{cfg.future}) |")
-        print("|---|---|---|---|---|---|---|---|---|")
-        for bag in bags:
-            print(summarize(bag, cfg))
-    except BagError as exc:
+        convert_and_summarize(Path(args.behave), out)
+        bag = Path(args.bag)
+        print(f"\nreplaying {bag.name} through the anticipator node ({args.checkpoint or 'embedded checkpoint'})")
+        params = {"checkpoint": args.checkpoint, "num_samples": 1, "sampling_steps": 10, "seed": 0}
+        count, cfg = run(bag, out / "predictions", params, args.rate, overwrite=True)
+        result = score_recording(bag, out / "predictions", cfg)
+        print(f"recorded {count} predictions -> {out / 'predictions'}; "
+              f"scored {result['scored']} of {result['windows']} test windows")
+        print("| metric | value |\n|---|---|")
+        for name, value in result.get("metrics", {}).items():
+            print(f"| {name} | {value:.3f} |")
+        seq = read_sequence_bag(bag)
+        predictor = Predictor.from_checkpoint(args.checkpoint or None)
+        _, start = evaluation_windows([seq], predictor.cfg)[1]
+        picture = out / "prediction.png"
+        render_window(seq, start, predictor.cfg, predictor.predict(history_of(seq, start, predictor.cfg)), picture,
+                      predictor.name)
+        print(f"wrote {picture}")
+    except (BagError, BehaveFormatError, WindowError, ValueError, RuntimeError) as exc:
         fail(str(exc))
 
 
