@@ -19,6 +19,7 @@ from collections import deque
 
 import numpy as np
 import rclpy
+import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -44,6 +45,8 @@ class Anticipator(Node):
     def __init__(self, **kwargs):
         super().__init__("anticipator", **kwargs)
         p = self._declare_parameters()
+        if p["threads"]:
+            torch.set_num_threads(p["threads"])
         if p["checkpoint"] in BASELINES:
             self.predictor = Predictor.baseline(p["checkpoint"], num_samples=p["num_samples"])
         else:
@@ -105,6 +108,8 @@ class Anticipator(Node):
             "sampling_steps": (10, desc("DDIM steps (ignored by ddpm, which runs all)", **ints(1, 1000))),
             "sampler": ("ddim", desc("ddim or ddpm")),
             "device": ("cpu", desc("torch device, e.g. cpu or cuda:0")),
+            "threads": (1, desc("torch CPU threads for inference; 0: torch's default. One thread avoids "
+                                "OpenMP stalls when the CPU is shared", **ints(0, 256))),
             "seed": (0, desc("sampler seed; the same history gives the same samples", **ints(0, 2**31 - 1))),
             "rate": (0.0, desc("predictions per second; 0: one per new history frame", **floats(0.0, 200.0))),
             "stamp_tolerance": (0.010, desc("max stamp difference (s) to pair a human and an object pose",

@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> None:
                         help="BEHAVE folder to convert (default: the shared sample)")
     parser.add_argument("--bag", default=str(DEFAULT_BAG), help="bag to replay through the node")
     parser.add_argument("--checkpoint", default="", help="default: the embedded checkpoint")
-    parser.add_argument("--rate", type=float, default=0.5, help="replay speed factor")
+    parser.add_argument("--rate", type=float, default=0.25, help="replay speed factor (slow: every window gets its prediction)")
     parser.add_argument("--out", default=str(REPO / "out" / "demo"), help="output folder")
     args = parser.parse_args(argv)
     out = writable_dir(args.out)

@@ -41,6 +41,7 @@ def save_checkpoint(path: str | Path, model: CoopDiff, window_cfg: WindowConfig,
     os.close(fd)
     try:
         save_file(tensors, tmp, metadata=meta)
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; a checkpoint is meant to be shared
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
