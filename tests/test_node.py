@@ -127,7 +127,7 @@ def test_replay_yields_one_prediction_per_history_frame(ros, bag, tmp_path):
         wait_node_ready(planner, node)
         messages = read_bag(bag)
         frames = sum(1 for m in messages if m[1] == HUMAN_TOPIC)
-        player, executor = play(messages, rate=0.5)  # slow enough that no history is superseded
+        player, executor = play(messages, rate=0.25)  # slow enough that no history is superseded
         expected = frames - 10 + 1
         planner.wait_for(lambda: len(planner.predictions) >= expected, 20.0)
         time.sleep(1.0)
