@@ -24,6 +24,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from shape_msgs.msg import Mesh
 from std_msgs.msg import String
@@ -78,11 +79,13 @@ class Anticipator(Node):
         self.create_subscription(PoseStamped, "/hoi/object/pose", self.on_object, SENSOR)
         self.create_subscription(Mesh, "/hoi/object/mesh", self.on_mesh, LATCHED)
         self.create_subscription(String, "/hoi/object/id", self.on_object_id, LATCHED)
-        self.create_timer(1.0, self.publish_diagnostics)
+        # diagnostics tick on the wall clock: they must report even while sim time stands still
+        self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         if p["rate"] > 0:
             self.create_timer(1.0 / p["rate"], self.submit_latest)
 
         self._pending = None
+        self._last_submitted = None
         self._wake = threading.Condition()
         self._running = True
         self._worker = threading.Thread(target=self._work, name="anticipator-inference", daemon=True)
@@ -192,13 +195,17 @@ class Anticipator(Node):
 
     # ------------------------------------------------------------------ inference
     def submit_latest(self) -> None:
-        """Hand the current history to the worker; a history still waiting is replaced."""
+        """Hand the current history to the worker; a history still waiting is replaced.
+        A history is predicted once: with `rate` set and the input stopped, nothing is repeated."""
+        if self.buffer.ready() and self.buffer.last_stamp == self._last_submitted:
+            return
         if not self.buffer.ready():
             if self.buffer.template is None:
                 self.get_logger().info("waiting for the object mesh (/hoi/object/mesh or template_file)",
                                        throttle_duration_sec=THROTTLE_S)
             return
         history = self.buffer.history()
+        self._last_submitted = self.buffer.last_stamp
         frame_id = self.frame_id or self.input_frame
         with self._wake:
             if self._pending is not None:

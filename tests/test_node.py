@@ -238,3 +238,37 @@ def test_bad_messages_are_dropped_and_the_node_keeps_running(ros, bag, tmp_path)
         pub_node.destroy_node()
         planner.close()
         node.stop()
+
+
+def test_markers_rate_parameter_and_sim_time(ros, bag, tmp_path):
+    """At `rate` 4 Hz on bag time (/clock from the replay, use_sim_time) the node publishes fewer
+    predictions than frames, and markers for RViz with one namespace per sample."""
+    from rosgraph_msgs.msg import Clock
+    from visualization_msgs.msg import MarkerArray
+
+    node = NodeProcess(tmp_path, checkpoint="constant_velocity", num_samples=2, rate=4.0, use_sim_time="true")
+    planner = Planner()
+    markers, clocks = [], []
+    planner.node.create_subscription(MarkerArray, "/hoi/prediction/markers", markers.append, 10)
+    planner.node.create_subscription(Clock, "/clock", clocks.append, 10)
+    try:
+        wait_node_ready(planner, node)
+        messages = read_bag(bag)
+        frames = sum(1 for m in messages if m[1] == HUMAN_TOPIC)
+        player, executor = play(messages, rate=0.25, clock=True)  # 1.5 s of bag time over 6 s
+        time.sleep(1.0)
+        assert clocks, "the replay publishes /clock"
+        n = len(planner.predictions)
+        # 4 per second of bag time over the ~1.2 s after the history fills
+        assert 2 <= n <= 8 < frames - 9, (n, node.text()[-2000:])
+        assert markers, "markers are published while someone subscribes"
+        spaces = {(m.ns, m.id, m.type) for m in markers[-1].markers}
+        assert {ns for ns, _, _ in spaces} == {"sample_0", "sample_1"}
+        types = {t for _, _, t in spaces}
+        assert {0x5, 0xB, 0x7} <= types  # LINE_LIST skeleton, TRIANGLE_LIST mesh, SPHERE_LIST contacts
+        assert all(m.header.frame_id == "map" for m in markers[-1].markers)
+        executor.shutdown()
+        player.destroy_node()
+    finally:
+        planner.close()
+        node.stop()
