@@ -1,0 +1,46 @@
+"""Markdown tables (mean +- spread over seeds) from out/results/<split>_<method>_seed<S>.json."""
+
+import json
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+COLUMNS = ("mpjpe_h_mm", "mpjpe_o_mm", "trans_mm", "rot_q1e3", "rot_deg", "pene_permille", "contact_dist_mm",
+           "contact_precision", "contact_recall")
+ORDER = ("zero_velocity", "constant_velocity", "baseline", "dcp", "cont", "ccc", "coopdiff", "human_aligned",
+         "object_aligned")
+
+
+def main(folder="out/results"):
+    runs = defaultdict(list)
+    windows = {}
+    for path in sorted(Path(folder).glob("*_seed*.json")):
+        split, rest = path.stem.split("_", 1)
+        method = rest.rsplit("_seed", 1)[0]
+        result = json.loads(path.read_text())
+        runs[(split, method)].append(next(iter(result["methods"].values())))
+        windows[split] = result["windows"]
+    for split in sorted({s for s, _ in runs}):
+        print(f"\n**{split}** ({windows[split]} windows; mean over sampling seeds, +- half the range)\n")
+        print("| method | seeds | " + " | ".join(COLUMNS) + " |")
+        print("|---|---|" + "---|" * len(COLUMNS))
+        methods = sorted({m for s, m in runs if s == split}, key=lambda m: ORDER.index(m) if m in ORDER else 99)
+        for m in methods:
+            rows = runs[(split, m)]
+            cells = []
+            for c in COLUMNS:
+                v = np.array([r[c] for r in rows], dtype=float)
+                v = v[np.isfinite(v)]
+                if not len(v):
+                    cells.append("-")
+                    continue
+                fmt = "{:.3f}" if abs(v.mean()) < 1.5 else "{:.1f}"
+                spread = (v.max() - v.min()) / 2
+                cells.append(fmt.format(v.mean()) + (f" +- {fmt.format(spread)}" if len(v) > 1 else ""))
+            print(f"| {m} | {len(rows)} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])
