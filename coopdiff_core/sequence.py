@@ -7,7 +7,7 @@ is REP-103 (x forward, y left, z up), metres, seconds.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -60,6 +60,12 @@ class Sequence:
             raise ValueError(f"sequence '{self.name}': needs at least 2 frames, has {t}")
         if np.any(np.diff(self.stamps) <= 0):
             raise ValueError(f"sequence '{self.name}': stamps are not strictly increasing")
+
+    def slice(self, start: int, stop: int) -> "Sequence":
+        """Frames start..stop-1 as a new Sequence (same name, template and metadata)."""
+        per_frame = ("stamps", "local_rotations", "pelvis", "joints", "object_rotation", "object_translation",
+                     "contact_regions")
+        return replace(self, **{k: getattr(self, k)[start:stop] for k in per_frame})
 
     def object_vertices(self) -> np.ndarray:
         """(T, V, 3) world positions of the template vertices."""

@@ -9,8 +9,10 @@ from coopdiff_core.sequence import Sequence
 from coopdiff_ros.bagio import BagError, find_bags, read_sequence_bag
 
 
-def load_sequences(paths, split: str | None = None, progress: bool = True) -> list[Sequence]:
-    """Read every bag under `paths`; keep only `split` ("train"/"test") when given."""
+def load_sequences(paths, split: str | None = None, progress: bool = True,
+                   frames: tuple[float, float] | None = None) -> list[Sequence]:
+    """Read every bag under `paths`; keep only `split` ("train"/"test") when given, and
+    only the `frames` fraction (from, to) of every sequence when given."""
     bags = find_bags(paths)
     if not bags:
         raise BagError(f"no bags found under {', '.join(map(str, paths))}")
@@ -20,4 +22,9 @@ def load_sequences(paths, split: str | None = None, progress: bool = True) -> li
         seqs = [s for s in seqs if is_test_sequence(s.name) == (split == "test")]
         if not seqs:
             raise BagError(f"no {split} sequences among {len(bags)} bags under {', '.join(map(str, paths))}")
+    if frames is not None:
+        lo, hi = frames
+        if not 0.0 <= lo < hi <= 1.0:
+            raise ValueError(f"frame range must satisfy 0 <= from < to <= 1, got {lo} {hi}")
+        seqs = [s.slice(int(round(lo * len(s))), int(round(hi * len(s)))) for s in seqs]
     return seqs

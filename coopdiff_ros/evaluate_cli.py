@@ -62,19 +62,22 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--split", default="test", choices=["test", "train", "all"],
                    help="which sequences (default: the test split)")
     p.add_argument("--title", default="", help="caption for the markdown table")
+    p.add_argument("--frames", nargs=2, type=float, metavar=("FROM", "TO"),
+                   help="use only this fraction of every sequence, e.g. 0 0.7 (a within-sequence split)")
     args = p.parse_args(argv)
     out = Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
         predictors = build_predictors(args.methods, args.samples, args.sampler, args.steps, args.seed, args.device)
-        seqs = load_sequences(args.bags, None if args.split == "all" else args.split)
+        seqs = load_sequences(args.bags, None if args.split == "all" else args.split,
+                              frames=tuple(args.frames) if args.frames else None)
         cfg = next(iter(predictors.values())).cfg if predictors else WindowConfig()
         result = evaluate(predictors, seqs, cfg, seed=args.seed)
     except (BagError, CheckpointError, WindowError, ValueError) as exc:
         fail(str(exc))
     result["config"] = {"bags": args.bags, "split": args.split, "samples": args.samples, "sampler": args.sampler,
                         "steps": args.steps, "seed": args.seed, "past": cfg.past, "future": cfg.future,
-                        "fps": cfg.fps, "sequences": [s.name for s in seqs]}
+                        "fps": cfg.fps, "frames": args.frames, "sequences": [s.name for s in seqs]}
     write_atomic(out, json.dumps(result, indent=2))
     table = markdown_table(result, args.title)
     write_atomic(out.with_suffix(".md"), table)

@@ -41,6 +41,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=0)
     p.add_argument("--all-sequences", action="store_true", help="train on every bag, ignoring the split")
+    p.add_argument("--frames", nargs=2, type=float, metavar=("FROM", "TO"),
+                   help="use only this fraction of every sequence, e.g. 0 0.7 (a within-sequence split)")
     args = p.parse_args(argv)
     try:
         overrides = json.loads(args.model_config) if args.model_config else {}
@@ -53,9 +55,10 @@ def main(argv: list[str] | None = None) -> None:
                             device=args.device, threads=args.threads)
     try:
         rank0 = os.environ.get("RANK", "0") == "0"
-        seqs = load_sequences(args.bags, None if args.all_sequences else "train", progress=rank0)
+        seqs = load_sequences(args.bags, None if args.all_sequences else "train", progress=rank0,
+                              frames=tuple(args.frames) if args.frames else None)
         dataset = WindowDataset(seqs, window_cfg)
-    except (BagError, WindowError) as exc:
+    except (BagError, WindowError, ValueError) as exc:
         fail(str(exc))
     info = {"command": "coopdiff-train " + shlex.join(argv), "sequences": len(seqs)}
     try:

@@ -76,3 +76,13 @@ def test_splits():
     assert not is_test_sequence("Date01_Sub01_backpack_back")
     assert is_test_sequence("synth_s1_0003_box_carry") and not is_test_sequence("synth_s0_0003_box_carry")
     assert is_test_sequence("synth_s7_0000_box_lift", synthetic_test_seeds=(7,))
+
+
+def test_sequence_slice_for_a_within_sequence_split():
+    seq = handmade_sequence(80)
+    head, tail = seq.slice(0, 56), seq.slice(56, 80)
+    assert len(head) == 56 and len(tail) == 24 and head.name == seq.name
+    np.testing.assert_array_equal(tail.joints, seq.joints[56:])
+    np.testing.assert_array_equal(tail.contact_regions, seq.contact_regions[56:])
+    with pytest.raises(WindowError, match="shorter than one window"):
+        window_starts(tail, WindowConfig(), test=True)
