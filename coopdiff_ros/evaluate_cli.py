@@ -16,6 +16,8 @@ import os
 import tempfile
 from pathlib import Path
 
+import torch
+
 from coopdiff_core.data.windows import WindowConfig, WindowError
 from coopdiff_core.evaluate import evaluate
 from coopdiff_core.model.checkpoint import CheckpointError
@@ -59,12 +61,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--steps", type=int, default=10, help="DDIM steps")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="cpu")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch CPU threads (0: torch's default); one avoids OpenMP stalls on a shared CPU")
     p.add_argument("--split", default="test", choices=["test", "train", "all"],
                    help="which sequences (default: the test split)")
     p.add_argument("--title", default="", help="caption for the markdown table")
     p.add_argument("--frames", nargs=2, type=float, metavar=("FROM", "TO"),
                    help="use only this fraction of every sequence, e.g. 0 0.7 (a within-sequence split)")
     args = p.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
     out = Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
