@@ -43,12 +43,12 @@ def header_msg(types: TypeLookup, seconds: float, frame_id: str):
     return types("std_msgs/msg/Header")(stamp=stamp_msg(types, seconds), frame_id=frame_id)
 
 
-def _points(types: TypeLookup, xyz: np.ndarray) -> list:
+def point_msgs(types: TypeLookup, xyz: np.ndarray) -> list:
     point = types("geometry_msgs/msg/Point")
     return [point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in xyz]
 
 
-def _quaternions(types: TypeLookup, xyzw: np.ndarray) -> list:
+def quaternion_msgs(types: TypeLookup, xyzw: np.ndarray) -> list:
     quat = types("geometry_msgs/msg/Quaternion")
     return [quat(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])) for q in xyzw]
 
@@ -62,8 +62,8 @@ def quaternions_array(quats) -> np.ndarray:
 
 
 def pose_msg(types: TypeLookup, rotation: np.ndarray, translation: np.ndarray):
-    (q,) = _quaternions(types, matrix_to_quaternion(rotation)[None])
-    (p,) = _points(types, np.asarray(translation)[None])
+    (q,) = quaternion_msgs(types, matrix_to_quaternion(rotation)[None])
+    (p,) = point_msgs(types, np.asarray(translation)[None])
     return types("geometry_msgs/msg/Pose")(position=p, orientation=q)
 
 
@@ -78,11 +78,11 @@ def pose_arrays(pose) -> tuple[np.ndarray, np.ndarray]:
 
 def human_pose_msg(types: TypeLookup, seconds: float, frame_id: str, body_model: str, local_rotations: np.ndarray,
                    pelvis: np.ndarray, joints: np.ndarray, betas: np.ndarray):
-    (root,) = _points(types, np.asarray(pelvis)[None])
+    (root,) = point_msgs(types, np.asarray(pelvis)[None])
     return types("coopdiff_msgs/msg/HumanPose")(
         header=header_msg(types, seconds, frame_id), body_model=body_model, joint_names=list(JOINT_NAMES),
-        root_translation=root, local_rotations=_quaternions(types, matrix_to_quaternion(local_rotations)),
-        joint_positions=_points(types, joints), betas=np.asarray(betas, dtype=np.float32))
+        root_translation=root, local_rotations=quaternion_msgs(types, matrix_to_quaternion(local_rotations)),
+        joint_positions=point_msgs(types, joints), betas=np.asarray(betas, dtype=np.float32))
 
 
 def human_pose_arrays(msg) -> dict[str, np.ndarray]:
@@ -113,7 +113,7 @@ def object_pose_msg(types: TypeLookup, seconds: float, frame_id: str, rotation, 
 def mesh_msg(types: TypeLookup, template: ObjectTemplate):
     tri = types("shape_msgs/msg/MeshTriangle")
     triangles = [tri(vertex_indices=np.asarray(f, dtype=np.uint32)) for f in template.faces]
-    return types("shape_msgs/msg/Mesh")(triangles=triangles, vertices=_points(types, template.vertices))
+    return types("shape_msgs/msg/Mesh")(triangles=triangles, vertices=point_msgs(types, template.vertices))
 
 
 def template_from_mesh(name: str, msg) -> ObjectTemplate:
@@ -131,7 +131,7 @@ def contact_set_msg(types: TypeLookup, seconds: float, frame_id: str, object_id:
         header=header_msg(types, seconds, frame_id), object_id=object_id, threshold=float(threshold),
         region_names=list(JOINT_NAMES), region_in_contact=labels,
         template_indices=idx.astype(np.uint32), point_regions=regions[idx].astype(np.uint8),
-        points=_points(types, object_vertices[idx]))
+        points=point_msgs(types, object_vertices[idx]))
 
 
 def contact_regions_array(msg, num_vertices: int) -> np.ndarray:

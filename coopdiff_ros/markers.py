@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from coopdiff_core.body import PARENTS
-from coopdiff_ros.conversions import TypeLookup, _points, header_msg, pose_msg
+from coopdiff_ros.conversions import TypeLookup, header_msg, point_msgs, pose_msg
 
 SKELETON_FRAMES = (4, 14, 24)   # future frames drawn (0.17, 0.5, 0.83 s ahead)
 LIFETIME_S = 1.0                 # stale markers vanish when predictions stop
@@ -32,7 +32,7 @@ def prediction_markers(types: TypeLookup, seconds: float, frame_id: str, pred, t
         markers.append(marker_cls(header=header, ns=ns, id=0, type=marker_cls.LINE_LIST, action=marker_cls.ADD,
                                   pose=identity, scale=types("geometry_msgs/msg/Vector3")(x=0.02, y=0.0, z=0.0),
                                   color=_color(types, (0.15, 0.4, 0.9), alpha), lifetime=lifetime,
-                                  points=_points(types, segs.reshape(-1, 3))))
+                                  points=point_msgs(types, segs.reshape(-1, 3))))
         last = pred.joints.shape[1] - 1
         mesh = len(template.faces) > 0
         size = 1.0 if mesh else 0.01  # triangles are drawn at scale 1; bare vertices as 1 cm spheres
@@ -42,10 +42,10 @@ def prediction_markers(types: TypeLookup, seconds: float, frame_id: str, pred, t
                                   pose=pose_msg(types, pred.object_rotation[k, last], pred.object_translation[k, last]),
                                   scale=types("geometry_msgs/msg/Vector3")(x=size, y=size, z=size),
                                   color=_color(types, (0.95, 0.55, 0.1), 0.8 * alpha), lifetime=lifetime,
-                                  points=_points(types, tris)))
+                                  points=point_msgs(types, tris)))
         touching = pred.contact_points[k][pred.contact_labels[k] > 0.5]
         markers.append(marker_cls(header=header, ns=ns, id=2, type=marker_cls.SPHERE_LIST, action=marker_cls.ADD,
                                   pose=identity, scale=types("geometry_msgs/msg/Vector3")(x=0.04, y=0.04, z=0.04),
                                   color=_color(types, (0.85, 0.1, 0.1), alpha), lifetime=lifetime,
-                                  points=_points(types, touching.reshape(-1, 3))))
+                                  points=point_msgs(types, touching.reshape(-1, 3))))
     return types("visualization_msgs/msg/MarkerArray")(markers=markers)
