@@ -1,4 +1,5 @@
-"""Markdown tables (mean +- spread over seeds) from out/results/<split>_<method>_seed<S>.json."""
+"""Markdown tables (mean +- spread over seeds) from out/results/<split>_..._seed<S>.json
+(every method inside each file counts, under the split named by the file's prefix)."""
 
 import json
 import sys
@@ -17,10 +18,10 @@ def main(folder="out/results"):
     runs = defaultdict(list)
     windows = {}
     for path in sorted(Path(folder).glob("*_seed*.json")):
-        split, rest = path.stem.split("_", 1)
-        method = rest.rsplit("_seed", 1)[0]
+        split = path.stem.split("_", 1)[0]
         result = json.loads(path.read_text())
-        runs[(split, method)].append(next(iter(result["methods"].values())))
+        for method, metrics in result["methods"].items():
+            runs[(split, method)].append(metrics)
         windows[split] = result["windows"]
     for split in sorted({s for s, _ in runs}):
         print(f"\n**{split}** ({windows[split]} windows; mean over sampling seeds, +- half the range)\n")
