@@ -23,6 +23,7 @@ from coopdiff_core.model import baselines
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import load_checkpoint
 from coopdiff_core.objects import ObjectTemplate
+from coopdiff_core.sequence import check_arrays
 
 EMBEDDED_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "coopdiff_cpu.safetensors"
 BASELINES = ("zero_velocity", "constant_velocity")
@@ -43,12 +44,7 @@ class History:
     def validate(self, past: int) -> None:
         expected = {"joints": (past, NUM_JOINTS, 3), "local_rotations": (past, NUM_JOINTS, 3, 3),
                     "object_rotation": (past, 3, 3), "object_translation": (past, 3)}
-        for key, shape in expected.items():
-            value = np.asarray(getattr(self, key))
-            if value.shape != shape:
-                raise ValueError(f"history {key} has shape {value.shape}, expected {shape}")
-            if not np.all(np.isfinite(value)):
-                raise ValueError(f"history {key} contains NaN or inf")
+        check_arrays(self, expected, "history")
 
 
 @dataclass

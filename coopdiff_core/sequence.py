@@ -16,6 +16,17 @@ from coopdiff_core.contacts import CONTACT_THRESHOLD_M, extract_contacts
 from coopdiff_core.objects import ObjectTemplate
 
 
+def check_arrays(owner, expected: dict[str, tuple], what: str) -> None:
+    """Raise ValueError, naming `what` and the field, when a field of `owner` has
+    another shape than `expected[field]` or holds NaN/inf."""
+    for key, shape in expected.items():
+        value = np.asarray(getattr(owner, key))
+        if value.shape != shape:
+            raise ValueError(f"{what} {key} has shape {value.shape}, expected {shape}")
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"{what} {key} contains NaN or inf")
+
+
 @dataclass
 class Sequence:
     name: str
@@ -50,12 +61,7 @@ class Sequence:
             "local_rotations": (t, NUM_JOINTS, 3, 3), "pelvis": (t, 3), "joints": (t, NUM_JOINTS, 3),
             "object_rotation": (t, 3, 3), "object_translation": (t, 3), "contact_regions": (t, v),
         }
-        for key, shape in expected.items():
-            value = np.asarray(getattr(self, key))
-            if value.shape != shape:
-                raise ValueError(f"sequence '{self.name}': {key} has shape {value.shape}, expected {shape}")
-            if not np.all(np.isfinite(value)):
-                raise ValueError(f"sequence '{self.name}': {key} contains NaN or inf")
+        check_arrays(self, expected, f"sequence '{self.name}':")
         if t < 2:
             raise ValueError(f"sequence '{self.name}': needs at least 2 frames, has {t}")
         if np.any(np.diff(self.stamps) <= 0):

@@ -119,3 +119,23 @@ def test_replay_through_the_node_scores_like_offline(test_bag, tiny_checkpoint, 
     for name, value in offline.items():
         if np.isfinite(value):
             assert live["metrics"][name] == pytest.approx(value, rel=1e-3, abs=1e-3), name
+
+
+def test_predictor_refuses_bad_histories():
+    from coopdiff_core.evaluate import history_of
+    from coopdiff_core.predictor import Predictor
+
+    seq = handmade_sequence(40)
+    predictor = Predictor.baseline("constant_velocity")
+    good = history_of(seq, 0, predictor.cfg)
+    pred = predictor.predict(good)
+    assert pred.joints.shape == (1, 25, 22, 3) and np.all(np.isfinite(pred.joints))
+    short = history_of(seq, 0, predictor.cfg)
+    short.joints = short.joints[:5]
+    with pytest.raises(ValueError, match=r"history joints has shape \(5, 22, 3\), expected \(10, 22, 3\)"):
+        predictor.predict(short)
+    bad = history_of(seq, 0, predictor.cfg)
+    bad.object_translation = bad.object_translation.copy()
+    bad.object_translation[3, 1] = np.nan
+    with pytest.raises(ValueError, match="history object_translation contains NaN"):
+        predictor.predict(bad)
