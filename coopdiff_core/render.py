@@ -12,8 +12,6 @@ importing this module does not change the backend of a program that has a GUI.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,6 +24,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
 from coopdiff_core.body import JOINT, PARENTS
 from coopdiff_core.data.windows import WindowConfig, frame_step
+from coopdiff_core.files import write_atomic
 from coopdiff_core.geometry import facing_yaw
 from coopdiff_core.predictor import Prediction
 from coopdiff_core.sequence import Sequence
@@ -169,7 +168,7 @@ def render_png(scene: Scene, path: str | Path) -> None:
     fig.suptitle(scene.title, fontsize=11)
     add_legend(fig, scene, ncol=5)
     fig.subplots_adjust(left=0.0, right=1.0, top=0.86, bottom=0.1, wspace=0.0)
-    save_atomic(path, fig.savefig)
+    write_atomic(path, fig.savefig)
 
 
 def render_gif(scene: Scene, path: str | Path) -> None:
@@ -189,7 +188,7 @@ def render_gif(scene: Scene, path: str | Path) -> None:
                 draw_window_frame(ax, scene, t, frame_label(scene, t))
                 writer.grab_frame()
 
-    save_atomic(path, save)
+    write_atomic(path, save)
 
 
 FORMATS = {".png": render_png, ".gif": render_gif}
@@ -202,20 +201,3 @@ def render_window(seq: Sequence, start: int, cfg: WindowConfig, prediction: Pred
     if render is None:
         raise ValueError(f"{path}: unsupported extension, expected one of {', '.join(FORMATS)}")
     render(build_scene(seq, start, cfg, prediction, method), path)
-
-
-def save_atomic(path: str | Path, save) -> None:
-    """Call save(temporary path) in the target folder, then rename, so readers never see half a file."""
-    path = Path(path)
-    # the temporary keeps the extension: matplotlib and Pillow pick the format from it
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        save(tmp)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes the file private; a picture gets the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise

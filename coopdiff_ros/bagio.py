@@ -130,26 +130,36 @@ def _write_bag(seq: Sequence, path: Path) -> None:
                                                            seq.contact_regions[i], obj_verts[i]))
 
 
+def read_raw(bag: str | Path, topics, required: bool = True) -> list[tuple[int, str, str, bytes]]:
+    """(timestamp ns, topic, type, raw CDR) of the messages on `topics`, in time order.
+    With `required`, a bag lacking one of the topics is an error."""
+    bag = Path(bag)
+    if not (bag / "metadata.yaml").is_file():
+        raise BagError(f"{bag}: not a rosbag2 directory (no metadata.yaml)")
+    wanted = set(topics)
+    try:
+        with Reader(bag) as reader:
+            conns = [c for c in reader.connections if c.topic in wanted]
+            missing = sorted(wanted - {c.topic for c in conns})
+            if required and missing:
+                raise BagError(f"{bag}: missing topics {missing}")
+            return [(ts, c.topic, c.msgtype, bytes(raw)) for c, ts, raw in reader.messages(connections=conns)]
+    except BagError:
+        raise
+    except Exception as exc:  # rosbags raises several reader errors
+        raise BagError(f"{bag}: cannot read bag ({exc})") from exc
+
+
 def read_sequence_bag(bag_dir: str | Path) -> Sequence:
     """Read a bag written by `write_sequence_bag` (or converted BEHAVE) back into a Sequence."""
     bag_dir = Path(bag_dir)
-    if not (bag_dir / "metadata.yaml").is_file():
-        raise BagError(f"{bag_dir}: not a rosbag2 directory (no metadata.yaml)")
     store = typestore()
     msgs: dict[str, list] = {topic: [] for topic in TOPIC_TYPES}
-    try:
-        with Reader(bag_dir) as reader:
-            present = {c.topic for c in reader.connections}
-            missing = [topic for topic in TOPIC_TYPES if topic not in present]
-            if missing:
-                raise BagError(f"{bag_dir}: missing topics {missing}")
-            conns = [c for c in reader.connections if c.topic in TOPIC_TYPES]
-            for conn, _, raw in reader.messages(connections=conns):
-                msgs[conn.topic].append(store.deserialize_cdr(raw, conn.msgtype))
-    except BagError:
-        raise
-    except Exception as exc:  # rosbags raises several reader/decoder errors
-        raise BagError(f"{bag_dir}: cannot read bag ({exc})") from exc
+    for _, topic, msgtype, raw in read_raw(bag_dir, TOPIC_TYPES):
+        try:
+            msgs[topic].append(store.deserialize_cdr(raw, msgtype))
+        except Exception as exc:  # rosbags raises several decoder errors
+            raise BagError(f"{bag_dir}: cannot decode a {msgtype} message on {topic} ({exc})") from exc
 
     humans, objects, contacts = msgs[HUMAN_TOPIC], msgs[OBJECT_TOPIC], msgs[CONTACT_TOPIC]
     if not (len(humans) == len(objects) == len(contacts)) or not humans:

@@ -27,14 +27,14 @@ import rclpy
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import StoragePlugin, Writer
 
 from coopdiff_core.evaluate import evaluation_windows, ground_truth, score
 from coopdiff_core.geometry import quaternion_to_matrix
 from coopdiff_msgs.msg import HOIPrediction
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.anticipator import Anticipator
-from coopdiff_ros.bagio import PREDICTION_TOPIC, BagError, read_sequence_bag, typestore
+from coopdiff_ros.bagio import PREDICTION_TOPIC, BagError, read_raw, read_sequence_bag, typestore
 from coopdiff_ros.cli import fail
 from coopdiff_ros.replay import BagPlayer, read_bag
 
@@ -76,11 +76,9 @@ def write_prediction_bag(messages: list[tuple[int, bytes]], out: Path, overwrite
 def read_predictions(bag: Path) -> dict[int, dict]:
     """Recorded predictions by header stamp (ns), as arrays."""
     out = {}
-    with Reader(bag) as reader:
-        for conn, _, raw in reader.messages():
-            if conn.topic == PREDICTION_TOPIC:
-                msg = typestore().deserialize_cdr(raw, PREDICTION_TYPE)
-                out[conv.stamp_nanoseconds(msg.header.stamp)] = conv.prediction_arrays(msg)
+    for _, _, _, raw in read_raw(bag, [PREDICTION_TOPIC]):
+        msg = typestore().deserialize_cdr(raw, PREDICTION_TYPE)
+        out[conv.stamp_nanoseconds(msg.header.stamp)] = conv.prediction_arrays(msg)
     return out
 
 

@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import torch
 
 from coopdiff_core.data.windows import WindowConfig, WindowError
 from coopdiff_core.evaluate import evaluate
+from coopdiff_core.files import write_text_atomic
 from coopdiff_core.model.checkpoint import CheckpointError
 from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_core.report import markdown_table, plot_curves
@@ -41,13 +40,6 @@ def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, s
             fail(f"method '{spec}': expected a baseline ({', '.join(BASELINES)}), 'embedded' or NAME=CHECKPOINT")
         predictors[name] = Predictor.from_checkpoint(path, samples, sampler, steps, seed, device)
     return predictors
-
-
-def write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -84,9 +76,9 @@ def main(argv: list[str] | None = None) -> None:
     result["config"] = {"bags": args.bags, "split": args.split, "samples": args.samples, "sampler": args.sampler,
                         "steps": args.steps, "seed": args.seed, "past": cfg.past, "future": cfg.future,
                         "fps": cfg.fps, "frames": args.frames, "sequences": [s.name for s in seqs]}
-    write_atomic(out, json.dumps(result, indent=2))
+    write_text_atomic(out, json.dumps(result, indent=2))
     table = markdown_table(result, args.title)
-    write_atomic(out.with_suffix(".md"), table)
+    write_text_atomic(out.with_suffix(".md"), table)
     plot_curves(result, out.with_suffix(".png"), 1.0 / cfg.fps)
     print(table)
     print(f"wrote {out}, {out.with_suffix('.md')}, {out.with_suffix('.png')}")

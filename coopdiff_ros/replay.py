@@ -18,32 +18,17 @@ from pathlib import Path
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 
 from coopdiff_ros import conversions as conv
-from coopdiff_ros.bagio import CONTACT_TOPIC, LATCHED_TOPICS, TOPIC_TYPES, BagError
+from coopdiff_ros.bagio import CONTACT_TOPIC, LATCHED_TOPICS, TOPIC_TYPES, BagError, read_raw
 from coopdiff_ros.cli import fail
 from coopdiff_ros.qos import LATCHED, STREAM
 
 
-def read_bag(bag: str | Path, topics=None) -> list[tuple[int, str, str, bytes]]:
-    """(timestamp ns, topic, type, raw CDR) of every message, in time order."""
-    bag = Path(bag)
-    if not (bag / "metadata.yaml").is_file():
-        raise BagError(f"{bag}: not a rosbag2 directory (no metadata.yaml)")
-    wanted = set(topics or TOPIC_TYPES)
-    try:
-        with Reader(bag) as reader:
-            conns = [c for c in reader.connections if c.topic in wanted]
-            missing = sorted(wanted - {c.topic for c in conns})
-            if topics and missing:
-                raise BagError(f"{bag}: missing topics {missing}")
-            return [(ts, c.topic, c.msgtype, bytes(raw)) for c, ts, raw in reader.messages(connections=conns)]
-    except BagError:
-        raise
-    except Exception as exc:  # rosbags raises several reader errors
-        raise BagError(f"{bag}: cannot read bag ({exc})") from exc
+def read_bag(bag: str | Path) -> list[tuple[int, str, str, bytes]]:
+    """The messages of every coopdiff topic the bag has, raw, in time order."""
+    return read_raw(bag, TOPIC_TYPES, required=False)
 
 
 class BagPlayer(Node):

@@ -16,7 +16,6 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import qos_profile_sensor_data
 
 from coopdiff_msgs.msg import HOIPrediction, HumanPose
 from coopdiff_ros import conversions as conv

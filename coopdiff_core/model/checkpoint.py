@@ -8,8 +8,6 @@ weights strictly. Nothing is unpickled.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import asdict
 from pathlib import Path
 
@@ -18,6 +16,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from coopdiff_core.data.windows import WindowConfig
+from coopdiff_core.files import write_atomic
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 
 FORMAT = "coopdiff-checkpoint-v1"
@@ -37,16 +36,7 @@ def save_checkpoint(path: str | Path, model: CoopDiff, window_cfg: WindowConfig,
     meta = {"format": FORMAT, "model_config": json.dumps(model.cfg.to_dict()),
             "window_config": json.dumps(asdict(window_cfg)), "use_him": json.dumps(bool(model.use_him)),
             "info": json.dumps(info or {})}
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    os.close(fd)
-    try:
-        save_file(tensors, tmp, metadata=meta)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; a checkpoint is meant to be shared
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return write_atomic(path, lambda tmp: save_file(tensors, tmp, metadata=meta))
 
 
 def read_metadata(path: str | Path) -> dict:
