@@ -150,16 +150,17 @@ def global_rotations(local_rotmats: np.ndarray, parents=PARENTS) -> np.ndarray:
 
 
 def capsule_signed_distance(points: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray,
-                            radius: np.ndarray) -> np.ndarray:
+                            radius: np.ndarray, per_capsule: bool = False) -> np.ndarray:
     """Signed distance of points (..., P, 3) to the union of capsules
-    (..., C, 3), (..., C, 3), (C,): negative inside, metres. Returns (..., P)."""
+    (..., C, 3), (..., C, 3), (C,): negative inside, metres. Returns (..., P),
+    or (..., P, C) to each capsule with `per_capsule`."""
     ab = seg_b - seg_a                                     # (..., C, 3)
     ap = points[..., :, None, :] - seg_a[..., None, :, :]  # (..., P, C, 3)
     denom = np.maximum(np.sum(ab * ab, axis=-1), 1e-12)    # (..., C)
     t = np.clip(np.sum(ap * ab[..., None, :, :], axis=-1) / denom[..., None, :], 0.0, 1.0)
     closest = ap - t[..., None] * ab[..., None, :, :]
     dist = np.linalg.norm(closest, axis=-1) - radius
-    return dist.min(axis=-1)
+    return dist if per_capsule else dist.min(axis=-1)
 
 
 @dataclass(frozen=True)
@@ -185,10 +186,26 @@ class FreeBody:
         b = joints[..., jb, :] + np.einsum("...cij,cj->...ci", global_rotmats[..., jb, :, :], off_b)
         return a, b, radius
 
-    def signed_distance(self, joints, global_rotmats, points):
-        """Signed distance of points (..., P, 3) to the posed body surface, metres."""
+    def signed_distance(self, joints, global_rotmats, points, within: float | None = None):
+        """Signed distance of points (..., P, 3) to the posed body surface, metres.
+
+        With `within`, only distances below it are exact and the rest are +inf:
+        capsules farther than `within` from the points' bounding sphere are
+        skipped, which makes contact tests cheap when few body parts are near."""
         a, b, r = self.capsules(joints, global_rotmats)
-        return capsule_signed_distance(points, a, b, r)
+        if within is None:
+            return capsule_signed_distance(points, a, b, r)
+        points = np.asarray(points)
+        centre = points.mean(axis=-2)                                        # (..., 3)
+        reach = np.linalg.norm(points - centre[..., None, :], axis=-1).max(-1)  # (..., )
+        gap = capsule_signed_distance(centre[..., None, :], a, b, r, per_capsule=True)[..., 0, :]  # (..., C)
+        near = gap - reach[..., None] < within                               # (..., C)
+        keep = np.nonzero(near.reshape(-1, near.shape[-1]).any(axis=0))[0]
+        if len(keep) == 0:
+            return np.full(points.shape[:-1], np.inf)
+        dist = capsule_signed_distance(points, a[..., keep, :], b[..., keep, :], r[keep], per_capsule=True)
+        dist = np.where(near[..., None, keep], dist, np.inf)                 # a far capsule of this frame
+        return dist.min(axis=-1)
 
 
 SMPLH_KEYS = ("v_template", "shapedirs", "J_regressor", "kintree_table", "weights", "f")

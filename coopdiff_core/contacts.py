@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from coopdiff_core.body import FreeBody
+
 CONTACT_THRESHOLD_M = 0.02
 _CHUNK_FRAMES = 64  # bounds memory: frames x vertices x capsules x 3 floats
 
@@ -26,9 +28,14 @@ def extract_contacts(body, joints: np.ndarray, global_rotmats: np.ndarray, objec
         if pose.get("local_rotations") is not None and getattr(body, "tag", "") == "smplh":
             extra = dict(local_rotmats=pose["local_rotations"][s:e], pelvis=pose["pelvis"][s:e],
                          betas=pose.get("betas"))
+        if isinstance(body, FreeBody):
+            extra = dict(within=threshold)
         sdf = body.signed_distance(joints[s:e], global_rotmats[s:e], object_vertices[s:e], **extra)
-        near = nearest_joint(object_vertices[s:e], joints[s:e])
-        out[s:e] = np.where(sdf < threshold, near, -1)
+        frames, verts = np.nonzero(sdf < threshold)
+        if len(frames):  # nearest joints only of the touching vertices
+            points = object_vertices[s:e][frames, verts]
+            d = np.linalg.norm(points[:, None, :] - joints[s:e][frames], axis=-1)
+            out[s + frames, verts] = d.argmin(axis=-1)
     return out
 
 

@@ -3,6 +3,8 @@ non-overlapping test windows with the same seeds, scored by `metrics`."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from tqdm import tqdm
 
@@ -56,8 +58,14 @@ def score(predictions: list[dict], truths: list[tuple[dict, np.ndarray]]) -> tup
 
 
 def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: WindowConfig, seed: int = 0,
-             batch_size: int = 16, progress: bool = True) -> dict:
-    """{"methods": {name: metrics}, "windows": N, "curves": {name: {metric: per-frame list}}}."""
+             batch_size: int = 16, progress: bool = True, horizon: int | None = None) -> dict:
+    """{"methods": {name: metrics}, "windows": N, "curves": {name: {metric: per-frame list}}}.
+
+    With `horizon` longer than the model's future, every method rolls out
+    autoregressively (`Predictor.rollout`) on the non-overlapping windows of
+    past + horizon frames; sequences shorter than that are left out."""
+    if horizon is not None and horizon != cfg.future:
+        return _evaluate_rollouts(predictors, sequences, cfg, seed, horizon, progress)
     windows = evaluation_windows(sequences, cfg)
     truths = [ground_truth(seq, s, cfg) for seq, s in windows]
     results, curves = {}, {}
@@ -72,3 +80,19 @@ def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: W
             canonical += [p.canonical for p in predictor.predict_batch([history_of(seq, s, cfg) for seq, s in chunk])]
         results[name], curves[name] = score(canonical, truths)
     return {"methods": results, "windows": len(windows), "curves": curves}
+
+
+def _evaluate_rollouts(predictors, sequences, cfg: WindowConfig, seed: int, horizon: int, progress: bool) -> dict:
+    long_cfg = replace(cfg, future=horizon)
+    long_enough = [seq for seq in sequences if len(seq) >= (long_cfg.length - 1) * frame_step(seq, cfg.fps) + 1]
+    if not long_enough:
+        raise ValueError(f"no sequence is long enough for a {cfg.past} + {horizon} frame rollout window")
+    windows = evaluation_windows(long_enough, long_cfg)
+    truths = [ground_truth(seq, s, long_cfg) for seq, s in windows]
+    results, curves = {}, {}
+    for name, predictor in predictors.items():
+        predictor.seed = seed
+        canonical = [predictor.rollout(history_of(seq, s, cfg), horizon).canonical
+                     for seq, s in tqdm(windows, desc=f"{name} rollout", disable=not progress, leave=False)]
+        results[name], curves[name] = score(canonical, truths)
+    return {"methods": results, "windows": len(windows), "curves": curves, "horizon": horizon}

@@ -15,10 +15,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from coopdiff_core.body import NUM_JOINTS, FreeBody, global_rotations
+from coopdiff_core.body import JOINT, NUM_JOINTS, FreeBody, global_rotations
 from coopdiff_core.contacts import extract_contacts
+from coopdiff_core.correction import InteractionCorrection
 from coopdiff_core.data.windows import WindowConfig, object_point_sample, window_arrays
-from coopdiff_core.geometry import sixd_to_matrix
+from coopdiff_core.geometry import canonical_frame, sixd_to_matrix
 from coopdiff_core.model import baselines
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import load_checkpoint
@@ -27,6 +28,11 @@ from coopdiff_core.sequence import check_arrays
 
 EMBEDDED_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "coopdiff_cpu.safetensors"
 BASELINES = ("zero_velocity", "constant_velocity")
+# DDIM steps of the shipped default: 5 is within 1% of 50 steps on the synthetic
+# test split and keeps K = 1 under one 30 fps frame on 2 CPU cores (docs/performance.md).
+DEFAULT_DDIM_STEPS = 5
+ROLLOUT_FIELDS = ("joints", "local_rotations", "global_rotations", "object_rotation", "object_translation",
+                  "contact_points", "contact_labels")
 
 
 @dataclass
@@ -69,12 +75,14 @@ def prediction_seed(seed: int, stamp: float) -> int:
 
 
 class DiffusionMethod:
-    def __init__(self, model, sampler: str = "ddim", steps: int = 10):
+    def __init__(self, model, sampler: str = "ddim", steps: int = DEFAULT_DDIM_STEPS, correction: bool = False):
         self.model, self.sampler, self.steps = model, sampler, steps
-        self.name = model.cfg.variant
+        self.correction = InteractionCorrection() if correction else None
+        self.name = model.cfg.variant + ("+correction" if correction else "")
 
     def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
-        x = self.model.sample(batch, num_samples, self.sampler, self.steps, generator)[:, :, self.model.cfg.past:]
+        x = self.model.sample(batch, num_samples, self.sampler, self.steps, generator,
+                              self.correction)[:, :, self.model.cfg.past:]
         parts = self.model.split(x)
         joints, rot6d = feat.split_human(parts["human"])
         trans, obj6d = feat.split_object(parts["object"])
@@ -110,10 +118,12 @@ class Predictor:
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, num_samples: int = 1, sampler: str = "ddim",
-                        steps: int = 10, seed: int = 0, device: str = "cpu") -> "Predictor":
-        """A checkpoint's model (default: the embedded one shipped in the package)."""
+                        steps: int = DEFAULT_DDIM_STEPS, seed: int = 0, device: str = "cpu",
+                        correction: bool = False) -> "Predictor":
+        """A checkpoint's model (default: the embedded one shipped in the package);
+        `correction` turns on the interaction correction during sampling."""
         model, window_cfg, _ = load_checkpoint(path or EMBEDDED_CHECKPOINT, device=device)
-        return cls(DiffusionMethod(model, sampler, steps), window_cfg, num_samples, seed, device)
+        return cls(DiffusionMethod(model, sampler, steps, correction), window_cfg, num_samples, seed, device)
 
     @classmethod
     def baseline(cls, name: str, window_cfg: WindowConfig = WindowConfig(), num_samples: int = 1) -> "Predictor":
@@ -144,20 +154,56 @@ class Predictor:
     def predict(self, history: History) -> Prediction:
         return self.predict_batch([history])[0]
 
-    def predict_batch(self, histories: list[History]) -> list[Prediction]:
-        """Histories with stamps are sampled with their own seeds (`prediction_seed`),
-        independent of batching; without stamps the predictor's running generator is used."""
+    def predict_batch(self, histories: list[History], num_samples: int | None = None,
+                      streams: list[int] | None = None) -> list[Prediction]:
+        """Histories with stamps are sampled with their own seeds (`prediction_seed`, the
+        predictor's seed plus the history's `streams` entry), independent of batching;
+        without stamps the predictor's running generator is used."""
         windows = [self.history_window(h) for h in histories]
         batch = {k: torch.from_numpy(np.stack([w[k] for w in windows])).to(self.device) for k in windows[0]}
+        streams = streams or [0] * len(histories)
         if all(h.stamps is not None for h in histories):
-            generator = [torch.Generator(device=self.device).manual_seed(prediction_seed(self.seed, h.stamps[-1]))
-                         for h in histories]
+            generator = [torch.Generator(device=self.device).manual_seed(prediction_seed(self.seed + s, h.stamps[-1]))
+                         for h, s in zip(histories, streams)]
         else:
             generator = self.generator
         with torch.inference_mode():
-            out = self.method(batch, self.num_samples, generator)
+            out = self.method(batch, num_samples or self.num_samples, generator)
         out = {k: v.detach().double().cpu().numpy() for k, v in out.items()}
         return [self._to_world(i, windows[i], histories[i].template, out) for i in range(len(histories))]
+
+    def rollout(self, history: History, horizon: int) -> Prediction:
+        """`horizon` future frames, autoregressively: each of the K futures goes on from
+        its own last `past` predicted frames as the next history. The canonical arrays
+        are in the first history's canonical frame (the frame ground truth is scored in)."""
+        past, future = self.cfg.past, self.cfg.future
+        if horizon < 1:
+            raise ValueError(f"horizon must be at least 1 frame, got {horizon}")
+        if future < past:
+            raise ValueError(f"a rollout needs future >= past frames, the model has {past} + {future}")
+        chunks = [self.predict(history)]
+        done, period = future, 1.0 / self.cfg.fps
+        while done < horizon:
+            last = chunks[-1]
+            stamps = (None if history.stamps is None else
+                      float(history.stamps[-1]) + period * np.arange(done - past + 1, done + 1))
+            nexts = [History(last.joints[k, -past:], last.local_rotations[k, -past:], last.object_rotation[k, -past:],
+                             last.object_translation[k, -past:], history.template, stamps=stamps)
+                     for k in range(self.num_samples)]
+            preds = self.predict_batch(nexts, num_samples=1, streams=list(range(self.num_samples)))
+            chunks.append(Prediction(**{f: np.concatenate([getattr(p, f) for p in preds]) for f in ROLLOUT_FIELDS},
+                                     frame_period=period))
+            done += future
+        out = {f: np.concatenate([getattr(c, f) for c in chunks], axis=1)[:, :horizon] for f in ROLLOUT_FIELDS}
+        j0 = history.joints[0]
+        rot, origin = canonical_frame(j0[JOINT["pelvis"]], j0[JOINT["left_hip"]], j0[JOINT["right_hip"]])
+        local_c = out["local_rotations"].copy()
+        local_c[..., 0, :, :] = rot @ local_c[..., 0, :, :]
+        canonical = {"joints": (out["joints"] - origin) @ rot.T, "local_rotations": local_c,
+                     "global_rotations": rot @ out["global_rotations"], "object_rotation": rot @ out["object_rotation"],
+                     "object_translation": (out["object_translation"] - origin) @ rot.T,
+                     "contact_labels": out["contact_labels"]}
+        return Prediction(**out, frame_period=period, canonical=canonical)
 
     def _to_world(self, i: int, window: dict, template: ObjectTemplate, out: dict) -> Prediction:
         rot = window["canon_rot"].astype(np.float64)

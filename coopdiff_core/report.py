@@ -1,4 +1,5 @@
-"""Evaluation results as a markdown table and a plot of error against future frame."""
+"""Evaluation results as a markdown table and a plot of error against future frame;
+benchmark results as a table and a plot of latency against accuracy."""
 
 from __future__ import annotations
 
@@ -27,13 +28,27 @@ def _fmt(v) -> str:
     return f"{v:.3f}" if abs(v) < 1.5 else f"{v:.1f}"
 
 
-def plot_curves(result: dict, path: str | Path, frame_period: float) -> None:
+def _two_panels():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    return plt, fig, axes
+
+
+def _save(plt, fig, axes, path: str | Path) -> None:
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    try:
+        write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110))
+    finally:
+        plt.close(fig)
+
+
+def plot_curves(result: dict, path: str | Path, frame_period: float) -> None:
+    plt, fig, axes = _two_panels()
     for name, curve in result["curves"].items():
         for ax, key in zip(axes, ("mpjpe_h_mm", "trans_mm")):
             t = [(i + 1) * frame_period for i in range(len(curve[key]))]
@@ -42,9 +57,33 @@ def plot_curves(result: dict, path: str | Path, frame_period: float) -> None:
         ax.set_xlabel("time ahead (s)")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    try:
-        write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110))
-    finally:
-        plt.close(fig)
+    _save(plt, fig, axes, path)
+
+
+def performance_table(bench: dict) -> str:
+    """`coopdiff-bench` rows as markdown."""
+    cols = ("config", "sampler", "steps", "samples", "p50_ms", "p95_ms", "predictions", "gflop", "mpjpe_h_mm",
+            "trans_mm")
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for row in bench["predictor"]:
+        lines.append("| " + " | ".join("-" if row.get(c) is None else str(row.get(c)) for c in cols) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_tradeoff(bench: dict, path: str | Path) -> None:
+    """Latency (log) against accuracy of the shipped model's rows, one line per K."""
+    plt, fig, axes = _two_panels()
+    rows = [r for r in bench["predictor"] if r["config"] == "shipped" and r["mpjpe_h_mm"] is not None]
+    for k in sorted({r["samples"] for r in rows}):
+        mine = sorted((r for r in rows if r["samples"] == k), key=lambda r: r["p50_ms"])
+        for ax, key in zip(axes, ("mpjpe_h_mm", "trans_mm")):
+            ax.plot([r["p50_ms"] for r in mine], [r[key] for r in mine], "o-", label=f"K = {k}")
+            for r in mine:
+                ax.annotate(f"{r['sampler']} {r['steps']}", (r["p50_ms"], r[key]), fontsize=7)
+    for ax, label in zip(axes, ("human MPJPE (mm), sample 0", "object translation error (mm), sample 0")):
+        ax.set_xscale("log")
+        ax.set_xlabel("p50 latency per prediction (ms)")
+        ax.set_ylabel(label)
+        ax.axvline(33.3, color="grey", lw=0.8, ls="--")
+        ax.grid(alpha=0.3)
+    _save(plt, fig, axes, path)

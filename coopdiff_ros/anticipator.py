@@ -32,7 +32,7 @@ from visualization_msgs.msg import MarkerArray
 
 from coopdiff_core.history import HistoryBuffer
 from coopdiff_core.objects import load_template
-from coopdiff_core.predictor import BASELINES, Predictor
+from coopdiff_core.predictor import BASELINES, DEFAULT_DDIM_STEPS, Predictor
 from coopdiff_msgs.msg import HOIPrediction, HumanPose
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.markers import prediction_markers
@@ -52,9 +52,10 @@ class Anticipator(Node):
             self.predictor = Predictor.baseline(p["checkpoint"], num_samples=p["num_samples"])
         else:
             self.predictor = Predictor.from_checkpoint(p["checkpoint"] or None, p["num_samples"], p["sampler"],
-                                                       p["sampling_steps"], p["seed"], p["device"])
+                                                       p["sampling_steps"], p["seed"], p["device"], p["correction"])
         self.params = p
         cfg = self.predictor.cfg
+        self.horizon = p["horizon"] or cfg.future
         self.buffer = HistoryBuffer(cfg.past, cfg.fps, p["stamp_tolerance"], p["max_gap"])
         self.object_id = "object"
         self.id_received = False
@@ -90,7 +91,7 @@ class Anticipator(Node):
         self._running = True
         self._worker = threading.Thread(target=self._work, name="anticipator-inference", daemon=True)
         self._worker.start()
-        self.get_logger().info(f"predicting with '{self.predictor.name}' ({cfg.past} past -> {cfg.future} future "
+        self.get_logger().info(f"predicting with '{self.predictor.name}' ({cfg.past} past -> {self.horizon} future "
                                f"frames at {cfg.fps:g} fps, K={p['num_samples']})")
 
     # ------------------------------------------------------------------ parameters
@@ -108,11 +109,16 @@ class Anticipator(Node):
             "checkpoint": ("", desc("CoopDiff checkpoint (.safetensors); empty: the embedded default; "
                                     f"or a baseline: {', '.join(BASELINES)}")),
             "num_samples": (1, desc("K futures per prediction", **ints(1, 64))),
-            "sampling_steps": (10, desc("DDIM steps (ignored by ddpm, which runs all)", **ints(1, 1000))),
+            "sampling_steps": (DEFAULT_DDIM_STEPS, desc("DDIM steps (ignored by ddpm, which runs all)",
+                                                        **ints(1, 1000))),
             "sampler": ("ddim", desc("ddim or ddpm")),
             "device": ("cpu", desc("torch device, e.g. cpu or cuda:0")),
             "threads": (1, desc("torch CPU threads for inference; 0: torch's default. One thread avoids "
                                 "OpenMP stalls when the CPU is shared", **ints(0, 256))),
+            "correction": (False, desc("interaction correction during sampling (pull onto the contacted "
+                                       "part, push out of the body); learned methods only")),
+            "horizon": (0, desc("future frames per prediction; 0: the model's own (25); longer: "
+                                "autoregressive rollout", **ints(0, 3000))),
             "seed": (0, desc("sampler seed; the same history gives the same samples", **ints(0, 2**31 - 1))),
             "rate": (0.0, desc("predictions per second; 0: one per new history frame", **floats(0.0, 200.0))),
             "stamp_tolerance": (0.010, desc("max stamp difference (s) to pair a human and an object pose",
@@ -224,7 +230,8 @@ class Anticipator(Node):
                 self._pending = None
             started = time.perf_counter()
             try:
-                pred = self.predictor.predict(history)
+                pred = (self.predictor.rollout(history, self.horizon) if self.horizon != self.predictor.cfg.future
+                        else self.predictor.predict(history))
             except Exception as exc:  # a bad history must not kill the worker
                 self.get_logger().error(f"prediction failed: {exc}", throttle_duration_sec=THROTTLE_S)
                 continue

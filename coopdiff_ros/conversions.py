@@ -62,9 +62,14 @@ def quaternions_array(quats) -> np.ndarray:
 
 
 def pose_msg(types: TypeLookup, rotation: np.ndarray, translation: np.ndarray):
-    (q,) = quaternion_msgs(types, matrix_to_quaternion(rotation)[None])
-    (p,) = point_msgs(types, np.asarray(translation)[None])
-    return types("geometry_msgs/msg/Pose")(position=p, orientation=q)
+    return pose_msgs(types, np.asarray(rotation)[None], np.asarray(translation)[None])[0]
+
+
+def pose_msgs(types: TypeLookup, rotations: np.ndarray, translations: np.ndarray) -> list:
+    """Poses for rotations (N, 3, 3) and translations (N, 3), converted in one call."""
+    pose = types("geometry_msgs/msg/Pose")
+    return [pose(position=p, orientation=q) for p, q in
+            zip(point_msgs(types, translations), quaternion_msgs(types, matrix_to_quaternion(rotations)))]
 
 
 def pose_arrays(pose) -> tuple[np.ndarray, np.ndarray]:
@@ -148,8 +153,7 @@ def prediction_msg(types: TypeLookup, seconds: float, frame_id: str, object_id: 
     """coopdiff_core.predictor.Prediction -> HOIPrediction (layouts in the .msg file)."""
     k, t = pred.joints.shape[:2]
     period_ns = int(round(pred.frame_period * 1e9))
-    poses = [pose_msg(types, pred.object_rotation[i, f], pred.object_translation[i, f])
-             for i in range(k) for f in range(t)]
+    poses = pose_msgs(types, pred.object_rotation.reshape(k * t, 3, 3), pred.object_translation.reshape(k * t, 3))
     quats = matrix_to_quaternion(pred.global_rotations)
     return types("coopdiff_msgs/msg/HOIPrediction")(
         header=header_msg(types, seconds, frame_id),

@@ -31,6 +31,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 from coopdiff_core.evaluate import evaluation_windows, ground_truth, score
 from coopdiff_core.geometry import quaternion_to_matrix
+from coopdiff_core.predictor import DEFAULT_DDIM_STEPS
 from coopdiff_msgs.msg import HOIPrediction
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.anticipator import Anticipator
@@ -149,7 +150,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--checkpoint", default="", help="checkpoint path, a baseline name, or empty for the embedded model")
     p.add_argument("--samples", type=int, default=1)
     p.add_argument("--sampler", default="ddim", choices=["ddim", "ddpm"])
-    p.add_argument("--steps", type=int, default=10)
+    p.add_argument("--steps", type=int, default=DEFAULT_DDIM_STEPS, help="DDIM steps")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--rate", type=float, default=0.25, help="replay speed factor")
     p.add_argument("--json", help="also write the scores here")

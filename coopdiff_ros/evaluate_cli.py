@@ -20,14 +20,16 @@ from coopdiff_core.data.windows import WindowConfig, WindowError
 from coopdiff_core.evaluate import evaluate
 from coopdiff_core.files import write_text_atomic
 from coopdiff_core.model.checkpoint import CheckpointError
-from coopdiff_core.predictor import BASELINES, Predictor
+from coopdiff_core.predictor import BASELINES, DEFAULT_DDIM_STEPS, Predictor
 from coopdiff_core.report import markdown_table, plot_curves
 from coopdiff_ros.bagio import BagError
 from coopdiff_ros.cli import fail
 from coopdiff_ros.datasets import load_sequences
 
 
-def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, seed: int, device: str):
+def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, seed: int, device: str,
+                     correction: str = "off"):
+    """Predictors by name; with correction "both", each learned method also as NAME+correction."""
     predictors = {}
     for spec in specs:
         if spec in BASELINES:
@@ -38,7 +40,11 @@ def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, s
             name, path = "coopdiff (embedded)", None
         elif not path:
             fail(f"method '{spec}': expected a baseline ({', '.join(BASELINES)}), 'embedded' or NAME=CHECKPOINT")
-        predictors[name] = Predictor.from_checkpoint(path, samples, sampler, steps, seed, device)
+        if correction in ("off", "both"):
+            predictors[name] = Predictor.from_checkpoint(path, samples, sampler, steps, seed, device)
+        if correction in ("on", "both"):
+            predictors[f"{name}+correction"] = Predictor.from_checkpoint(path, samples, sampler, steps, seed, device,
+                                                                          correction=True)
     return predictors
 
 
@@ -50,7 +56,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--json", required=True, help="output JSON path (.md and .png written beside it)")
     p.add_argument("--samples", type=int, default=1, help="K samples per window (best-of-K metrics when > 1)")
     p.add_argument("--sampler", default="ddim", choices=["ddim", "ddpm"])
-    p.add_argument("--steps", type=int, default=10, help="DDIM steps")
+    p.add_argument("--steps", type=int, default=DEFAULT_DDIM_STEPS, help="DDIM steps")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=1,
@@ -60,21 +66,27 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--title", default="", help="caption for the markdown table")
     p.add_argument("--frames", nargs=2, type=float, metavar=("FROM", "TO"),
                    help="use only this fraction of every sequence, e.g. 0 0.7 (a within-sequence split)")
+    p.add_argument("--correction", default="off", choices=["off", "on", "both"],
+                   help="interaction correction during sampling for learned methods (both: a row each)")
+    p.add_argument("--horizon", type=int,
+                   help="frames to predict; longer than the model's future: autoregressive rollout")
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     out = Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
-        predictors = build_predictors(args.methods, args.samples, args.sampler, args.steps, args.seed, args.device)
+        predictors = build_predictors(args.methods, args.samples, args.sampler, args.steps, args.seed, args.device,
+                                      args.correction)
         seqs = load_sequences(args.bags, None if args.split == "all" else args.split,
                               frames=tuple(args.frames) if args.frames else None)
         cfg = next(iter(predictors.values())).cfg if predictors else WindowConfig()
-        result = evaluate(predictors, seqs, cfg, seed=args.seed)
+        result = evaluate(predictors, seqs, cfg, seed=args.seed, horizon=args.horizon)
     except (BagError, CheckpointError, WindowError, ValueError) as exc:
         fail(str(exc))
     result["config"] = {"bags": args.bags, "split": args.split, "samples": args.samples, "sampler": args.sampler,
                         "steps": args.steps, "seed": args.seed, "past": cfg.past, "future": cfg.future,
+                        "horizon": args.horizon or cfg.future, "correction": args.correction,
                         "fps": cfg.fps, "frames": args.frames, "sequences": [s.name for s in seqs]}
     write_text_atomic(out, json.dumps(result, indent=2))
     table = markdown_table(result, args.title)

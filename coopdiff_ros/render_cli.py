@@ -18,6 +18,7 @@ from pathlib import Path
 from coopdiff_core.data.windows import WindowError, window_starts
 from coopdiff_core.evaluate import history_of
 from coopdiff_core.model.checkpoint import CheckpointError
+from coopdiff_core.predictor import DEFAULT_DDIM_STEPS
 from coopdiff_core.render import FORMATS, render_window, window_frames
 from coopdiff_ros.bagio import BagError, read_sequence_bag
 from coopdiff_ros.cli import fail, writable_dir
@@ -32,7 +33,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--method", required=True, help="constant_velocity, zero_velocity, embedded or NAME=CHECKPOINT")
     p.add_argument("--out", required=True, help="output picture, .png or .gif")
     p.add_argument("--samples", type=int, default=1, help="K futures to draw")
-    p.add_argument("--steps", type=int, default=10, help="DDIM steps")
+    p.add_argument("--steps", type=int, default=DEFAULT_DDIM_STEPS, help="DDIM steps")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     out = Path(args.out)

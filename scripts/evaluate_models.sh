@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Score trained variants (runs/seed0/<variant>/model.safetensors) and the
-# non-learned baselines on the synthetic test split (seed 1) and, cross-domain,
-# on the real BEHAVE sample; three sampling seeds per learned method. One JSON
+# Score trained variants (runs/seed0/<variant>/model.safetensors), CoopDiff
+# with the interaction correction, and the non-learned baselines on the
+# synthetic test split (seed 1) and, cross-domain, on the real BEHAVE sample;
+# and 100-frame rollouts (rollout100_*); DDIM 10 steps, three sampling seeds
+# per learned method. One JSON
 # per (split, method, seed) under out/results/; scripts/results_table.py
 # turns them into the tables of docs/results.md.
 #   bash scripts/evaluate_models.sh                  # every trained variant
@@ -17,12 +19,12 @@ BEHAVE=out/results/behave_bags
 VARIANTS=${VARIANTS:-"baseline dcp cont ccc coopdiff human_aligned object_aligned"}
 SEEDS=${SEEDS:-"0 1 2"}
 mkdir -p out/results
-evaluate() {  # split method-spec name seed
-  local split=$1 spec=$2 name=$3 seed=$4 bags=$TEST extra=()
-  [[ $split == behave ]] && bags=$BEHAVE && extra=(--split all)
+evaluate() {  # split method-spec name seed [extra coopdiff-evaluate arguments]
+  local split=$1 spec=$2 name=$3 seed=$4 bags=$TEST extra=("${@:5}")
+  [[ $split == behave ]] && bags=$BEHAVE && extra+=(--split all)
   local out=out/results/${split}_${name}_seed$seed.json
   [[ -f $out ]] && return 0
-  $BIN/coopdiff-evaluate $bags "${extra[@]}" --methods "$spec" --seed "$seed" --json "$out" > /dev/null
+  $BIN/coopdiff-evaluate $bags "${extra[@]}" --methods "$spec" --steps 10 --seed "$seed" --json "$out" > /dev/null
 }
 for split in synth behave; do
   for b in zero_velocity constant_velocity; do evaluate $split $b $b 0; done
@@ -30,5 +32,20 @@ for split in synth behave; do
     [[ -f runs/seed0/$v/model.safetensors ]] || continue
     for seed in $SEEDS; do evaluate $split "$v=runs/seed0/$v/model.safetensors" $v "$seed"; done
   done
+  if [[ $split == synth && -f runs/seed1/coopdiff/model.safetensors ]]; then  # training-seed spread
+    for seed in $SEEDS; do  # trained by: SEED=1 VARIANTS=coopdiff bash scripts/train_models.sh
+      evaluate $split "coopdiff (training seed 1)=runs/seed1/coopdiff/model.safetensors" coopdiff_trainseed1 "$seed"
+    done
+  fi
+  if [[ -f runs/seed0/coopdiff/model.safetensors ]]; then  # the interaction correction's row
+    for seed in $SEEDS; do
+      evaluate $split coopdiff=runs/seed0/coopdiff/model.safetensors coopdiff_correction "$seed" --correction on
+    done
+  fi
 done
+# long horizon: 100-frame autoregressive rollouts on the synthetic test split
+evaluate rollout100 constant_velocity constant_velocity 0 --horizon 100
+if [[ -f runs/seed0/coopdiff/model.safetensors ]]; then
+  for seed in $SEEDS; do evaluate rollout100 coopdiff=runs/seed0/coopdiff/model.safetensors coopdiff "$seed" --horizon 100; done
+fi
 echo "wrote out/results/"

@@ -10,8 +10,8 @@ import numpy as np
 
 COLUMNS = ("mpjpe_h_mm", "mpjpe_o_mm", "trans_mm", "rot_q1e3", "rot_deg", "pene_permille", "contact_dist_mm",
            "contact_precision", "contact_recall")
-ORDER = ("zero_velocity", "constant_velocity", "baseline", "dcp", "cont", "ccc", "coopdiff", "human_aligned",
-         "object_aligned")
+ORDER = ("zero_velocity", "constant_velocity", "baseline", "dcp", "cont", "ccc_uniform", "ccc", "coopdiff_uniform",
+         "coopdiff", "coopdiff (training seed 1)", "coopdiff+correction", "human_aligned", "object_aligned")
 
 
 def main(folder="out/results"):

@@ -42,3 +42,27 @@ def test_far_object_has_no_contact_and_nearest_joint():
     pts = np.full((3, 5, 3), 10.0)
     assert (extract_contacts(body, joints, glob, pts) == -1).all()
     assert nearest_joint(joints[0, [5, 20]] + 1e-3, joints[0]).tolist() == [5, 20]
+
+
+def test_culled_contacts_equal_the_brute_force_ones():
+    """extract_contacts skips far capsules and far vertices; the result must not change."""
+    from pathlib import Path
+
+    from coopdiff_core.body import FreeBody
+    from coopdiff_core.contacts import CONTACT_THRESHOLD_M
+    from coopdiff_ros.datasets import load_sequences
+
+    body = FreeBody()
+    bags = Path(__file__).resolve().parent.parent / "bags" / "synthetic" / "test"
+    touching = 0
+    for seq in load_sequences([bags], None, progress=False)[:3]:
+        touch = (seq.contact_regions >= 0).any(1)
+        frames = np.concatenate([np.nonzero(touch)[0][:60], np.nonzero(~touch)[0][:20]])
+        joints, glob = body.forward(seq.local_rotations[frames], seq.joints[frames, 0])
+        posed = seq.template.posed(seq.object_rotation[frames], seq.object_translation[frames])
+        fast = extract_contacts(body, joints, glob, posed)
+        sdf = body.signed_distance(joints, glob, posed)  # every vertex to every capsule
+        brute = np.where(sdf < CONTACT_THRESHOLD_M, nearest_joint(posed, joints), -1)
+        np.testing.assert_array_equal(fast, brute)
+        touching += (fast >= 0).sum()
+    assert touching > 100  # the comparison covered real contacts

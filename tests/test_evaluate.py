@@ -103,6 +103,19 @@ def test_offline_evaluation_outputs(test_bag, tiny_checkpoint, tmp_path):
         evaluate_main([str(tmp_path / "none"), "--json", str(out)])
 
 
+def test_evaluation_with_correction_and_rollout(test_bag, tiny_checkpoint, tmp_path):
+    out = tmp_path / "corr.json"
+    evaluate_main([str(test_bag.parent), "--methods", f"tiny={tiny_checkpoint}", "--json", str(out),
+                   "--steps", "2", "--correction", "both"])
+    result = json.loads(out.read_text())
+    assert set(result["methods"]) == {"tiny", "tiny+correction"} and result["config"]["correction"] == "both"
+    roll = tmp_path / "roll.json"
+    evaluate_main([str(test_bag.parent), "--methods", "constant_velocity", f"tiny={tiny_checkpoint}",
+                   "--json", str(roll), "--steps", "2", "--horizon", "40"])
+    result = json.loads(roll.read_text())
+    assert result["horizon"] == 40 and len(result["curves"]["tiny"]["mpjpe_h_mm"]) == 40
+
+
 @pytest.mark.parametrize("method", ["constant_velocity", "tiny"])
 def test_replay_through_the_node_scores_like_offline(test_bag, tiny_checkpoint, tmp_path, method):
     checkpoint = str(tiny_checkpoint) if method == "tiny" else method

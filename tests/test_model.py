@@ -183,3 +183,26 @@ def test_checkpoint_round_trip_and_errors(tmp_path, batch):
     save_file(tensors, tmp_path / "short.safetensors", metadata=meta)
     with pytest.raises(CheckpointError, match="missing"):
         load_checkpoint(tmp_path / "short.safetensors")
+
+
+def test_lean_attention_matches_multihead_attention():
+    from torch import nn
+
+    from coopdiff_core.model.layers import attend
+
+    mha = nn.MultiheadAttention(32, 4, batch_first=True).eval()
+    q, c = torch.randn(3, 35, 32), torch.randn(3, 11, 32)
+    torch.testing.assert_close(attend(mha, q, c), mha(q, c, c, need_weights=False)[0])
+    torch.testing.assert_close(attend(mha, q, q), mha(q, q, q, need_weights=False)[0])
+
+
+def test_cached_memory_keys_and_values_change_nothing(batch):
+    model = CoopDiff(ModelConfig(**TINY)).eval()
+    model.use_him = True
+    cond = model.encode(batch)
+    x, t = torch.randn(4, 35, model.cfg.state_dim), torch.full((4,), 300)
+    with torch.inference_mode():
+        plain = model(x, t, cond)
+        cond.cache = {}
+        first, second = model(x, t, cond), model(x, t, cond)
+    assert torch.equal(plain, first) and torch.equal(first, second) and cond.cache

@@ -15,6 +15,16 @@ variant uses two branches that share only the contact anchors:
                  output joins D_O through another zero-initialised FC layer.
 Losses: L_all = lambda_H L_human + lambda_O L_object + lambda_C L_consistency,
 with L_consistency = mean over regions with M_i = 1 of |C_H^i - (R_hat c_i + L_hat)|^2.
+
+Two choices the paper leaves open, both config fields (see ModelConfig):
+  reference   : the state the network denoises: "none" (default) is
+                InterDiff's absolute canonical state; "last" / "velocity" are
+                offsets from the last observed frame / from its
+                constant-velocity extrapolation, so "no change" is the zero
+                output. Measured worse on our data (docs/results.md).
+  consistency_weighting : L_consistency weighted per sample by alpha_bar_t, so
+                it acts on near-clean estimates; at high noise the x0
+                estimate is a blurred mean whose contacts need not agree.
 """
 
 from __future__ import annotations
@@ -22,11 +32,13 @@ from __future__ import annotations
 import copy
 from dataclasses import asdict, dataclass, fields
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 from coopdiff_core.body import NUM_JOINTS
+from coopdiff_core.correction import InteractionCorrection, correction_steps
 from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.layers import ContactTokens, DecoderBlock, Encoder, SetEncoder, timestep_embedding, zero_linear
@@ -49,6 +61,12 @@ VARIANTS = {
 }
 
 
+REFERENCES = ("none", "last", "velocity")
+# Checkpoints written before these fields existed denoised the absolute state
+# with uniformly weighted consistency.
+LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform"}
+
+
 @dataclass
 class ModelConfig:
     variant: str = "coopdiff"
@@ -68,10 +86,16 @@ class ModelConfig:
     lambda_human: float = 1.0
     lambda_object: float = 1.0
     lambda_consistency: float = 1.0
+    reference: str = "none"                 # "none" | "last" | "velocity" (see the module docstring)
+    consistency_weighting: str = "signal"   # "uniform" | "signal" (alpha_bar_t)
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"unknown variant '{self.variant}', expected one of {sorted(VARIANTS)}")
+        if self.reference not in REFERENCES:
+            raise ValueError(f"unknown reference '{self.reference}', expected one of {REFERENCES}")
+        if self.consistency_weighting not in ("uniform", "signal"):
+            raise ValueError(f"unknown consistency_weighting '{self.consistency_weighting}' (uniform or signal)")
         if self.width % self.heads:
             raise ValueError(f"width {self.width} is not divisible by heads {self.heads}")
 
@@ -91,7 +115,7 @@ class ModelConfig:
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"model config has unknown fields {unknown}")
-        return cls(**data)
+        return cls(**{**LEGACY_DEFAULTS, **data})
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -118,6 +142,9 @@ class Condition:
 
     def __init__(self, **memories):
         self.memories = memories
+        # keys/values of the memories per attention layer, filled by the first denoising
+        # step and reused by the rest; only while sampling (training sees each batch once)
+        self.cache: dict | None = None
 
     def repeat(self, k: int) -> "Condition":
         """Each history k times in a row (K samples in one batch)."""
@@ -191,6 +218,17 @@ class CoopDiff(nn.Module):
         parts.append(feat.object_(batch))
         return torch.cat(parts, dim=-1)
 
+    def reference_path(self, past_state: torch.Tensor) -> torch.Tensor:
+        """The path (B, frames, state_dim) the network's state is relative to, from the past frames only."""
+        p, b, d = self.cfg.past, past_state.shape[0], past_state.shape[-1]
+        last = past_state[:, p - 1: p]
+        if self.cfg.reference == "none":
+            return past_state.new_zeros(b, self.cfg.frames, d)
+        if self.cfg.reference == "last":
+            return last.expand(b, self.cfg.frames, d)
+        k = torch.arange(self.cfg.frames, device=past_state.device, dtype=past_state.dtype) - (p - 1)
+        return last + k[None, :, None] * (last - past_state[:, p - 2: p - 1])
+
     def split(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         """State -> human (..,198), contacts (.., 22*S*3) or None, object (.., 9)."""
         h = x[..., : feat.HUMAN_DIM]
@@ -222,7 +260,7 @@ class CoopDiff(nn.Module):
             d = self.decoder
             y = d.embed(x_t, t)
             for block in d.blocks:
-                y = block(y, cond["memory"])
+                y = block(y, cond["memory"], cache=cond.cache)
             return d.head(d.norm(y))
         parts = self.split(x_t)
         human_x = x_t[..., : self.cfg.human_stream_dim]
@@ -230,7 +268,7 @@ class CoopDiff(nn.Module):
         y = hd.embed(human_x, t)
         human_feats = []
         for block in hd.blocks:
-            y = block(y, cond["human"], cond["human_tokens"])
+            y = block(y, cond["human"], cond["human_tokens"], cond.cache)
             human_feats.append(y)
         human_out = hd.head(hd.norm(y))
 
@@ -240,9 +278,10 @@ class CoopDiff(nn.Module):
         if use_him:
             g = self.him.embed(parts["object"], t)
         for i, block in enumerate(od.blocks):
-            z = block(z, cond["object"], cond["object_tokens"])
+            z = block(z, cond["object"], cond["object_tokens"], cond.cache)
             if use_him:
-                g = self.him.blocks[i](g + self.him_in[i](human_feats[i]), cond["object"], cond["object_tokens"])
+                g = self.him.blocks[i](g + self.him_in[i](human_feats[i]), cond["object"], cond["object_tokens"],
+                                       cond.cache)
                 z = z + self.him_out[i](g)
         object_out = od.head(od.norm(z))
         return torch.cat([human_out, object_out], dim=-1)
@@ -254,14 +293,18 @@ class CoopDiff(nn.Module):
 
     # ------------------------------------------------------------------ losses
     def losses(self, batch: dict, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
-        x0 = self.pack(batch)
+        state = self.pack(batch)
+        ref = self.reference_path(state[:, : self.cfg.past])
+        x0 = state - ref
         b = x0.shape[0]
         t = torch.randint(0, self.schedule.steps, (b,), generator=generator, device=x0.device)
         noise = torch.randn(x0.shape, generator=generator, device=x0.device)
         pred = self(self.schedule.q_sample(x0, t, noise), t, self.encode(batch))
-        return self.loss_terms(pred, x0, batch)
+        return self.loss_terms(pred, x0, batch, ref, t)
 
-    def loss_terms(self, pred: torch.Tensor, x0: torch.Tensor, batch: dict) -> dict[str, torch.Tensor]:
+    def loss_terms(self, pred: torch.Tensor, x0: torch.Tensor, batch: dict, ref: torch.Tensor | None = None,
+                   t: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Losses of the x0 estimate `pred` against `x0`, both relative to `ref` (None: absolute)."""
         cfg = self.cfg
         hs = cfg.human_stream_dim
         human = F.mse_loss(pred[..., :hs], x0[..., :hs])
@@ -269,7 +312,10 @@ class CoopDiff(nn.Module):
         out = {"human": human, "object": obj}
         total = cfg.lambda_human * human + cfg.lambda_object * obj
         if cfg.flags["consistency"]:
-            out["consistency"] = self.consistency(pred, batch)
+            weight = None
+            if cfg.consistency_weighting == "signal" and t is not None:
+                weight = self.schedule.alphas_cumprod.to(pred.device, pred.dtype)[t]
+            out["consistency"] = self.consistency(pred if ref is None else pred + ref, batch, weight)
             total = total + cfg.lambda_consistency * out["consistency"]
         out["total"] = total
         return out
@@ -280,31 +326,47 @@ class CoopDiff(nn.Module):
         rot = sixd_to_matrix(rot6d)
         return torch.einsum("btij,bnsj->btnsi", rot, anchors) + trans[:, :, None, None, :]
 
-    def consistency(self, x: torch.Tensor, batch: dict) -> torch.Tensor:
-        """Masked squared distance between the human branch's and the object branch's contacts."""
+    def consistency(self, x: torch.Tensor, batch: dict, weight: torch.Tensor | None = None) -> torch.Tensor:
+        """Masked squared distance between the human branch's and the object branch's contacts
+        of the absolute state x; `weight` (B,) scales each window's share."""
         b, t = x.shape[:2]
         s = self.cfg.points_per_region
         c_h = self.split(x)["contacts"].reshape(b, t, NUM_JOINTS, s, 3)
         c_o = self.object_contacts(x, batch["contact_anchors"])
         err = ((c_h - c_o) ** 2).sum(-1).mean(dim=(1, 3))  # (B, 22)
         mask = batch["contact_mask"].float()
+        if weight is not None:
+            err = err * weight[:, None]
         return (err * mask).sum() / mask.sum().clamp(min=1.0)
 
     # ------------------------------------------------------------------ sampling
     @torch.inference_mode()
     def sample(self, batch: dict, num_samples: int = 1, sampler: str = "ddim", steps: int = 10,
-               generator: torch.Generator | list[torch.Generator] | None = None) -> torch.Tensor:
+               generator: torch.Generator | list[torch.Generator] | None = None,
+               correction: InteractionCorrection | None = None) -> torch.Tensor:
         """K futures per history: (B, K, T, state_dim), the past frames in-painted exactly.
 
         `generator` may be one generator for the batch, or one per history, which
-        makes each history's samples independent of what else is in the batch."""
+        makes each history's samples independent of what else is in the batch.
+        `correction` refines the object's x0 estimate at its steps (coopdiff_core.correction)."""
         cond = self.encode(batch).repeat(num_samples)
-        past = self.pack(batch)[:, : self.cfg.past].repeat_interleave(num_samples, dim=0)
+        cond.cache = {}
         p = self.cfg.past
+        past_state = self.pack(batch)[:, :p]
+        ref = self.reference_path(past_state).repeat_interleave(num_samples, dim=0)
+        past = past_state.repeat_interleave(num_samples, dim=0) - ref[:, :p]
+        visited = (self.schedule.ddim_timesteps(steps) if sampler == "ddim"
+                   else list(range(self.schedule.steps - 1, -1, -1)))
+        corrected = correction_steps(visited, correction.cfg) if correction is not None else set()
+        scene = {k: batch[k].repeat_interleave(num_samples, dim=0).double().cpu().numpy()
+                 for k in ("contact_anchors", "contact_mask", "object_points")} if corrected else {}
 
         def denoise(x_t, t):
-            x0 = self(x_t, t, cond)
-            return torch.cat([past, x0[:, p:]], dim=1)  # in-painting: the known past replaces its estimate
+            x0 = torch.cat([past, self(x_t, t, cond)[:, p:]], dim=1)  # in-painting: the known past replaces its estimate
+            step = int(t[0])
+            if step in corrected:
+                x0 = torch.cat([past, (self._correct(x0 + ref, correction, scene, step) - ref)[:, p:]], dim=1)
+            return x0
 
         b = batch["joints"].shape[0]
         shape = (b * num_samples, self.cfg.frames, self.cfg.state_dim)
@@ -323,7 +385,21 @@ class CoopDiff(nn.Module):
             x = self.schedule.ddpm_sample(denoise, shape, noise=noise, device=device)
         else:
             raise ValueError(f"unknown sampler '{sampler}' (ddim or ddpm)")
+        x = torch.cat([past_state.repeat_interleave(num_samples, dim=0), (x + ref)[:, p:]], dim=1)  # past bit-exact
         return x.reshape(b, num_samples, *x.shape[1:])
+
+    def _correct(self, x: torch.Tensor, correction: InteractionCorrection, scene: dict, step: int) -> torch.Tensor:
+        """The absolute state x with its object stream corrected (numpy geometry, float64)."""
+        parts = {k: v.double().cpu().numpy() for k, v in self.split(x).items() if v is not None}
+        joints, rot6d = (a.numpy() for a in feat.split_human(torch.from_numpy(parts["human"])))
+        obj = parts["object"]
+        contacts = parts.get("contacts")
+        if contacts is not None:
+            contacts = contacts.reshape(*contacts.shape[:2], NUM_JOINTS, self.cfg.points_per_region, 3)
+        trans, rot = correction(joints, rot6d, obj[..., :3], obj[..., 3:9], scene["contact_anchors"],
+                                scene["contact_mask"] > 0, scene["object_points"], self.cfg.past, step, contacts)
+        new_obj = torch.from_numpy(np.concatenate([trans, rot], -1)).to(x)
+        return torch.cat([x[..., : self.cfg.human_stream_dim], new_obj], dim=-1)
 
     def trainable_for_stage(self, stage: int) -> list[nn.Parameter]:
         """Stage 1: branches (HIM off). Stage 2: HIM only. Stage 3: everything."""

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
@@ -21,6 +22,32 @@ def timestep_embedding(t: torch.Tensor, dim: int) -> torch.Tensor:
 class FeedForward(nn.Sequential):
     def __init__(self, width: int, mult: int, dropout: float):
         super().__init__(nn.Linear(width, mult * width), nn.GELU(), nn.Dropout(dropout), nn.Linear(mult * width, width))
+
+
+def attend(mha: nn.MultiheadAttention, query: torch.Tensor, context: torch.Tensor,
+           cache: dict | None = None) -> torch.Tensor:
+    """`mha(query, context, context)` with the module's own weights, through
+    scaled_dot_product_attention: the same result without nn.MultiheadAttention's
+    per-call checks, which cost more than the arithmetic at these sizes.
+    `cache` keeps the keys and values of a context that stays fixed across calls
+    (the encoder memory over the denoising steps)."""
+    b, t, d = query.shape
+    h = mha.num_heads
+    w, bias = mha.in_proj_weight, mha.in_proj_bias
+    if query is context:
+        q, k, v = F.linear(query, w, bias).chunk(3, dim=-1)
+    else:
+        q = F.linear(query, w[:d], bias[:d])
+        key = (id(mha), id(context))
+        if cache is not None and key in cache:
+            k, v = cache[key]
+        else:
+            k, v = F.linear(context, w[d:], bias[d:]).chunk(2, dim=-1)
+            if cache is not None:
+                cache[key] = k, v
+    q, k, v = (x.reshape(b, -1, h, d // h).transpose(1, 2) for x in (q, k, v))
+    out = F.scaled_dot_product_attention(q, k, v, dropout_p=mha.dropout if mha.training else 0.0)
+    return mha.out_proj(out.transpose(1, 2).reshape(b, t, d))
 
 
 class DecoderBlock(nn.Module):
@@ -40,12 +67,13 @@ class DecoderBlock(nn.Module):
         self.norm_ff = nn.LayerNorm(width)
         self.ff = FeedForward(width, ff_mult, dropout)
 
-    def forward(self, x: torch.Tensor, memory: torch.Tensor, tokens: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, memory: torch.Tensor, tokens: torch.Tensor | None = None,
+                cache: dict | None = None) -> torch.Tensor:
         h = self.norm_self(x)
-        x = x + self.self_attn(h, h, h, need_weights=False)[0]
-        x = x + self.cross_attn(self.norm_cross(x), memory, memory, need_weights=False)[0]
+        x = x + attend(self.self_attn, h, h)
+        x = x + attend(self.cross_attn, self.norm_cross(x), memory, cache)
         if self.second_cross:
-            x = x + self.token_attn(self.norm_tokens(x), tokens, tokens, need_weights=False)[0]
+            x = x + attend(self.token_attn, self.norm_tokens(x), tokens, cache)
         return x + self.ff(self.norm_ff(x))
 
 

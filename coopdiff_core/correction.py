@@ -1,0 +1,169 @@
+"""Interaction correction during sampling (InterDiff's step), physics-based.
+
+At the sampler's steps t <= 500, at least 50 training steps apart and always
+at t = 0, the x0 estimate of the object is corrected and blended in as
+    x <- (t / 1000) x + (1 - t / 1000) x_corrected.
+The correction, per sample, in the window's canonical frame:
+  1. the contacted part: of the regions touched in the history (mask M), the
+     one in contact on the most future frames, the wrists preferred; none:
+     absolute motion. A region is in contact where its predicted contact
+     point (the human branch's C_i, or the object estimate's R c_i + L for
+     variants without contacts) is near the predicted body surface;
+  2. attach: on the future frames where that region is in contact, the
+     object is translated so its anchor point lies on the nearest body
+     surface ("pull", the default). "offset" first holds the object's offset
+     from the part's joint at its last observed value (the object moves with
+     the predicted part); it measured worse, because the predicted part is
+     often wrong (docs/results.md). Holding the relative rotation too was
+     also tried: rot_q1e3 about 4x worse;
+  3. push out: each future frame's object is translated out of the body
+     surface along the outward normal at its deepest point, a few times.
+Samples whose penetration and contact gap are already small are left alone,
+and so is a sample the correction would leave deeper inside the body.
+The human and the past are never changed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from coopdiff_core.body import JOINT, FreeBody, capsule_signed_distance, global_rotations
+from coopdiff_core.geometry import matrix_to_6d, sixd_to_matrix
+
+WRISTS = (JOINT["left_wrist"], JOINT["right_wrist"])
+
+
+@dataclass(frozen=True)
+class CorrectionConfig:
+    start: int = 500            # first diffusion step that is corrected
+    every: int = 50             # at least this many training steps between corrections
+    attach_gap_m: float = 0.05  # an anchor this close to the body counts as still in contact
+    skip_pene: float = 0.0      # leave a sample alone at most this share of object points inside...
+    skip_gap_m: float = 0.01    # ...and this mean anchor gap on its contact frames
+    margin_m: float = 0.0002    # pushed-out objects end this far outside the surface
+    iterations: int = 10
+    max_push_m: float = 0.05    # a wedged object is pushed at most this much beyond its depth
+    attach: str = "pull"        # "pull": pull on only; "offset": follow the part, then pull on; "none"
+
+
+def correction_steps(visited: list[int], cfg: CorrectionConfig = CorrectionConfig()) -> set[int]:
+    """Which of the sampler's steps (in visiting order, high to low) are corrected."""
+    chosen, last = set(), None
+    for t in visited:
+        if t <= cfg.start and (last is None or last - t >= cfg.every or t == 0):
+            chosen.add(t)
+            last = t
+    return chosen
+
+
+class InteractionCorrection:
+    """Callable on absolute canonical states, split into their parts by the model."""
+
+    def __init__(self, cfg: CorrectionConfig = CorrectionConfig(), body: FreeBody | None = None):
+        self.cfg = cfg
+        self.body = body or FreeBody()
+
+    def __call__(self, joints, rot6d, obj_trans, obj_rot6d, anchors, mask, points, past: int, t: int,
+                 contacts=None):
+        """Numpy arrays for N samples: joints (N,T,22,3), rot6d (N,T,22,6) local with a global root,
+        obj_trans (N,T,3), obj_rot6d (N,T,6), anchors (N,22,S,3), mask (N,22), points (N,P,3),
+        contacts (N,T,22,S,3) from the human branch or None. Returns the blended (obj_trans, obj_rot6d)."""
+        glob = global_rotations(sixd_to_matrix(rot6d))
+        rot = sixd_to_matrix(obj_rot6d)
+        new_trans, new_rot = obj_trans.copy(), rot.copy()
+        for n in range(len(joints)):
+            self._correct_one(joints[n], glob[n], new_trans[n], new_rot[n], anchors[n].mean(1), mask[n],
+                              points[n], past, None if contacts is None else contacts[n].mean(2))
+        w = t / 1000.0
+        return w * obj_trans + (1 - w) * new_trans, w * obj_rot6d + (1 - w) * matrix_to_6d(new_rot)
+
+    def _correct_one(self, joints, glob, trans, rot, anchors, mask, points, past, contacts) -> None:
+        """Corrects trans (T,3) and rot (T,3,3) in place on the future frames."""
+        f = slice(past, None)
+        a, b, r = self.body.capsules(joints[f], glob[f])
+        posed = np.einsum("tij,pj->tpi", rot[f], points) + trans[f, None]
+        inside = (capsule_signed_distance(posed, a, b, r) < 0).mean()
+        regions = np.nonzero(mask)[0]
+        part, gap = None, None
+        if len(regions):
+            if contacts is None:
+                contact_pts = np.einsum("tij,nj->tni", rot[f], anchors[regions]) + trans[f, None]
+            else:
+                contact_pts = contacts[f][:, regions]
+            gaps = np.maximum(capsule_signed_distance(contact_pts, a, b, r), 0.0)  # (Tf, regions)
+            near = gaps < self.cfg.attach_gap_m
+            counts = near.sum(0)
+            wrist = [i for i, j in enumerate(regions) if j in WRISTS and counts[i] > 0]
+            best = max(wrist, key=lambda i: counts[i]) if wrist else int(counts.argmax())
+            if counts[best] > 0:
+                part, frames = regions[best], np.nonzero(near[:, best])[0]
+                gap = gaps[frames, best].mean()
+        if inside < self.cfg.skip_pene and (gap is None or gap < self.cfg.skip_gap_m):
+            return
+        original = trans.copy(), rot.copy()
+        if part is not None and self.cfg.attach != "none":
+            last, idx = past - 1, past + frames
+            if self.cfg.attach == "offset":
+                trans[idx] = joints[idx, part] + (trans[last] - joints[last, part])
+            trans[idx] = self._pulled_on(trans[idx], rot[idx], anchors[part], a[frames], b[frames], r)
+        self._push_out(trans[f], rot[f], points, a, b, r)
+        posed = np.einsum("tij,pj->tpi", rot[f], points) + trans[f, None]
+        if (capsule_signed_distance(posed, a, b, r) < 0).mean() > inside:  # stuck between parts: keep the estimate
+            trans[:], rot[:] = original
+
+    @staticmethod
+    def _pulled_on(trans, rot, anchor, a, b, r) -> np.ndarray:
+        """Translations (T, 3) that put each frame's anchor point on the nearest capsule surface."""
+        q = np.einsum("tij,j->ti", rot, anchor) + trans                               # (T, 3)
+        ab = b - a                                                                     # (T, C, 3)
+        s = np.clip(np.einsum("tcj,tcj->tc", q[:, None] - a, ab) / np.maximum((ab * ab).sum(-1), 1e-12), 0, 1)
+        axis = a + s[..., None] * ab
+        offset = q[:, None] - axis
+        length = np.linalg.norm(offset, axis=-1)
+        c = (length - r).argmin(-1)
+        rows = np.arange(len(q))
+        direction = offset[rows, c] / np.maximum(length[rows, c], 1e-9)[:, None]
+        surface = axis[rows, c] + r[c][:, None] * direction
+        gap = length[rows, c] - r[c]
+        return trans + np.where(gap[:, None] > 0, surface - q, 0.0)
+
+    def _push_out(self, trans, rot, points, a, b, r) -> None:
+        """Translate each frame's object out of the capsules: along the outward normal of
+        its deepest point, a few times; if that does not clear it (an object wedged between
+        two parts), along the mean outward normal by growing steps until no point is inside,
+        at most `max_push_m` beyond the depth."""
+        for t in range(len(trans)):
+            posed = points @ rot[t].T
+            for _ in range(self.cfg.iterations):
+                depth, normals = self._penetration(posed + trans[t], a[t], b[t], r)
+                if depth.max() <= 0:
+                    break
+                p = depth.argmax()
+                trans[t] += (depth[p] + self.cfg.margin_m) * normals[p]
+            depth, normals = self._penetration(posed + trans[t], a[t], b[t], r)
+            if depth.max() <= 0:
+                continue
+            direction = normals[depth > 0].mean(0)
+            direction = direction / max(np.linalg.norm(direction), 1e-9)
+            step, limit = self.cfg.margin_m + depth.max(), depth.max() + self.cfg.max_push_m
+            while self._penetration(posed + trans[t] + step * direction, a[t], b[t], r)[0].max() > 0:
+                if step * 1.5 > limit:
+                    break  # a far push would trade penetration for a worse pose
+                step *= 1.5
+            trans[t] += step * direction
+
+    @staticmethod
+    def _penetration(points, a, b, r) -> tuple[np.ndarray, np.ndarray]:
+        """Depth inside the body (P,), positive inside, and the outward unit normal (P, 3)
+        of the nearest capsule, for points (P, 3) and one frame's capsules."""
+        ab = b - a                                                                    # (C, 3)
+        s = np.clip(np.einsum("pcj,cj->pc", points[:, None] - a, ab) / np.maximum((ab * ab).sum(-1), 1e-12), 0, 1)
+        offset = points[:, None] - (a + s[..., None] * ab)                            # (P, C, 3)
+        length = np.linalg.norm(offset, axis=-1)
+        c = (length - r).argmin(-1)
+        rows = np.arange(len(points))
+        normal = offset[rows, c] / np.maximum(length[rows, c], 1e-9)[:, None]
+        normal[length[rows, c] < 1e-9] = (0.0, 0.0, 1.0)
+        return r[c] - length[rows, c], normal

@@ -1,0 +1,122 @@
+"""Interaction correction and long-horizon rollout (issue: physical plausibility)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from torch.utils.data import DataLoader
+
+from coopdiff_core.body import JOINT, FreeBody, capsule_signed_distance
+from coopdiff_core.correction import CorrectionConfig, InteractionCorrection, correction_steps
+from coopdiff_core.data.windows import WindowConfig, WindowDataset
+from coopdiff_core.evaluate import evaluate, evaluation_windows, ground_truth, history_of
+from coopdiff_core.geometry import matrix_to_6d
+from coopdiff_core.metrics import window_metrics
+from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
+from coopdiff_core.model.schedule import CosineSchedule
+from coopdiff_core.predictor import Predictor
+from coopdiff_ros.datasets import load_sequences
+
+from .test_bags import handmade_sequence
+from .test_model import TINY
+
+TEST_BAGS = Path(__file__).resolve().parent.parent / "bags" / "synthetic" / "test"
+
+
+@pytest.fixture(scope="module")
+def test_sequences():
+    return load_sequences([TEST_BAGS], None, progress=False)
+
+
+def test_correction_steps_follow_interdiff():
+    s = CosineSchedule(1000)
+    assert correction_steps(list(range(999, -1, -1))) == set(range(0, 501, 50))
+    assert correction_steps(s.ddim_timesteps(10)) == {444, 333, 222, 111, 0}
+    chosen = sorted(correction_steps(s.ddim_timesteps(50)), reverse=True)
+    assert chosen[0] <= 500 and chosen[-1] == 0 and set(chosen) <= set(s.ddim_timesteps(50))
+    assert all(a - b >= 50 for a, b in zip(chosen[:-2], chosen[1:-1]))  # 50 apart, and t = 0 always
+
+
+def test_push_out_leaves_no_point_inside_and_never_touches_the_past():
+    body = FreeBody()
+    seq = handmade_sequence(35)
+    joints, glob = body.forward(seq.local_rotations, seq.joints[:, 0])
+    rot6d = matrix_to_6d(seq.local_rotations)
+    points = seq.template.vertices[::max(1, len(seq.template.vertices) // 64)]
+    trans = np.repeat(joints[:, JOINT["spine2"]][None], 1, 0).copy()  # object centred in the chest: deep inside
+    rot = np.repeat(np.eye(3)[None, None], 35, 1)
+    new_trans, new_rot6d = InteractionCorrection()(joints[None], rot6d[None], trans, matrix_to_6d(rot), np.zeros(
+        (1, 22, 1, 3)), np.zeros((1, 22), bool), points[None], past=10, t=0)
+    a, b, r = body.capsules(joints, glob)
+    before = capsule_signed_distance(np.einsum("tij,pj->tpi", rot[0], points) + trans[0, :, None], a, b, r)
+    after = capsule_signed_distance(np.einsum("tij,pj->tpi", rot[0], points) + new_trans[0, :, None], a, b, r)
+    assert (before[10:] < 0).mean() > 0.2 and (after[10:] < 0).sum() == 0
+    np.testing.assert_array_equal(new_trans[0, :10], trans[0, :10])
+    # halfway (t = 500) the estimate moves half of the way
+    half, _ = InteractionCorrection()(joints[None], rot6d[None], trans, matrix_to_6d(rot), np.zeros((1, 22, 1, 3)),
+                                      np.zeros((1, 22), bool), points[None], past=10, t=500)
+    np.testing.assert_allclose(half[0, 10:], 0.5 * (trans[0, 10:] + new_trans[0, 10:]))
+
+
+def test_sampling_with_correction_keeps_the_past_exact():
+    ds = WindowDataset([handmade_sequence(60)], WindowConfig(object_points=32))
+    batch = next(iter(DataLoader(ds, batch_size=2, shuffle=False)))
+    model = CoopDiff(ModelConfig(**TINY)).eval()
+    g = torch.Generator().manual_seed(0)
+    out = model.sample(batch, num_samples=2, steps=5, generator=g, correction=InteractionCorrection())
+    past = model.pack(batch)[:, :10]
+    assert torch.equal(out[:, 0, :10], past) and torch.equal(out[:, 1, :10], past)
+    plain = model.sample(batch, num_samples=2, steps=5, generator=torch.Generator().manual_seed(0))
+    assert not torch.equal(plain[..., 10:, -9:], out[..., 10:, -9:])  # the object was corrected
+    torch.testing.assert_close(plain[..., :198], out[..., :198])        # the human was not
+
+
+def test_correction_never_raises_penetration_on_a_test_window(test_sequences):
+    """Embedded model, bundled synthetic test windows, seed 0: per window, the share of
+    object points inside the body with correction is at most the share without."""
+    off, on = Predictor.from_checkpoint(None), Predictor.from_checkpoint(None, correction=True)
+    windows = evaluation_windows(test_sequences, off.cfg)
+    histories = [history_of(seq, s, off.cfg) for seq, s in windows]
+    rows = []
+    for (seq, s), a, b in zip(windows, off.predict_batch(histories), on.predict_batch(histories)):
+        gt, points = ground_truth(seq, s, off.cfg)
+        rows.append((window_metrics(a.canonical, gt, points)["pene_permille"][0],
+                     window_metrics(b.canonical, gt, points)["pene_permille"][0]))
+    rows = np.array(rows)
+    assert np.all(rows[:, 1] <= rows[:, 0]), rows[rows[:, 1] > rows[:, 0]]
+    assert rows[:, 1].mean() < 0.5 * rows[:, 0].mean()  # and it does something
+
+
+def test_rollout_length_and_seams(test_sequences):
+    seq = test_sequences[0]
+    cv = Predictor.baseline("constant_velocity", num_samples=2)
+    history = history_of(seq, 0, cv.cfg)
+    pred = cv.rollout(history, 60)
+    assert pred.joints.shape == (2, 60, 22, 3) and pred.object_translation.shape == (2, 60, 3)
+    assert pred.canonical["joints"].shape == (2, 60, 22, 3) and pred.contact_labels.shape == (2, 60, 22)
+    # constant velocity continued from its own frames is one straight line: no seam at 25 or 50
+    v = history.joints[-1] - history.joints[-2]
+    expected = history.joints[-1] + np.arange(1, 61)[:, None, None] * v
+    np.testing.assert_allclose(pred.joints[0], expected, atol=1e-6)
+    # a learned model: every frame-to-frame step, seams included, stays a walking-speed step
+    model = Predictor.from_checkpoint(None, num_samples=2)
+    out = model.rollout(history, 60)
+    steps = np.linalg.norm(np.diff(out.joints, axis=1), axis=-1).mean(-1)  # (K, 59)
+    assert out.joints.shape == (2, 60, 22, 3) and np.all(np.isfinite(out.joints))
+    assert steps[:, [24, 49]].max() < 0.1, steps[:, [24, 49]]  # < 3 m/s at 30 fps
+    short = model.rollout(history, 7)
+    assert short.joints.shape == (2, 7, 22, 3)
+    with pytest.raises(ValueError, match="horizon"):
+        model.rollout(history, 0)
+
+
+def test_rollout_evaluation_against_constant_velocity(test_sequences):
+    cfg = WindowConfig()
+    result = evaluate({"constant_velocity": Predictor.baseline("constant_velocity")}, test_sequences, cfg,
+                      horizon=100, progress=False)
+    assert result["horizon"] == 100 and result["windows"] > 0
+    assert len(result["curves"]["constant_velocity"]["mpjpe_h_mm"]) == 100
+    with pytest.raises(ValueError, match="long enough"):
+        evaluate({"cv": Predictor.baseline("constant_velocity")}, test_sequences, cfg, horizon=100000,
+                 progress=False)
