@@ -117,17 +117,8 @@ class InteractionCorrection:
     def _pulled_on(trans, rot, anchor, a, b, r) -> np.ndarray:
         """Translations (T, 3) that put each frame's anchor point on the nearest capsule surface."""
         q = np.einsum("tij,j->ti", rot, anchor) + trans                               # (T, 3)
-        ab = b - a                                                                     # (T, C, 3)
-        s = np.clip(np.einsum("tcj,tcj->tc", q[:, None] - a, ab) / np.maximum((ab * ab).sum(-1), 1e-12), 0, 1)
-        axis = a + s[..., None] * ab
-        offset = q[:, None] - axis
-        length = np.linalg.norm(offset, axis=-1)
-        c = (length - r).argmin(-1)
-        rows = np.arange(len(q))
-        direction = offset[rows, c] / np.maximum(length[rows, c], 1e-9)[:, None]
-        surface = axis[rows, c] + r[c][:, None] * direction
-        gap = length[rows, c] - r[c]
-        return trans + np.where(gap[:, None] > 0, surface - q, 0.0)
+        depth, normal = InteractionCorrection._penetration(q[:, None], a, b, r)      # (T, 1), (T, 1, 3)
+        return trans + np.where(depth < 0, depth, 0.0) * normal[:, 0]                # outside: move in by the gap
 
     def _push_out(self, trans, rot, points, a, b, r) -> None:
         """Translate each frame's object out of the capsules: along the outward normal of
@@ -156,14 +147,15 @@ class InteractionCorrection:
 
     @staticmethod
     def _penetration(points, a, b, r) -> tuple[np.ndarray, np.ndarray]:
-        """Depth inside the body (P,), positive inside, and the outward unit normal (P, 3)
-        of the nearest capsule, for points (P, 3) and one frame's capsules."""
-        ab = b - a                                                                    # (C, 3)
-        s = np.clip(np.einsum("pcj,cj->pc", points[:, None] - a, ab) / np.maximum((ab * ab).sum(-1), 1e-12), 0, 1)
-        offset = points[:, None] - (a + s[..., None] * ab)                            # (P, C, 3)
+        """Depth inside the body (..., P), positive inside, and the outward unit normal
+        (..., P, 3) of the nearest capsule, for points (..., P, 3) and capsules (..., C, 3)."""
+        ab = b - a                                                                    # (..., C, 3)
+        s = np.clip(np.einsum("...pcj,...cj->...pc", points[..., :, None, :] - a[..., None, :, :], ab)
+                    / np.maximum((ab * ab).sum(-1), 1e-12)[..., None, :], 0, 1)
+        offset = points[..., :, None, :] - (a[..., None, :, :] + s[..., None] * ab[..., None, :, :])  # (..., P, C, 3)
         length = np.linalg.norm(offset, axis=-1)
-        c = (length - r).argmin(-1)
-        rows = np.arange(len(points))
-        normal = offset[rows, c] / np.maximum(length[rows, c], 1e-9)[:, None]
-        normal[length[rows, c] < 1e-9] = (0.0, 0.0, 1.0)
-        return r[c] - length[rows, c], normal
+        c = (length - r).argmin(-1)[..., None]                                        # nearest capsule
+        length = np.take_along_axis(length, c, -1)[..., 0]
+        normal = np.take_along_axis(offset, c[..., None], -2)[..., 0, :] / np.maximum(length, 1e-9)[..., None]
+        normal[length < 1e-9] = (0.0, 0.0, 1.0)
+        return r[c[..., 0]] - length, normal

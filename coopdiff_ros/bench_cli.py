@@ -36,6 +36,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from coopdiff_core.benchmark import gflop_per_prediction, latency_ms, machine_info, peak_matmul_gflops
 from coopdiff_core.body import FreeBody
 from coopdiff_core.contacts import extract_contacts
+from coopdiff_core.data.windows import frame_step
 from coopdiff_core.evaluate import evaluate, evaluation_windows, history_of
 from coopdiff_core.files import write_text_atomic
 from coopdiff_core.report import performance_table, plot_tradeoff
@@ -58,7 +59,7 @@ def histories_with_contacts(sequences, cfg, count: int):
     out = []
     for seq, start in evaluation_windows(sequences, cfg)[:count]:
         h = history_of(seq, start, cfg)
-        frames = start + np.arange(cfg.past)
+        frames = start + frame_step(seq, cfg.fps) * np.arange(cfg.past)  # as history_of picks them
         h.contact_regions = seq.contact_regions[frames]
         out.append(h)
     return out
@@ -109,7 +110,7 @@ def predictor_rows(shipped: Predictor, sequences, args) -> list[dict]:
 
 
 class Probe(Node):
-    """Publishes nothing itself; records when each human frame left and each prediction arrived."""
+    """Records when each prediction arrived, and the node's last diagnostics."""
 
     def __init__(self):
         super().__init__("coopdiff_bench_probe")
@@ -127,21 +128,6 @@ class Probe(Node):
                 self.diagnostics = {kv.key: kv.value for kv in status.values}
 
 
-class TimedPlayer(BagPlayer):
-    """A BagPlayer that notes the wall time each human frame was published."""
-
-    def __init__(self, messages):
-        super().__init__(messages, rate=1.0)
-        self.sent: dict[int, float] = {}
-        original = self.publishers_[HUMAN_TOPIC].publish
-        stamps = iter(ts for ts, topic, _, _ in messages if topic == HUMAN_TOPIC)
-
-        def publish(raw):
-            original(raw)
-            self.sent[next(stamps)] = time.monotonic()
-        self.publishers_[HUMAN_TOPIC].publish = publish
-
-
 def node_latency(bag: Path, parameters: dict) -> dict:
     """Replay `bag` at 30 Hz into the node (its own process, default parameters
     except `parameters`) and time every prediction from its input frame."""
@@ -151,7 +137,7 @@ def node_latency(bag: Path, parameters: dict) -> dict:
                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     rclpy.init()
     try:
-        probe, player = Probe(), TimedPlayer(messages)
+        probe, player = Probe(), BagPlayer(messages, rate=1.0)
         executor = MultiThreadedExecutor(num_threads=2)
         executor.add_node(probe)
         executor.add_node(player)
@@ -165,7 +151,8 @@ def node_latency(bag: Path, parameters: dict) -> dict:
         player.play()
         time.sleep(2.0)  # the last predictions
         executor.shutdown()
-        sent, arrived, diagnostics = player.sent, dict(probe.arrived), dict(probe.diagnostics)
+        sent = {ts: at for (topic, ts), at in player.sent_at.items() if topic == HUMAN_TOPIC}
+        arrived, diagnostics = dict(probe.arrived), dict(probe.diagnostics)
     finally:
         node.terminate()
         node.wait(timeout=20)

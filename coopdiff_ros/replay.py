@@ -47,6 +47,8 @@ class BagPlayer(Node):
         self.clock_pub = self.create_publisher(Clock, "/clock", 10) if clock else None
         self.stop = threading.Event()
         self.published = 0
+        # (topic, bag stamp ns) -> monotonic time of the last publish; as big as the bag, even with loop
+        self.sent_at: dict[tuple[str, int], float] = {}
 
     def wait_for_subscribers(self, timeout: float) -> bool:
         """Until every input topic of the node has a subscriber (or timeout): a late
@@ -70,6 +72,7 @@ class BagPlayer(Node):
                 if self.clock_pub is not None:
                     self.clock_pub.publish(Clock(clock=conv.stamp_msg(conv.live_types, ts * 1e-9)))
                 self.publishers_[topic].publish(raw)
+                self.sent_at[(topic, ts)] = time.monotonic()
                 self.published += 1
             if not self.loop:
                 return

@@ -390,10 +390,10 @@ class CoopDiff(nn.Module):
 
     def _correct(self, x: torch.Tensor, correction: InteractionCorrection, scene: dict, step: int) -> torch.Tensor:
         """The absolute state x with its object stream corrected (numpy geometry, float64)."""
-        parts = {k: v.double().cpu().numpy() for k, v in self.split(x).items() if v is not None}
-        joints, rot6d = (a.numpy() for a in feat.split_human(torch.from_numpy(parts["human"])))
-        obj = parts["object"]
-        contacts = parts.get("contacts")
+        parts = self.split(x.double().cpu())
+        joints, rot6d = (v.numpy() for v in feat.split_human(parts["human"]))
+        obj = parts["object"].numpy()
+        contacts = None if parts["contacts"] is None else parts["contacts"].numpy()
         if contacts is not None:
             contacts = contacts.reshape(*contacts.shape[:2], NUM_JOINTS, self.cfg.points_per_region, 3)
         trans, rot = correction(joints, rot6d, obj[..., :3], obj[..., 3:9], scene["contact_anchors"],
