@@ -154,12 +154,13 @@ def capsule_signed_distance(points: np.ndarray, seg_a: np.ndarray, seg_b: np.nda
     """Signed distance of points (..., P, 3) to the union of capsules
     (..., C, 3), (..., C, 3), (C,): negative inside, metres. Returns (..., P),
     or (..., P, C) to each capsule with `per_capsule`."""
+    # einsum for the 3-vector dot products: numpy's sum over a trailing axis of 3 is several times slower
     ab = seg_b - seg_a                                     # (..., C, 3)
     ap = points[..., :, None, :] - seg_a[..., None, :, :]  # (..., P, C, 3)
-    denom = np.maximum(np.sum(ab * ab, axis=-1), 1e-12)    # (..., C)
-    t = np.clip(np.sum(ap * ab[..., None, :, :], axis=-1) / denom[..., None, :], 0.0, 1.0)
+    denom = np.maximum(np.einsum("...d,...d->...", ab, ab), 1e-12)  # (..., C)
+    t = np.clip(np.einsum("...pcd,...cd->...pc", ap, ab) / denom[..., None, :], 0.0, 1.0)
     closest = ap - t[..., None] * ab[..., None, :, :]
-    dist = np.linalg.norm(closest, axis=-1) - radius
+    dist = np.sqrt(np.einsum("...d,...d->...", closest, closest)) - radius
     return dist if per_capsule else dist.min(axis=-1)
 
 
@@ -179,9 +180,10 @@ class FreeBody:
         """Capsule end points (..., C, 3) x 2 and radii (C,) for posed joints."""
         ja = [JOINT[c[0]] for c in FREE_CAPSULES]
         jb = [JOINT[c[2]] for c in FREE_CAPSULES]
-        off_a = np.array([c[1] for c in FREE_CAPSULES], dtype=np.float64)
-        off_b = np.array([c[3] for c in FREE_CAPSULES], dtype=np.float64)
-        radius = np.array([c[4] for c in FREE_CAPSULES], dtype=np.float64)
+        dtype = np.result_type(joints, np.float32)  # float32 poses stay float32
+        off_a = np.array([c[1] for c in FREE_CAPSULES], dtype=dtype)
+        off_b = np.array([c[3] for c in FREE_CAPSULES], dtype=dtype)
+        radius = np.array([c[4] for c in FREE_CAPSULES], dtype=dtype)
         a = joints[..., ja, :] + np.einsum("...cij,cj->...ci", global_rotmats[..., ja, :, :], off_a)
         b = joints[..., jb, :] + np.einsum("...cij,cj->...ci", global_rotmats[..., jb, :, :], off_b)
         return a, b, radius

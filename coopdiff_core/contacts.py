@@ -24,13 +24,14 @@ def extract_contacts(body, joints: np.ndarray, global_rotmats: np.ndarray, objec
     out = np.full(object_vertices.shape[:2], -1, dtype=np.int8)
     for s in range(0, t, _CHUNK_FRAMES):
         e = min(t, s + _CHUNK_FRAMES)
-        extra = {}
+        arrays, extra = (joints[s:e], global_rotmats[s:e], object_vertices[s:e]), {}
         if pose.get("local_rotations") is not None and getattr(body, "tag", "") == "smplh":
             extra = dict(local_rotmats=pose["local_rotations"][s:e], pelvis=pose["pelvis"][s:e],
                          betas=pose.get("betas"))
         if isinstance(body, FreeBody):
-            extra = dict(within=threshold)
-        sdf = body.signed_distance(joints[s:e], global_rotmats[s:e], object_vertices[s:e], **extra)
+            # float32 is exact enough for a 2 cm test and twice as fast (each prediction labels K x 25 frames)
+            arrays, extra = tuple(np.asarray(x, dtype=np.float32) for x in arrays), dict(within=threshold)
+        sdf = body.signed_distance(*arrays, **extra)
         frames, verts = np.nonzero(sdf < threshold)
         if len(frames):  # nearest joints only of the touching vertices
             points = object_vertices[s:e][frames, verts]

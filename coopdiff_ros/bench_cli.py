@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import struct
 import subprocess
 import sys
 import threading
@@ -27,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import rclpy
 import torch
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from tqdm import tqdm
 
@@ -43,7 +44,6 @@ from coopdiff_core.report import performance_table, plot_tradeoff
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 from coopdiff_core.predictor import DEFAULT_DDIM_STEPS, DiffusionMethod, Predictor
 from coopdiff_msgs.msg import HOIPrediction
-from coopdiff_ros import conversions as conv
 from coopdiff_ros.bagio import HUMAN_TOPIC, PREDICTION_TOPIC, BagError, find_bags
 from coopdiff_ros.cli import fail
 from coopdiff_ros.datasets import load_sequences
@@ -110,22 +110,34 @@ def predictor_rows(shipped: Predictor, sequences, args) -> list[dict]:
 
 
 class Probe(Node):
-    """Records when each prediction arrived, and the node's last diagnostics."""
+    """Records when each prediction arrived, and the node's last diagnostics.
+    Predictions are taken raw and only their stamp is read: deserialising every
+    26 kB prediction in Python starved the replay in this process (stalls of
+    up to 1.8 s), which measured the harness instead of the node."""
 
     def __init__(self):
         super().__init__("coopdiff_bench_probe")
         self.arrived: dict[int, float] = {}
         self.diagnostics: dict[str, str] = {}
-        self.create_subscription(HOIPrediction, PREDICTION_TOPIC, self.on_prediction, 100)
+        self.create_subscription(HOIPrediction, PREDICTION_TOPIC, self.on_prediction, 100, raw=True)
         self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 10)
 
-    def on_prediction(self, msg) -> None:
-        self.arrived[conv.stamp_nanoseconds(msg.header.stamp)] = time.monotonic()
+    def on_prediction(self, raw: bytes) -> None:
+        self.arrived[header_stamp_ns(raw)] = time.monotonic()
 
     def on_diagnostics(self, msg) -> None:
         for status in msg.status:
             if status.name.endswith("anticipator"):
                 self.diagnostics = {kv.key: kv.value for kv in status.values}
+
+
+def header_stamp_ns(raw: bytes) -> int:
+    """The header stamp of a serialised message that starts with a std_msgs/Header:
+    after the 4-byte CDR encapsulation, int32 sec and uint32 nanosec (little endian)."""
+    if raw[:2] != b"\x00\x01":
+        raise ValueError(f"not a little-endian CDR message (encapsulation {raw[:2].hex()})")
+    sec, nanosec = struct.unpack_from("<iI", raw, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 def node_latency(bag: Path, parameters: dict) -> dict:
@@ -138,7 +150,7 @@ def node_latency(bag: Path, parameters: dict) -> dict:
     rclpy.init()
     try:
         probe, player = Probe(), BagPlayer(messages, rate=1.0)
-        executor = MultiThreadedExecutor(num_threads=2)
+        executor = SingleThreadedExecutor()
         executor.add_node(probe)
         executor.add_node(player)
         threading.Thread(target=executor.spin, daemon=True).start()
