@@ -18,8 +18,11 @@ The correction, per sample, in the window's canonical frame:
      also tried: rot_q1e3 about 4x worse;
   3. push out: each future frame's object is translated out of the body
      surface along the outward normal at its deepest point, a few times.
-Samples whose penetration and contact gap are already small are left alone,
-and so is a sample the correction would leave deeper inside the body.
+Only `strength` of the move (pull and push together) is applied: a small move
+in a direction unrelated to the true error costs little accuracy, a full one
+more (docs/results.md has the sweep). Samples whose penetration and contact
+gap are already small are left alone, and so is a sample the correction would
+leave deeper inside the body.
 The human and the past are never changed.
 """
 
@@ -40,12 +43,13 @@ class CorrectionConfig:
     start: int = 500            # first diffusion step that is corrected
     every: int = 50             # at least this many training steps between corrections
     attach_gap_m: float = 0.05  # an anchor this close to the body counts as still in contact
-    skip_pene: float = 0.0      # leave a sample alone at most this share of object points inside...
+    skip_pene: float = 0.0      # leave a sample alone with at most this share of object points inside...
     skip_gap_m: float = 0.01    # ...and this mean anchor gap on its contact frames
     margin_m: float = 0.0002    # pushed-out objects end this far outside the surface
     iterations: int = 10
     max_push_m: float = 0.05    # a wedged object is pushed at most this much beyond its depth
     attach: str = "pull"        # "pull": pull on only; "offset": follow the part, then pull on; "none"
+    strength: float = 0.3       # share of the computed move that is applied (chosen on validation)
 
 
 def correction_steps(visited: list[int], cfg: CorrectionConfig = CorrectionConfig()) -> set[int]:
@@ -100,7 +104,7 @@ class InteractionCorrection:
             if counts[best] > 0:
                 part, frames = regions[best], np.nonzero(near[:, best])[0]
                 gap = gaps[frames, best].mean()
-        if inside < self.cfg.skip_pene and (gap is None or gap < self.cfg.skip_gap_m):
+        if inside <= self.cfg.skip_pene and (gap is None or gap < self.cfg.skip_gap_m):
             return
         original = trans.copy(), rot.copy()
         if part is not None and self.cfg.attach != "none":
@@ -109,6 +113,7 @@ class InteractionCorrection:
                 trans[idx] = joints[idx, part] + (trans[last] - joints[last, part])
             trans[idx] = self._pulled_on(trans[idx], rot[idx], anchors[part], a[frames], b[frames], r)
         self._push_out(trans[f], rot[f], points, a, b, r)
+        trans[:] = original[0] + self.cfg.strength * (trans - original[0])
         posed = np.einsum("tij,pj->tpi", rot[f], points) + trans[f, None]
         if (capsule_signed_distance(posed, a, b, r) < 0).mean() > inside:  # stuck between parts: keep the estimate
             trans[:], rot[:] = original

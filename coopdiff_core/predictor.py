@@ -17,7 +17,7 @@ import torch
 
 from coopdiff_core.body import JOINT, NUM_JOINTS, FreeBody, global_rotations
 from coopdiff_core.contacts import extract_contacts
-from coopdiff_core.correction import InteractionCorrection
+from coopdiff_core.correction import CorrectionConfig, InteractionCorrection
 from coopdiff_core.data.windows import WindowConfig, object_point_sample, window_arrays
 from coopdiff_core.geometry import canonical_frame, sixd_to_matrix
 from coopdiff_core.model import baselines
@@ -75,9 +75,12 @@ def prediction_seed(seed: int, stamp: float) -> int:
 
 
 class DiffusionMethod:
-    def __init__(self, model, sampler: str = "ddim", steps: int = DEFAULT_DDIM_STEPS, correction: bool = False):
+    def __init__(self, model, sampler: str = "ddim", steps: int = DEFAULT_DDIM_STEPS,
+                 correction: bool | CorrectionConfig = False):
         self.model, self.sampler, self.steps = model, sampler, steps
-        self.correction = InteractionCorrection() if correction else None
+        if correction is True:
+            correction = CorrectionConfig()
+        self.correction = InteractionCorrection(correction) if correction else None
         self.name = model.cfg.variant + ("+correction" if correction else "")
 
     def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
@@ -119,9 +122,9 @@ class Predictor:
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, num_samples: int = 1, sampler: str = "ddim",
                         steps: int = DEFAULT_DDIM_STEPS, seed: int = 0, device: str = "cpu",
-                        correction: bool = False) -> "Predictor":
+                        correction: bool | CorrectionConfig = False) -> "Predictor":
         """A checkpoint's model (default: the embedded one shipped in the package);
-        `correction` turns on the interaction correction during sampling."""
+        `correction` turns on the interaction correction during sampling (True: default settings)."""
         model, window_cfg, _ = load_checkpoint(path or EMBEDDED_CHECKPOINT, device=device)
         return cls(DiffusionMethod(model, sampler, steps, correction), window_cfg, num_samples, seed, device)
 

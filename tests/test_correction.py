@@ -46,7 +46,8 @@ def test_push_out_leaves_no_point_inside_and_never_touches_the_past():
     points = seq.template.vertices[::max(1, len(seq.template.vertices) // 64)]
     trans = np.repeat(joints[:, JOINT["spine2"]][None], 1, 0).copy()  # object centred in the chest: deep inside
     rot = np.repeat(np.eye(3)[None, None], 35, 1)
-    new_trans, new_rot6d = InteractionCorrection()(joints[None], rot6d[None], trans, matrix_to_6d(rot), np.zeros(
+    full = InteractionCorrection(CorrectionConfig(strength=1.0))
+    new_trans, new_rot6d = full(joints[None], rot6d[None], trans, matrix_to_6d(rot), np.zeros(
         (1, 22, 1, 3)), np.zeros((1, 22), bool), points[None], past=10, t=0)
     a, b, r = body.capsules(joints, glob)
     before = capsule_signed_distance(np.einsum("tij,pj->tpi", rot[0], points) + trans[0, :, None], a, b, r)
@@ -54,9 +55,33 @@ def test_push_out_leaves_no_point_inside_and_never_touches_the_past():
     assert (before[10:] < 0).mean() > 0.2 and (after[10:] < 0).sum() == 0
     np.testing.assert_array_equal(new_trans[0, :10], trans[0, :10])
     # halfway (t = 500) the estimate moves half of the way
-    half, _ = InteractionCorrection()(joints[None], rot6d[None], trans, matrix_to_6d(rot), np.zeros((1, 22, 1, 3)),
-                                      np.zeros((1, 22), bool), points[None], past=10, t=500)
+    half, _ = full(joints[None], rot6d[None], trans, matrix_to_6d(rot), np.zeros((1, 22, 1, 3)),
+                  np.zeros((1, 22), bool), points[None], past=10, t=500)
     np.testing.assert_allclose(half[0, 10:], 0.5 * (trans[0, 10:] + new_trans[0, 10:]))
+    # with strength 0.7 at t = 0, 70% of the move is applied
+    weak, _ = InteractionCorrection(CorrectionConfig(strength=0.7))(
+        joints[None], rot6d[None], trans, matrix_to_6d(rot), np.zeros((1, 22, 1, 3)), np.zeros((1, 22), bool),
+        points[None], past=10, t=0)
+    np.testing.assert_allclose(weak[0, 10:], trans[0, 10:] + 0.7 * (new_trans[0, 10:] - trans[0, 10:]))
+
+
+def test_a_sample_already_touching_and_outside_is_left_alone():
+    body = FreeBody()
+    seq = handmade_sequence(35)
+    joints, glob = body.forward(seq.local_rotations, seq.joints[:, 0])
+    wrist = JOINT["right_wrist"]
+    a, b, r = body.capsules(joints, glob)
+    depth, normal = InteractionCorrection._penetration(joints[:, wrist][:, None], a, b, r)
+    trans = joints[:, wrist] + (depth + 0.005) * normal[:, 0]  # the object's origin 5 mm outside, by the wrist
+    points = np.stack([np.zeros(3), 0.5 * normal[0, 0]])       # its anchor at the origin, one point further out
+    mask = np.zeros((1, 22), bool)
+    mask[0, wrist] = True
+    args = (joints[None], matrix_to_6d(seq.local_rotations)[None], trans[None],
+            matrix_to_6d(np.repeat(np.eye(3)[None], 35, 0))[None], np.zeros((1, 22, 1, 3)), mask, points[None])
+    kept, _ = InteractionCorrection(CorrectionConfig(strength=1.0))(*args, past=10, t=0)
+    np.testing.assert_array_equal(kept, trans[None])  # nothing inside, gap under skip_gap_m: skipped
+    pulled, _ = InteractionCorrection(CorrectionConfig(strength=1.0, skip_gap_m=0.001))(*args, past=10, t=0)
+    assert np.abs(pulled[0, 10:] - trans[10:]).max() > 0.004  # a stricter skip pulls it onto the skin
 
 
 def test_sampling_with_correction_keeps_the_past_exact():
@@ -85,7 +110,7 @@ def test_correction_never_raises_penetration_on_a_test_window(test_sequences):
                      window_metrics(b.canonical, gt, points)["pene_permille"][0]))
     rows = np.array(rows)
     assert np.all(rows[:, 1] <= rows[:, 0]), rows[rows[:, 1] > rows[:, 0]]
-    assert rows[:, 1].mean() < 0.5 * rows[:, 0].mean()  # and it does something
+    assert rows[:, 1].mean() < rows[:, 0].mean() and np.any(rows[:, 1] < rows[:, 0])  # and it does something
 
 
 def test_rollout_length_and_seams(test_sequences):

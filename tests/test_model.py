@@ -108,6 +108,21 @@ def test_inpainting_keeps_the_past_exact(batch, sampler):
     assert not torch.equal(out[:, 0, cfg.past:], out[:, 1, cfg.past:])  # K samples differ
 
 
+@pytest.mark.parametrize("past_input", ["noisy", "clean"])
+def test_clean_past_input_hides_the_noise_on_the_past(batch, past_input):
+    model = CoopDiff(ModelConfig(**{**TINY, "past_input": past_input})).eval()
+    past = model.pack(batch)[:, : model.cfg.past]
+    x_t = torch.randn(past.shape[0], model.cfg.frames, model.cfg.state_dim, generator=torch.Generator().manual_seed(0))
+    other = x_t.clone()
+    other[:, : model.cfg.past] += 1.0  # different noise on the past frames only
+    cond, t = model.encode(batch), torch.full((past.shape[0],), 500)
+    a, b = (model(model.with_known_past(x, past), t, cond) for x in (x_t, other))
+    assert torch.equal(a, b) == (past_input == "clean")
+    assert ModelConfig.from_dict({}).past_input == "noisy"  # checkpoints from before the field
+    with pytest.raises(ValueError, match="past_input"):
+        ModelConfig(past_input="dirty")
+
+
 def test_schedule():
     s = CosineSchedule(1000)
     ab = s.alphas_cumprod

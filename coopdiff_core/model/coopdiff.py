@@ -25,6 +25,11 @@ Two choices the paper leaves open, both config fields (see ModelConfig):
   consistency_weighting : L_consistency weighted per sample by alpha_bar_t, so
                 it acts on near-clean estimates; at high noise the x0
                 estimate is a blurred mean whose contacts need not agree.
+  past_input  : what the decoders see of the past frames: "noisy" (default)
+                noises them with the future, so at high noise only the
+                condition encoder tells where the motion left off; "clean"
+                puts the known past into the noisy input at every step, so
+                self-attention can continue from the last observed frame.
 """
 
 from __future__ import annotations
@@ -64,7 +69,8 @@ VARIANTS = {
 REFERENCES = ("none", "last", "velocity")
 # Checkpoints written before these fields existed denoised the absolute state
 # with uniformly weighted consistency.
-LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform"}
+LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform", "past_input": "noisy"}
+PAST_INPUTS = ("noisy", "clean")
 
 
 @dataclass
@@ -88,12 +94,15 @@ class ModelConfig:
     lambda_consistency: float = 1.0
     reference: str = "none"                 # "none" | "last" | "velocity" (see the module docstring)
     consistency_weighting: str = "signal"   # "uniform" | "signal" (alpha_bar_t)
+    past_input: str = "noisy"               # "noisy" | "clean" (see the module docstring)
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"unknown variant '{self.variant}', expected one of {sorted(VARIANTS)}")
         if self.reference not in REFERENCES:
             raise ValueError(f"unknown reference '{self.reference}', expected one of {REFERENCES}")
+        if self.past_input not in PAST_INPUTS:
+            raise ValueError(f"unknown past_input '{self.past_input}', expected one of {PAST_INPUTS}")
         if self.consistency_weighting not in ("uniform", "signal"):
             raise ValueError(f"unknown consistency_weighting '{self.consistency_weighting}' (uniform or signal)")
         if self.width % self.heads:
@@ -229,6 +238,12 @@ class CoopDiff(nn.Module):
         k = torch.arange(self.cfg.frames, device=past_state.device, dtype=past_state.dtype) - (p - 1)
         return last + k[None, :, None] * (last - past_state[:, p - 2: p - 1])
 
+    def with_known_past(self, x_t: torch.Tensor, past: torch.Tensor) -> torch.Tensor:
+        """The decoders' input: with past_input "clean", the known past replaces its noisy frames."""
+        if self.cfg.past_input == "noisy":
+            return x_t
+        return torch.cat([past, x_t[:, self.cfg.past:]], dim=1)
+
     def split(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         """State -> human (..,198), contacts (.., 22*S*3) or None, object (.., 9)."""
         h = x[..., : feat.HUMAN_DIM]
@@ -299,7 +314,8 @@ class CoopDiff(nn.Module):
         b = x0.shape[0]
         t = torch.randint(0, self.schedule.steps, (b,), generator=generator, device=x0.device)
         noise = torch.randn(x0.shape, generator=generator, device=x0.device)
-        pred = self(self.schedule.q_sample(x0, t, noise), t, self.encode(batch))
+        x_t = self.with_known_past(self.schedule.q_sample(x0, t, noise), x0[:, : self.cfg.past])
+        pred = self(x_t, t, self.encode(batch))
         return self.loss_terms(pred, x0, batch, ref, t)
 
     def loss_terms(self, pred: torch.Tensor, x0: torch.Tensor, batch: dict, ref: torch.Tensor | None = None,
@@ -362,7 +378,7 @@ class CoopDiff(nn.Module):
                  for k in ("contact_anchors", "contact_mask", "object_points")} if corrected else {}
 
         def denoise(x_t, t):
-            x0 = torch.cat([past, self(x_t, t, cond)[:, p:]], dim=1)  # in-painting: the known past replaces its estimate
+            x0 = torch.cat([past, self(self.with_known_past(x_t, past), t, cond)[:, p:]], dim=1)  # in-painting
             step = int(t[0])
             if step in corrected:
                 x0 = torch.cat([past, (self._correct(x0 + ref, correction, scene, step) - ref)[:, p:]], dim=1)
