@@ -15,6 +15,7 @@ Bag layout (one bag per sequence, all stamps from the sequence's frame times):
 from __future__ import annotations
 
 import shutil
+import struct
 import tempfile
 from functools import lru_cache
 from pathlib import Path
@@ -128,6 +129,16 @@ def _write_bag(seq: Sequence, path: Path) -> None:
                                                           seq.object_translation[i]))
             put(CONTACT_TOPIC, stamp, conv.contact_set_msg(t, stamp, fid, seq.template.name, seq.contact_threshold,
                                                            seq.contact_regions[i], obj_verts[i]))
+
+
+def header_stamp_ns(raw: bytes) -> int:
+    """The header stamp of a serialised message that starts with a std_msgs/Header,
+    without deserialising the rest: after the 4-byte CDR encapsulation, int32 sec
+    and uint32 nanosec (little endian)."""
+    if raw[:2] != b"\x00\x01":
+        raise ValueError(f"not a little-endian CDR message (encapsulation {raw[:2].hex()})")
+    sec, nanosec = struct.unpack_from("<iI", raw, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 def read_raw(bag: str | Path, topics, required: bool = True) -> list[tuple[int, str, str, bytes]]:

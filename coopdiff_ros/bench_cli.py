@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import struct
 import subprocess
 import sys
 import threading
@@ -44,7 +43,7 @@ from coopdiff_core.report import performance_table, plot_tradeoff
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 from coopdiff_core.predictor import DEFAULT_DDIM_STEPS, DiffusionMethod, Predictor
 from coopdiff_msgs.msg import HOIPrediction
-from coopdiff_ros.bagio import HUMAN_TOPIC, PREDICTION_TOPIC, BagError, find_bags
+from coopdiff_ros.bagio import HUMAN_TOPIC, PREDICTION_TOPIC, BagError, find_bags, header_stamp_ns
 from coopdiff_ros.cli import fail
 from coopdiff_ros.datasets import load_sequences
 from coopdiff_ros.replay import BagPlayer, read_bag
@@ -129,15 +128,6 @@ class Probe(Node):
         for status in msg.status:
             if status.name.endswith("anticipator"):
                 self.diagnostics = {kv.key: kv.value for kv in status.values}
-
-
-def header_stamp_ns(raw: bytes) -> int:
-    """The header stamp of a serialised message that starts with a std_msgs/Header:
-    after the 4-byte CDR encapsulation, int32 sec and uint32 nanosec (little endian)."""
-    if raw[:2] != b"\x00\x01":
-        raise ValueError(f"not a little-endian CDR message (encapsulation {raw[:2].hex()})")
-    sec, nanosec = struct.unpack_from("<iI", raw, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 def node_latency(bag: Path, parameters: dict) -> dict:

@@ -35,7 +35,7 @@ from coopdiff_core.predictor import DEFAULT_DDIM_STEPS
 from coopdiff_msgs.msg import HOIPrediction
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.anticipator import Anticipator
-from coopdiff_ros.bagio import PREDICTION_TOPIC, BagError, read_raw, read_sequence_bag, typestore
+from coopdiff_ros.bagio import PREDICTION_TOPIC, BagError, header_stamp_ns, read_raw, read_sequence_bag, typestore
 from coopdiff_ros.cli import fail
 from coopdiff_ros.replay import BagPlayer, read_bag
 
@@ -50,9 +50,8 @@ class Recorder(Node):
         self.messages: list[tuple[int, bytes]] = []
         self.create_subscription(HOIPrediction, PREDICTION_TOPIC, self.on_prediction, 1000, raw=True)
 
-    def on_prediction(self, raw: bytes) -> None:
-        msg = typestore().deserialize_cdr(raw, PREDICTION_TYPE)
-        self.messages.append((conv.stamp_nanoseconds(msg.header.stamp), bytes(raw)))
+    def on_prediction(self, raw: bytes) -> None:  # only the stamp: decoding every prediction costs the replay
+        self.messages.append((header_stamp_ns(raw), bytes(raw)))
 
 
 def write_prediction_bag(messages: list[tuple[int, bytes]], out: Path, overwrite: bool) -> None:

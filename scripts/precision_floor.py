@@ -25,10 +25,10 @@ STEPS = (0, 100, 500, 999)
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("checkpoints", nargs="+")
-    p.add_argument("--bags", default="out/synth/val")
-    args = p.parse_args()
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("checkpoints", nargs="+")
+    parser.add_argument("--bags", default="out/synth/val")
+    args = parser.parse_args()
     torch.set_num_threads(1)
     sequences = load_sequences([args.bags], progress=False)
     print("| checkpoint | t | past frames | first future frame | last frame |")
@@ -39,18 +39,18 @@ def main() -> None:
         loader = DataLoader(WindowDataset(sequences, window_cfg), batch_size=64, shuffle=True,
                             generator=torch.Generator().manual_seed(0))
         batch = next(iter(loader))
-        p_ = model.cfg.past
+        past = model.cfg.past
         with torch.no_grad():
             state = model.pack(batch)
-            ref = model.reference_path(state[:, :p_])
+            ref = model.reference_path(state[:, :past])
             x0, cond = state - ref, model.encode(batch)
             for step in STEPS:
                 t = torch.full((x0.shape[0],), step)
                 noise = torch.randn(x0.shape, generator=torch.Generator().manual_seed(1))
-                x_t = model.with_known_past(model.schedule.q_sample(x0, t, noise), x0[:, :p_])
+                x_t = model.with_known_past(model.schedule.q_sample(x0, t, noise), x0[:, :past])
                 joints = feat.split_human((model(x_t, t, cond) + ref)[..., :feat.HUMAN_DIM])[0]
                 err = 1000 * (joints - feat.split_human(state[..., :feat.HUMAN_DIM])[0]).norm(dim=-1).mean(dim=(0, 2))
-                print(f"| {path} | {step} | {err[:p_].mean():.0f} | {err[p_]:.0f} | {err[-1]:.0f} |", flush=True)
+                print(f"| {path} | {step} | {err[:past].mean():.0f} | {err[past]:.0f} | {err[-1]:.0f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -87,3 +87,15 @@ def test_bad_bags(tmp_path, bag):
     with pytest.raises(bagio.BagError, match="no such bag"):
         bagio.find_bags([tmp_path / "nothing"])
     assert bagio.find_bags([path.parent]) == [path]
+
+
+def test_prediction_stamp_is_read_from_the_raw_message():
+    from rclpy.serialization import serialize_message
+
+    from coopdiff_msgs.msg import HOIPrediction
+
+    msg = HOIPrediction()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 1_700_000_123, 456_789
+    assert bagio.header_stamp_ns(serialize_message(msg)) == 1_700_000_123_000_456_789
+    with pytest.raises(ValueError, match="CDR"):
+        bagio.header_stamp_ns(b"\x00\x00" + serialize_message(msg)[2:])  # big-endian encapsulation

@@ -2,8 +2,6 @@
 
 import json
 
-import pytest
-
 from coopdiff_ros.bench_cli import main as bench_main
 
 
@@ -28,15 +26,3 @@ def test_quick_bench_writes_the_documented_layout(tmp_path):
     assert "| shipped | ddim | 5 | 1 |" in out.with_suffix(".md").read_text()
     assert out.with_suffix(".png").stat().st_size > 10_000
 
-
-def test_prediction_stamp_is_read_from_the_raw_message():
-    from rclpy.serialization import serialize_message
-
-    from coopdiff_msgs.msg import HOIPrediction
-    from coopdiff_ros.bench_cli import header_stamp_ns
-
-    msg = HOIPrediction()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = 1_700_000_123, 456_789
-    assert header_stamp_ns(serialize_message(msg)) == 1_700_000_123_000_456_789
-    with pytest.raises(ValueError, match="CDR"):
-        header_stamp_ns(b"\x00\x00" + serialize_message(msg)[2:])  # big-endian encapsulation

@@ -99,18 +99,23 @@ def test_sampling_with_correction_keeps_the_past_exact():
 
 def test_correction_never_raises_penetration_on_a_test_window(test_sequences):
     """Embedded model, bundled synthetic test windows, seed 0: per window, the share of
-    object points inside the body with correction is at most the share without."""
-    off, on = Predictor.from_checkpoint(None), Predictor.from_checkpoint(None, correction=True)
+    object points inside the body with correction is at most the share without, at the
+    default strength and at full strength; at full strength it at least halves on average."""
+    off = Predictor.from_checkpoint(None)
     windows = evaluation_windows(test_sequences, off.cfg)
     histories = [history_of(seq, s, off.cfg) for seq, s in windows]
-    rows = []
-    for (seq, s), a, b in zip(windows, off.predict_batch(histories), on.predict_batch(histories)):
-        gt, points = ground_truth(seq, s, off.cfg)
-        rows.append((window_metrics(a.canonical, gt, points)["pene_permille"][0],
-                     window_metrics(b.canonical, gt, points)["pene_permille"][0]))
-    rows = np.array(rows)
-    assert np.all(rows[:, 1] <= rows[:, 0]), rows[rows[:, 1] > rows[:, 0]]
-    assert rows[:, 1].mean() < rows[:, 0].mean() and np.any(rows[:, 1] < rows[:, 0])  # and it does something
+    truths = [ground_truth(seq, s, off.cfg) for seq, s in windows]
+
+    def penetration(predictor):
+        return np.array([window_metrics(p.canonical, gt, points)["pene_permille"][0]
+                         for p, (gt, points) in zip(predictor.predict_batch(histories), truths)])
+
+    without = penetration(off)
+    for strength in (CorrectionConfig().strength, 1.0):
+        with_ = penetration(Predictor.from_checkpoint(None, correction=CorrectionConfig(strength=strength)))
+        assert np.all(with_ <= without), (strength, np.nonzero(with_ > without))
+        assert with_.mean() < without.mean() and np.any(with_ < without)  # and it does something
+    assert with_.mean() < 0.5 * without.mean()  # full strength
 
 
 def test_rollout_length_and_seams(test_sequences):

@@ -68,7 +68,7 @@ VARIANTS = {
 
 REFERENCES = ("none", "last", "velocity")
 # Checkpoints written before these fields existed denoised the absolute state
-# with uniformly weighted consistency.
+# with uniformly weighted consistency and the past noised like the future.
 LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform", "past_input": "noisy"}
 PAST_INPUTS = ("noisy", "clean")
 
