@@ -24,7 +24,7 @@ import numpy as np
 import torch
 import torch.distributed as dist
 from torch import nn
-from torch.utils.data import DataLoader, Dataset, DistributedSampler, RandomSampler, Subset
+from torch.utils.data import DataLoader, Dataset, DistributedSampler, RandomSampler
 from tqdm import tqdm
 
 from coopdiff_core.data.windows import WindowConfig
@@ -96,8 +96,6 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
     device = torch.device(cfg.device if cfg.device != "cuda" else f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}")
     _seed_everything(cfg.seed)
     model = CoopDiff(model_cfg).to(device)
-    if model_cfg.preconditioning == "skip":  # the same windows on every rank; a resume loads them again
-        model.fit_state_statistics({k: v.to(device) for k, v in _statistics_batch(dataset).items()})
     stages = stages or stages_for(model_cfg)
     resume_path = out_dir / "resume.pt"
     state = {"stage": stages[0], "step": 0}
@@ -180,12 +178,6 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
         if world > 1 and dist.is_initialized():
             dist.barrier()
             dist.destroy_process_group()
-
-
-def _statistics_batch(dataset: Dataset, count: int = 2048) -> dict:
-    """Up to `count` windows spread evenly over the dataset, as one batch."""
-    idx = torch.linspace(0, len(dataset) - 1, min(count, len(dataset))).long().unique().tolist()
-    return next(iter(DataLoader(Subset(dataset, idx), batch_size=len(idx))))
 
 
 def _save_resume(path: Path, model: CoopDiff, optim, stage: int, step: int, cfg: ModelConfig) -> None:

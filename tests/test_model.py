@@ -123,29 +123,6 @@ def test_clean_past_input_hides_the_noise_on_the_past(batch, past_input):
         ModelConfig(past_input="dirty")
 
 
-def test_skip_preconditioning_gives_a_near_clean_input_back_untrained(batch):
-    """With "skip" even an untrained network returns an almost clean state within 1 cm
-    (c_out ~ 0 at t = 0); without it, an untrained network's estimate is far off."""
-    torch.manual_seed(0)
-    errors = {}
-    for mode in ("none", "skip"):
-        model = CoopDiff(ModelConfig(**{**TINY, "preconditioning": mode})).eval()
-        if mode == "skip":
-            model.fit_state_statistics(batch)
-        x0 = model.pack(batch)
-        t = torch.zeros(x0.shape[0], dtype=torch.long)
-        x_t = model.schedule.q_sample(x0, t, torch.randn(x0.shape, generator=torch.Generator().manual_seed(0)))
-        errors[mode] = (model(x_t, t, model.encode(batch)) - x0).abs().mean().item()
-    assert errors["skip"] < 0.01 and errors["none"] > 0.1, errors  # state units: metres, 6D
-    torch.testing.assert_close(model.state_mean, x0.mean(0))
-    assert model.state_std.shape == (model.cfg.frames, model.cfg.state_dim) and model.state_std.min() >= 1e-3
-    assert ModelConfig.from_dict({}).preconditioning == "none"  # checkpoints from before the field
-    with pytest.raises(ValueError, match="preconditioning"):
-        ModelConfig(preconditioning="edm2")
-    with pytest.raises(ValueError, match="past_input"):
-        ModelConfig(preconditioning="skip", past_input="clean")
-
-
 def test_schedule():
     s = CosineSchedule(1000)
     ab = s.alphas_cumprod

@@ -30,16 +30,6 @@ Two choices the paper leaves open, both config fields (see ModelConfig):
                 condition encoder tells where the motion left off; "clean"
                 puts the known past into the noisy input at every step, so
                 self-attention can continue from the last observed frame.
-  preconditioning : "none" takes the network's output as the x0 estimate;
-                "skip" (after Karras et al. 2022, EDM) adds it to the best linear
-                estimate of x0 from x_t, for each frame and feature's mean and
-                spread over the training windows (buffers `state_mean`,
-                `state_std`, set by `fit_state_statistics`):
-                x0 = m + c_skip (x_t - sqrt(ab) m) + c_out F(c_in (x_t - sqrt(ab) m)).
-                At low noise the estimate is then the input plus a small learned
-                change; without it the network has to copy its input through
-                every layer and gives a near-clean state back 50-90 mm off
-                (scripts/precision_floor.py).
 """
 
 from __future__ import annotations
@@ -79,10 +69,8 @@ VARIANTS = {
 REFERENCES = ("none", "last", "velocity")
 # Checkpoints written before these fields existed denoised the absolute state
 # with uniformly weighted consistency and the past noised like the future.
-LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform", "past_input": "noisy",
-                   "preconditioning": "none"}
+LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform", "past_input": "noisy"}
 PAST_INPUTS = ("noisy", "clean")
-PRECONDITIONINGS = ("none", "skip")
 
 
 @dataclass
@@ -107,7 +95,6 @@ class ModelConfig:
     reference: str = "none"                 # "none" | "last" | "velocity" (see the module docstring)
     consistency_weighting: str = "signal"   # "uniform" | "signal" (alpha_bar_t)
     past_input: str = "noisy"               # "noisy" | "clean" (see the module docstring)
-    preconditioning: str = "none"           # "none" | "skip" (see the module docstring)
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
@@ -116,10 +103,6 @@ class ModelConfig:
             raise ValueError(f"unknown reference '{self.reference}', expected one of {REFERENCES}")
         if self.past_input not in PAST_INPUTS:
             raise ValueError(f"unknown past_input '{self.past_input}', expected one of {PAST_INPUTS}")
-        if self.preconditioning not in PRECONDITIONINGS:
-            raise ValueError(f"unknown preconditioning '{self.preconditioning}', expected one of {PRECONDITIONINGS}")
-        if self.preconditioning == "skip" and self.past_input == "clean":
-            raise ValueError("preconditioning 'skip' treats every frame as noised: it needs past_input 'noisy'")
         if self.consistency_weighting not in ("uniform", "signal"):
             raise ValueError(f"unknown consistency_weighting '{self.consistency_weighting}' (uniform or signal)")
         if self.width % self.heads:
@@ -213,9 +196,6 @@ class CoopDiff(nn.Module):
         tok = dict(count=cfg.contact_tokens, width=w, heads=cfg.heads, layers=cfg.token_layers,
                    ff_mult=cfg.ff_mult, dropout=cfg.dropout)
         self.shape = SetEncoder(w)
-        if cfg.preconditioning == "skip":
-            self.register_buffer("state_mean", torch.zeros(cfg.frames, cfg.state_dim))
-            self.register_buffer("state_std", torch.ones(cfg.frames, cfg.state_dim))
         if not f["decoupled"]:
             self.encoder = Encoder(hist_dim, cfg.past, **enc)
             self.decoder = StreamDecoder(cfg, cfg.state_dim, second_cross=False)
@@ -291,27 +271,6 @@ class CoopDiff(nn.Module):
     # ------------------------------------------------------------------ denoising
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, cond: Condition) -> torch.Tensor:
         """x0 estimate (B, T, state_dim) from the noisy state at steps t (B,)."""
-        if self.cfg.preconditioning == "none":
-            return self.network(x_t, t, cond)
-        # x_t = sqrt(ab) x0 + sqrt(1 - ab) eps with x0 of mean m and variance s^2 per frame and feature:
-        # m + c_skip (x_t - sqrt(ab) m) is the best linear estimate of x0, c_out the spread it leaves.
-        ab = self.schedule.alpha_bar(t, x_t)
-        m, s2 = self.state_mean, self.state_std ** 2
-        var = ab * s2 + (1 - ab)  # of x_t
-        shifted = x_t - ab.sqrt() * m
-        c_skip, c_out = ab.sqrt() * s2 / var, (s2 * (1 - ab) / var).sqrt()
-        return m + c_skip * shifted + c_out * self.network(shifted * var.rsqrt(), t, cond)
-
-    @torch.no_grad()
-    def fit_state_statistics(self, batch: dict) -> None:
-        """Per frame and feature mean and spread of the denoised state over `batch` (for "skip")."""
-        state = self.pack(batch)
-        x0 = state - self.reference_path(state[:, : self.cfg.past])
-        self.state_mean.copy_(x0.mean(0))
-        self.state_std.copy_(x0.std(0).clamp(min=1e-3))  # constant features (e.g. unused contacts)
-
-    def network(self, x_t: torch.Tensor, t: torch.Tensor, cond: Condition) -> torch.Tensor:
-        """The branches' raw output (B, T, state_dim)."""
         if not self.cfg.flags["decoupled"]:
             d = self.decoder
             y = d.embed(x_t, t)

@@ -32,14 +32,13 @@ class CosineSchedule:
         self.betas = betas
         self.alphas_cumprod = torch.cumprod(1 - betas, dim=0)  # alpha_bar_t for t = 0..steps-1
 
-    def alpha_bar(self, t: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
-        """alpha_bar_t at integer steps t (B,), shaped to broadcast against `like` (B, ...)."""
-        out = self.alphas_cumprod.to(like.device)[t].to(like.dtype)
+    def _at(self, values: torch.Tensor, t: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+        out = values.to(like.device)[t].to(like.dtype)
         return out.reshape(-1, *([1] * (like.dim() - 1)))
 
     def q_sample(self, x0: torch.Tensor, t: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         """Noisy x_t from clean x0 at integer steps t (B,)."""
-        ab = self.alpha_bar(t, x0)
+        ab = self._at(self.alphas_cumprod, t, x0)
         return ab.sqrt() * x0 + (1 - ab).sqrt() * noise
 
     def ddpm_sample(self, denoise_fn: Denoiser, shape, noise: Noise | None = None, device="cpu") -> torch.Tensor:
