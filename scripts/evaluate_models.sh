@@ -1,51 +1,54 @@
 #!/usr/bin/env bash
-# Score trained variants (runs/seed0/<variant>/model.safetensors), CoopDiff
+# Score trained variants ($RUNS/<variant>/model.safetensors), CoopDiff
 # with the interaction correction, and the non-learned baselines on the
 # synthetic test split (seed 1) and, cross-domain, on the real BEHAVE sample;
 # and 100-frame rollouts (rollout100_*); DDIM 10 steps, three sampling seeds
 # per learned method. One JSON
-# per (split, method, seed) under out/results/; scripts/results_table.py
+# per (split, method, seed) under $RESULTS; scripts/results_table.py
 # turns them into the tables of docs/results.md.
-#   bash scripts/evaluate_models.sh                  # every trained variant
+#   bash scripts/evaluate_models.sh                  # every variant of the 5,000-step budget
 #   VARIANTS="coopdiff baseline" bash scripts/evaluate_models.sh
+#   RUNS=runs/long RESULTS=out/results_20k bash scripts/evaluate_models.sh   # the 20,000-step budget
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
 cd "$REPO_ROOT"
 BIN=.venv/bin
 TEST=out/synth/test
 [[ -d $TEST ]] || $BIN/coopdiff-synth $TEST --sequences 40 --seed 1
+RUNS=${RUNS:-runs/seed0}
+RESULTS=${RESULTS:-out/results}
 BEHAVE=out/results/behave_bags
 [[ -d $BEHAVE ]] || $BIN/coopdiff-convert-behave ../shared/behave_sample $BEHAVE
 VARIANTS=${VARIANTS:-"baseline dcp cont ccc coopdiff human_aligned object_aligned"}
 SEEDS=${SEEDS:-"0 1 2"}
-mkdir -p out/results
+mkdir -p "$RESULTS"
 evaluate() {  # split method-spec name seed [extra coopdiff-evaluate arguments]
   local split=$1 spec=$2 name=$3 seed=$4 bags=$TEST extra=("${@:5}")
   [[ $split == behave ]] && bags=$BEHAVE && extra+=(--split all)
-  local out=out/results/${split}_${name}_seed$seed.json
+  local out=$RESULTS/${split}_${name}_seed$seed.json
   [[ -f $out ]] && return 0
   $BIN/coopdiff-evaluate $bags "${extra[@]}" --methods "$spec" --steps 10 --seed "$seed" --json "$out" > /dev/null
 }
 for split in synth behave; do
   for b in zero_velocity constant_velocity; do evaluate $split $b $b 0; done
   for v in $VARIANTS; do
-    [[ -f runs/seed0/$v/model.safetensors ]] || continue
-    for seed in $SEEDS; do evaluate $split "$v=runs/seed0/$v/model.safetensors" $v "$seed"; done
+    [[ -f $RUNS/$v/model.safetensors ]] || continue
+    for seed in $SEEDS; do evaluate $split "$v=$RUNS/$v/model.safetensors" $v "$seed"; done
   done
-  if [[ $split == synth && -f runs/seed1/coopdiff/model.safetensors ]]; then  # training-seed spread
+  if [[ $split == synth && $RUNS == runs/seed0 && -f runs/seed1/coopdiff/model.safetensors ]]; then  # training-seed spread
     for seed in $SEEDS; do  # trained by: SEED=1 VARIANTS=coopdiff bash scripts/train_models.sh
       evaluate $split "coopdiff (training seed 1)=runs/seed1/coopdiff/model.safetensors" coopdiff_trainseed1 "$seed"
     done
   fi
-  if [[ -f runs/seed0/coopdiff/model.safetensors ]]; then  # the interaction correction's row
+  if [[ -f $RUNS/coopdiff/model.safetensors ]]; then  # the interaction correction's row
     for seed in $SEEDS; do
-      evaluate $split coopdiff=runs/seed0/coopdiff/model.safetensors coopdiff_correction "$seed" --correction on
+      evaluate $split coopdiff=$RUNS/coopdiff/model.safetensors coopdiff_correction "$seed" --correction on
     done
   fi
 done
 # long horizon: 100-frame autoregressive rollouts on the synthetic test split
 evaluate rollout100 constant_velocity constant_velocity 0 --horizon 100
-if [[ -f runs/seed0/coopdiff/model.safetensors ]]; then
-  for seed in $SEEDS; do evaluate rollout100 coopdiff=runs/seed0/coopdiff/model.safetensors coopdiff "$seed" --horizon 100; done
+if [[ -f $RUNS/coopdiff/model.safetensors ]]; then
+  for seed in $SEEDS; do evaluate rollout100 coopdiff=$RUNS/coopdiff/model.safetensors coopdiff "$seed" --horizon 100; done
 fi
-echo "wrote out/results/"
+echo "wrote $RESULTS/"
