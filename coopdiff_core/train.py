@@ -34,7 +34,7 @@ from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 
 @dataclass
 class TrainConfig:
-    stage_steps: tuple[int, int, int] = (4000, 1000, 1000)
+    stage_steps: tuple[int, int, int] = (12000, 4000, 4000)  # the shipped model's recipe
     batch_size: int = 32
     lr: float = 3e-4             # InterDiff: AdamW 3e-4, batch 32
     weight_decay: float = 0.01

@@ -91,7 +91,7 @@ class ModelConfig:
     diffusion_steps: int = 1000
     lambda_human: float = 1.0
     lambda_object: float = 1.0
-    lambda_consistency: float = 1.0
+    lambda_consistency: float = 0.1         # chosen on the validation split (docs/results.md); 1.0 costs accuracy
     reference: str = "none"                 # "none" | "last" | "velocity" (see the module docstring)
     consistency_weighting: str = "signal"   # "uniform" | "signal" (alpha_bar_t)
     past_input: str = "noisy"               # "noisy" | "clean" (see the module docstring)
