@@ -1,10 +1,10 @@
 """The interaction correction's settings, scored on the validation split (never the test split).
 
-    .venv/bin/python scripts/correction_sweep.py [out/synth/val] [--steps 5] [--seeds 0 1 2]
+    .venv/bin/python scripts/correction_sweep.py [out/synth/val] [--steps 5] [--seeds 0 1 2] [--checkpoint CK]
 
 The validation split is made by `coopdiff-synth out/synth/val --sequences 10 --seed 2`.
-Prints a markdown table (mean over sampling seeds) of the shipped model with
-each setting, changes relative to no correction; docs/results.md quotes it.
+Prints a markdown table (mean over sampling seeds) of a model (default: the
+embedded one) with each setting, changes relative to no correction; docs/results.md quotes it.
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ def main() -> None:
     p.add_argument("bags", nargs="?", default="out/synth/val")
     p.add_argument("--steps", type=int, default=DEFAULT_DDIM_STEPS)
     p.add_argument("--seeds", type=int, nargs="+", default=[0])
+    p.add_argument("--checkpoint", default=None, help="the model to correct (default: the embedded one)")
     args = p.parse_args()
     torch.set_num_threads(1)  # leaves the other core to whatever else runs
     sequences = load_sequences([args.bags], progress=False)
@@ -46,7 +47,7 @@ def main() -> None:
     for name, cfg in SETTINGS.items():
         scores = []
         for seed in args.seeds:
-            predictor = Predictor.from_checkpoint(None, steps=args.steps, seed=seed, correction=cfg or False)
+            predictor = Predictor.from_checkpoint(args.checkpoint, steps=args.steps, seed=seed, correction=cfg or False)
             result = evaluate({name: predictor}, sequences, predictor.cfg, seed=seed, progress=False)
             scores.append([result["methods"][name][c] for c in COLUMNS])
         rows[name] = np.mean(scores, axis=0)

@@ -111,11 +111,12 @@ def test_correction_never_raises_penetration_on_a_test_window(test_sequences):
                          for p, (gt, points) in zip(predictor.predict_batch(histories), truths)])
 
     without = penetration(off)
-    for strength in (CorrectionConfig().strength, 1.0):
-        with_ = penetration(Predictor.from_checkpoint(None, correction=CorrectionConfig(strength=strength)))
+    corrected = {strength: penetration(Predictor.from_checkpoint(None, correction=CorrectionConfig(strength=strength)))
+                 for strength in (CorrectionConfig().strength, 1.0)}
+    for strength, with_ in corrected.items():
         assert np.all(with_ <= without), (strength, np.nonzero(with_ > without))
         assert with_.mean() < without.mean() and np.any(with_ < without)  # and it does something
-    assert with_.mean() < 0.5 * without.mean()  # full strength
+    assert corrected[1.0].mean() < 0.5 * without.mean()  # full strength
 
 
 def test_rollout_length_and_seams(test_sequences):
