@@ -76,16 +76,16 @@ def prediction_seed(seed: int, stamp: float) -> int:
 
 class DiffusionMethod:
     def __init__(self, model, sampler: str = "ddim", steps: int = DEFAULT_DDIM_STEPS,
-                 correction: bool | CorrectionConfig = False):
-        self.model, self.sampler, self.steps = model, sampler, steps
+                 correction: bool | CorrectionConfig = False, anchor_object: bool = True):
+        self.model, self.sampler, self.steps, self.anchor_object = model, sampler, steps, anchor_object
         if correction is True:
             correction = CorrectionConfig()
         self.correction = InteractionCorrection(correction) if correction else None
-        self.name = model.cfg.variant + ("+correction" if correction else "")
+        self.name = model.cfg.variant + ("+correction" if correction else "") + ("" if anchor_object else " (unanchored)")
 
     def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
         x = self.model.sample(batch, num_samples, self.sampler, self.steps, generator,
-                              self.correction)[:, :, self.model.cfg.past:]
+                              self.correction, self.anchor_object)[:, :, self.model.cfg.past:]
         parts = self.model.split(x)
         joints, rot6d = feat.split_human(parts["human"])
         trans, obj6d = feat.split_object(parts["object"])
@@ -122,11 +122,13 @@ class Predictor:
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, num_samples: int = 1, sampler: str = "ddim",
                         steps: int = DEFAULT_DDIM_STEPS, seed: int = 0, device: str = "cpu",
-                        correction: bool | CorrectionConfig = False) -> "Predictor":
+                        correction: bool | CorrectionConfig = False, anchor_object: bool = True) -> "Predictor":
         """A checkpoint's model (default: the embedded one shipped in the package);
-        `correction` turns on the interaction correction during sampling (True: default settings)."""
+        `correction` turns on the interaction correction during sampling (True: default settings);
+        `anchor_object` (CoopDiff.sample) is on unless turned off."""
         model, window_cfg, _ = load_checkpoint(path or EMBEDDED_CHECKPOINT, device=device)
-        return cls(DiffusionMethod(model, sampler, steps, correction), window_cfg, num_samples, seed, device)
+        return cls(DiffusionMethod(model, sampler, steps, correction, anchor_object), window_cfg, num_samples, seed,
+                   device)
 
     @classmethod
     def baseline(cls, name: str, window_cfg: WindowConfig = WindowConfig(), num_samples: int = 1) -> "Predictor":

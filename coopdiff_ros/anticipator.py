@@ -52,7 +52,8 @@ class Anticipator(Node):
             self.predictor = Predictor.baseline(p["checkpoint"], num_samples=p["num_samples"])
         else:
             self.predictor = Predictor.from_checkpoint(p["checkpoint"] or None, p["num_samples"], p["sampler"],
-                                                       p["sampling_steps"], p["seed"], p["device"], p["correction"])
+                                                       p["sampling_steps"], p["seed"], p["device"], p["correction"],
+                                                       p["anchor_object"])
         self.params = p
         cfg = self.predictor.cfg
         self.horizon = p["horizon"] or cfg.future
@@ -117,6 +118,8 @@ class Anticipator(Node):
                                 "OpenMP stalls when the CPU is shared", **ints(0, 256))),
             "correction": (False, desc("interaction correction during sampling (pull onto the contacted "
                                        "part, push out of the body); learned methods only")),
+            "anchor_object": (True, desc("anchored in-painting: the object's predicted future continues from its "
+                                         "last observed pose (learned methods only)")),
             "horizon": (0, desc("future frames per prediction; 0: the model's own (25); longer: "
                                 "autoregressive rollout", **ints(0, 3000))),
             "seed": (0, desc("sampler seed; the same history gives the same samples", **ints(0, 2**31 - 1))),

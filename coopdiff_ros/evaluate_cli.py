@@ -28,7 +28,7 @@ from coopdiff_ros.datasets import load_sequences
 
 
 def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, seed: int, device: str,
-                     correction: str = "off"):
+                     correction: str = "off", anchor: str = "on"):
     """Predictors by name; with correction "both", each learned method also as NAME+correction."""
     predictors = {}
     for spec in specs:
@@ -41,10 +41,11 @@ def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, s
         elif not path:
             fail(f"method '{spec}': expected a baseline ({', '.join(BASELINES)}), 'embedded' or NAME=CHECKPOINT")
         if correction in ("off", "both"):
-            predictors[name] = Predictor.from_checkpoint(path, samples, sampler, steps, seed, device)
+            predictors[name] = Predictor.from_checkpoint(path, samples, sampler, steps, seed, device,
+                                                         anchor_object=anchor == "on")
         if correction in ("on", "both"):
             predictors[f"{name}+correction"] = Predictor.from_checkpoint(path, samples, sampler, steps, seed, device,
-                                                                          correction=True)
+                                                                          correction=True, anchor_object=anchor == "on")
     return predictors
 
 
@@ -68,6 +69,8 @@ def main(argv: list[str] | None = None) -> None:
                    help="use only this fraction of every sequence, e.g. 0 0.7 (a within-sequence split)")
     p.add_argument("--correction", default="off", choices=["off", "on", "both"],
                    help="interaction correction during sampling for learned methods (both: a row each)")
+    p.add_argument("--anchor", default="on", choices=["on", "off"],
+                   help="anchored in-painting of the object during sampling (CoopDiff.sample; default on)")
     p.add_argument("--horizon", type=int,
                    help="frames to predict; longer than the model's future: autoregressive rollout")
     args = p.parse_args(argv)
@@ -77,7 +80,7 @@ def main(argv: list[str] | None = None) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
         predictors = build_predictors(args.methods, args.samples, args.sampler, args.steps, args.seed, args.device,
-                                      args.correction)
+                                      args.correction, args.anchor)
         seqs = load_sequences(args.bags, None if args.split == "all" else args.split,
                               frames=tuple(args.frames) if args.frames else None)
         cfg = next(iter(predictors.values())).cfg if predictors else WindowConfig()
@@ -86,7 +89,7 @@ def main(argv: list[str] | None = None) -> None:
         fail(str(exc))
     result["config"] = {"bags": args.bags, "split": args.split, "samples": args.samples, "sampler": args.sampler,
                         "steps": args.steps, "seed": args.seed, "past": cfg.past, "future": cfg.future,
-                        "horizon": args.horizon or cfg.future, "correction": args.correction,
+                        "horizon": args.horizon or cfg.future, "correction": args.correction, "anchor": args.anchor,
                         "fps": cfg.fps, "frames": args.frames, "sequences": [s.name for s in seqs]}
     write_text_atomic(out, json.dumps(result, indent=2))
     table = markdown_table(result, args.title)

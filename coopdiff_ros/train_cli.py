@@ -43,6 +43,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--all-sequences", action="store_true", help="train on every bag, ignoring the split")
     p.add_argument("--frames", nargs=2, type=float, metavar=("FROM", "TO"),
                    help="use only this fraction of every sequence, e.g. 0 0.7 (a within-sequence split)")
+    p.add_argument("--init", help="start from this checkpoint's weights (same model config), e.g. with --stages 3")
     args = p.parse_args(argv)
     try:
         overrides = json.loads(args.model_config) if args.model_config else {}
@@ -62,7 +63,8 @@ def main(argv: list[str] | None = None) -> None:
         fail(str(exc))
     info = {"command": "coopdiff-train " + shlex.join(argv), "sequences": len(seqs)}
     try:
-        path = train(model_cfg, window_cfg, train_cfg, dataset, args.out, stages=args.stages, info=info)
+        path = train(model_cfg, window_cfg, train_cfg, dataset, args.out, stages=args.stages, info=info,
+                     init=args.init)
     except ValueError as exc:
         fail(str(exc))
     if rank0:

@@ -1,6 +1,6 @@
 """The interaction correction's settings, scored on the validation split (never the test split).
 
-    .venv/bin/python scripts/correction_sweep.py [out/synth/val] [--steps 5] [--seeds 0 1 2] [--checkpoint CK]
+    .venv/bin/python scripts/correction_sweep.py [out/synth/val] [--steps 5] [--seeds 0 1 2] [--checkpoint CK] [--anchor off]
 
 The validation split is made by `coopdiff-synth out/synth/val --sequences 10 --seed 2`.
 Prints a markdown table (mean over sampling seeds) of a model (default: the
@@ -40,6 +40,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=DEFAULT_DDIM_STEPS)
     p.add_argument("--seeds", type=int, nargs="+", default=[0])
     p.add_argument("--checkpoint", default=None, help="the model to correct (default: the embedded one)")
+    p.add_argument("--anchor", default="on", choices=["on", "off"], help="anchored in-painting (default on)")
     args = p.parse_args()
     torch.set_num_threads(1)  # leaves the other core to whatever else runs
     sequences = load_sequences([args.bags], progress=False)
@@ -47,7 +48,8 @@ def main() -> None:
     for name, cfg in SETTINGS.items():
         scores = []
         for seed in args.seeds:
-            predictor = Predictor.from_checkpoint(args.checkpoint, steps=args.steps, seed=seed, correction=cfg or False)
+            predictor = Predictor.from_checkpoint(args.checkpoint, steps=args.steps, seed=seed, correction=cfg or False,
+                                                   anchor_object=args.anchor == "on")
             result = evaluate({name: predictor}, sequences, predictor.cfg, seed=seed, progress=False)
             scores.append([result["methods"][name][c] for c in COLUMNS])
         rows[name] = np.mean(scores, axis=0)

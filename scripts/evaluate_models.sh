@@ -9,6 +9,7 @@
 #   bash scripts/evaluate_models.sh                  # every variant of the 5,000-step budget
 #   VARIANTS="coopdiff baseline" bash scripts/evaluate_models.sh
 #   RUNS=runs/long RESULTS=out/results_20k bash scripts/evaluate_models.sh   # the 20,000-step budget
+#   ANCHOR=off ...                                   # without anchored in-painting (the earlier tables)
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
 cd "$REPO_ROOT"
@@ -21,13 +22,14 @@ BEHAVE=out/results/behave_bags
 [[ -d $BEHAVE ]] || $BIN/coopdiff-convert-behave ../shared/behave_sample $BEHAVE
 VARIANTS=${VARIANTS:-"baseline dcp cont ccc coopdiff human_aligned object_aligned"}
 SEEDS=${SEEDS:-"0 1 2"}
+ANCHOR=${ANCHOR:-on}  # anchored in-painting of the object (coopdiff-evaluate --anchor); the tables before it: off
 mkdir -p "$RESULTS"
 evaluate() {  # split method-spec name seed [extra coopdiff-evaluate arguments]
   local split=$1 spec=$2 name=$3 seed=$4 bags=$TEST extra=("${@:5}")
   [[ $split == behave ]] && bags=$BEHAVE && extra+=(--split all)
   local out=$RESULTS/${split}_${name}_seed$seed.json
   [[ -f $out ]] && return 0
-  $BIN/coopdiff-evaluate $bags "${extra[@]}" --methods "$spec" --steps 10 --seed "$seed" --json "$out" > /dev/null
+  $BIN/coopdiff-evaluate $bags "${extra[@]}" --methods "$spec" --steps 10 --seed "$seed" --anchor "$ANCHOR" --json "$out" > /dev/null
 }
 for split in synth behave; do
   for b in zero_velocity constant_velocity; do evaluate $split $b $b 0; done

@@ -1,5 +1,10 @@
 """Markdown tables (mean +- spread over seeds) from out/results/<split>_..._seed<S>.json
-(every method inside each file counts, under the split named by the file's prefix)."""
+(every method inside each file counts, under the split named by the file's prefix).
+
+    .venv/bin/python scripts/results_table.py [FOLDER] [FOLDER=LABEL ...]
+
+Rows of a FOLDER=LABEL are named "METHOD (LABEL)"; its non-learned baselines
+are left out (they are the same in every folder)."""
 
 import json
 import sys
@@ -14,20 +19,27 @@ ORDER = ("zero_velocity", "constant_velocity", "baseline", "dcp", "cont", "ccc_u
          "coopdiff", "coopdiff (training seed 1)", "coopdiff+correction", "human_aligned", "object_aligned")
 
 
-def main(folder="out/results"):
+BASELINES = ("zero_velocity", "constant_velocity")
+
+
+def main(*folders):
     runs = defaultdict(list)
     windows = {}
-    for path in sorted(Path(folder).glob("*_seed*.json")):
-        split = path.stem.split("_", 1)[0]
-        result = json.loads(path.read_text())
-        for method, metrics in result["methods"].items():
-            runs[(split, method)].append(metrics)
-        windows[split] = result["windows"]
+    for spec in folders or ("out/results",):
+        folder, _, label = spec.partition("=")
+        for path in sorted(Path(folder).glob("*_seed*.json")):
+            split = path.stem.split("_", 1)[0]
+            result = json.loads(path.read_text())
+            for method, metrics in result["methods"].items():
+                if label and method in BASELINES:
+                    continue
+                runs[(split, f"{method} ({label})" if label else method)].append(metrics)
+            windows[split] = result["windows"]
     for split in sorted({s for s, _ in runs}):
         print(f"\n**{split}** ({windows[split]} windows; mean over sampling seeds, +- half the range)\n")
         print("| method | seeds | " + " | ".join(COLUMNS) + " |")
         print("|---|---|" + "---|" * len(COLUMNS))
-        methods = sorted({m for s, m in runs if s == split}, key=lambda m: ORDER.index(m) if m in ORDER else 99)
+        methods = sorted({m for s, m in runs if s == split}, key=lambda m: (ORDER.index(m) if m in ORDER else 99, m))
         for m in methods:
             rows = runs[(split, m)]
             cells = []

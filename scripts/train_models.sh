@@ -5,7 +5,7 @@
 # 60/20/20 over their three stages.
 #   bash scripts/train_models.sh                       # 5,000 steps each, runs/seed0/
 #   VARIANTS="coopdiff" SEED=1 bash scripts/train_models.sh
-#   BUDGET=20000 RUNS=runs/long VARIANTS="coopdiff" bash scripts/train_models.sh   # the shipped model
+#   BUDGET=20000 RUNS=runs/long VARIANTS="coopdiff" bash scripts/train_models.sh   # step 1 of the shipped model (coopdiff_core/checkpoints/README.md)
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
 cd "$REPO_ROOT"

@@ -89,6 +89,21 @@ def test_consistency_loss_is_zero_exactly_for_consistent_contacts(batch):
     assert model.consistency(shifted, no_mask).item() == 0.0
 
 
+@pytest.mark.parametrize("grad", ["both", "object"])
+def test_consistency_grad_object_holds_the_human_contacts_fixed(batch, grad):
+    model = CoopDiff(ModelConfig(**TINY, consistency_grad=grad))
+    x = model.pack(batch).clone().requires_grad_(True)
+    shifted = x + torch.full_like(x, 0.1)  # inconsistent contacts and object pose
+    model.consistency(shifted, batch).backward()
+    hs = model.cfg.human_stream_dim
+    contacts_grad = x.grad[..., feat.HUMAN_DIM:hs].abs().sum().item()
+    assert (contacts_grad == 0.0) == (grad == "object")
+    assert x.grad[..., hs:].abs().sum() > 0  # the object side always moves
+    assert ModelConfig.from_dict({}).consistency_grad == "both"  # checkpoints from before the field
+    with pytest.raises(ValueError, match="consistency_grad"):
+        ModelConfig(consistency_grad="human")
+
+
 def test_loss_terms_are_zero_for_a_perfect_prediction(batch):
     model = CoopDiff(ModelConfig(**TINY))
     x0 = model.pack(batch)
@@ -106,6 +121,22 @@ def test_inpainting_keeps_the_past_exact(batch, sampler):
     past = model.pack(batch)[:, : cfg.past]
     assert torch.equal(out[:, 0, : cfg.past], past) and torch.equal(out[:, 1, : cfg.past], past)
     assert not torch.equal(out[:, 0, cfg.past:], out[:, 1, cfg.past:])  # K samples differ
+
+
+@pytest.mark.parametrize("variant", ["baseline", "coopdiff"])
+def test_anchoring_moves_the_object_future_by_the_estimates_error_on_the_last_past_frame(batch, variant):
+    model = CoopDiff(ModelConfig(variant=variant, **TINY)).eval()
+    p, hs = model.cfg.past, model.cfg.human_stream_dim
+    # one DDIM step returns the x0 estimate at t = 999 itself: the shift is visible exactly
+    on, off = (model.sample(batch, steps=1, generator=torch.Generator().manual_seed(3), anchor_object=a)[:, 0]
+               for a in (True, False))
+    noise = torch.randn(on.shape, generator=torch.Generator().manual_seed(3))
+    est = model(noise, torch.full((on.shape[0],), 999), model.encode(batch))
+    error = est[:, p - 1, hs:] - model.pack(batch)[:, p - 1, hs:]
+    assert error.abs().min() > 1e-4  # an untrained network is off, so the test can fail
+    torch.testing.assert_close(off[:, p:, hs:] - on[:, p:, hs:], error[:, None].expand(-1, model.cfg.future, -1))
+    assert torch.equal(on[..., :hs], off[..., :hs])  # the human stream is left alone
+    assert torch.equal(on[:, :p], off[:, :p])
 
 
 @pytest.mark.parametrize("past_input", ["noisy", "clean"])

@@ -274,8 +274,8 @@ def test_markers_rate_parameter_and_sim_time(ros, bag, tmp_path):
 
 
 def test_correction_and_long_horizon_parameters(ros, bag, tmp_path):
-    """The embedded model with correction on and a 40-frame horizon (a rollout past its 25)."""
-    node = NodeProcess(tmp_path, correction="true", horizon=40, sampling_steps=2)
+    """The embedded model with correction on, anchoring off and a 40-frame horizon (a rollout past its 25)."""
+    node = NodeProcess(tmp_path, correction="true", anchor_object="false", horizon=40, sampling_steps=2)
     planner = Planner()
     try:
         wait_node_ready(planner, node)
@@ -283,7 +283,7 @@ def test_correction_and_long_horizon_parameters(ros, bag, tmp_path):
         assert planner.wait_for(lambda: len(planner.predictions) >= 3, 20.0), node.text()[-2000:]
         msg = planner.predictions[-1]
         assert msg.horizon == 40 and conv.prediction_arrays(msg)["joints"].shape == (1, 40, 22, 3)
-        assert "coopdiff+correction" in node.text() and "-> 40 future" in node.text()
+        assert "coopdiff+correction (unanchored)" in node.text() and "-> 40 future" in node.text()
         executor.shutdown()
         player.destroy_node()
     finally:

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 
 from coopdiff_core.model.checkpoint import load_checkpoint
 from coopdiff_ros.bagio import write_sequence_bag
@@ -57,6 +58,21 @@ def test_resume_refuses_another_config(bags, tmp_path):
     with pytest.raises(SystemExit) as exc:
         train_main(base + ["--model-config", json.dumps({**json.loads(TINY), "width": 16})])
     assert exc.value.code == 2
+
+
+def test_init_starts_from_a_checkpoint_of_the_same_config(bags, tmp_path, capsys):
+    base = [str(bags), "--model-config", TINY, "--steps", "3", "1", "2", "--batch-size", "4"]
+    train_main(base + ["--out", str(tmp_path / "first")])
+    first = tmp_path / "first" / "model.safetensors"
+    # lr 0: stage 3 moves nothing, so the result is the checkpoint it started from
+    train_main(base + ["--out", str(tmp_path / "again"), "--init", str(first), "--stages", "3", "--lr", "0"])
+    start = load_checkpoint(first)[0].state_dict()
+    again = load_checkpoint(tmp_path / "again" / "model.safetensors")[0].state_dict()
+    assert all(torch.equal(start[k], again[k]) for k in start)
+    with pytest.raises(SystemExit) as exc:  # another config
+        train_main([str(bags), "--model-config", json.dumps({**json.loads(TINY), "width": 16}), "--steps", "1", "1",
+                    "1", "--batch-size", "4", "--out", str(tmp_path / "other"), "--init", str(first), "--stages", "3"])
+    assert exc.value.code == 2 and "another config" in capsys.readouterr().err
 
 
 def test_no_train_sequences(tmp_path, capsys):

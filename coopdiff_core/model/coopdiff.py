@@ -16,7 +16,7 @@ variant uses two branches that share only the contact anchors:
 Losses: L_all = lambda_H L_human + lambda_O L_object + lambda_C L_consistency,
 with L_consistency = mean over regions with M_i = 1 of |C_H^i - (R_hat c_i + L_hat)|^2.
 
-Two choices the paper leaves open, both config fields (see ModelConfig):
+Choices the paper leaves open, all config fields (see ModelConfig):
   reference   : the state the network denoises: "none" (default) is
                 InterDiff's absolute canonical state; "last" / "velocity" are
                 offsets from the last observed frame / from its
@@ -25,6 +25,9 @@ Two choices the paper leaves open, both config fields (see ModelConfig):
   consistency_weighting : L_consistency weighted per sample by alpha_bar_t, so
                 it acts on near-clean estimates; at high noise the x0
                 estimate is a blurred mean whose contacts need not agree.
+  consistency_grad : which branch L_consistency trains: "both" (default), or
+                "object", where the human branch's contacts are a fixed target
+                (detached) and only the object side moves to meet them.
   past_input  : what the decoders see of the past frames: "noisy" (default)
                 noises them with the future, so at high noise only the
                 condition encoder tells where the motion left off; "clean"
@@ -69,7 +72,8 @@ VARIANTS = {
 REFERENCES = ("none", "last", "velocity")
 # Checkpoints written before these fields existed denoised the absolute state
 # with uniformly weighted consistency and the past noised like the future.
-LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform", "past_input": "noisy"}
+LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform", "past_input": "noisy",
+                   "consistency_grad": "both"}
 PAST_INPUTS = ("noisy", "clean")
 
 
@@ -95,6 +99,7 @@ class ModelConfig:
     reference: str = "none"                 # "none" | "last" | "velocity" (see the module docstring)
     consistency_weighting: str = "signal"   # "uniform" | "signal" (alpha_bar_t)
     past_input: str = "noisy"               # "noisy" | "clean" (see the module docstring)
+    consistency_grad: str = "both"          # "both" | "object" (see the module docstring)
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
@@ -105,6 +110,8 @@ class ModelConfig:
             raise ValueError(f"unknown past_input '{self.past_input}', expected one of {PAST_INPUTS}")
         if self.consistency_weighting not in ("uniform", "signal"):
             raise ValueError(f"unknown consistency_weighting '{self.consistency_weighting}' (uniform or signal)")
+        if self.consistency_grad not in ("both", "object"):
+            raise ValueError(f"unknown consistency_grad '{self.consistency_grad}' (both or object)")
         if self.width % self.heads:
             raise ValueError(f"width {self.width} is not divisible by heads {self.heads}")
 
@@ -217,6 +224,13 @@ class CoopDiff(nn.Module):
             self.him_in = nn.ModuleList(zero_linear(w, w) for _ in range(cfg.decoder_layers))
             self.him_out = nn.ModuleList(zero_linear(w, w) for _ in range(cfg.decoder_layers))
         self.use_him = False  # stage 1 trains without HIM
+
+    @property
+    def object_columns(self) -> torch.Tensor:
+        """(state_dim,) 1 on the object stream's columns, 0 on the human stream's."""
+        cols = torch.zeros(self.cfg.state_dim)
+        cols[self.cfg.human_stream_dim:] = 1.0
+        return cols
 
     # ------------------------------------------------------------------ state layout
     def pack(self, batch: dict) -> torch.Tensor:
@@ -348,6 +362,8 @@ class CoopDiff(nn.Module):
         b, t = x.shape[:2]
         s = self.cfg.points_per_region
         c_h = self.split(x)["contacts"].reshape(b, t, NUM_JOINTS, s, 3)
+        if self.cfg.consistency_grad == "object":
+            c_h = c_h.detach()
         c_o = self.object_contacts(x, batch["contact_anchors"])
         err = ((c_h - c_o) ** 2).sum(-1).mean(dim=(1, 3))  # (B, 22)
         mask = batch["contact_mask"].float()
@@ -359,8 +375,13 @@ class CoopDiff(nn.Module):
     @torch.inference_mode()
     def sample(self, batch: dict, num_samples: int = 1, sampler: str = "ddim", steps: int = 10,
                generator: torch.Generator | list[torch.Generator] | None = None,
-               correction: InteractionCorrection | None = None) -> torch.Tensor:
+               correction: InteractionCorrection | None = None, anchor_object: bool = True) -> torch.Tensor:
         """K futures per history: (B, K, T, state_dim), the past frames in-painted exactly.
+
+        `anchor_object`: at every step, the object's future in the x0 estimate is
+        moved by the estimate's error on the last past frame (known there), so
+        the object continues from where it was seen instead of from where the
+        network thinks it was; see "Anchored in-painting" in docs/results.md.
 
         `generator` may be one generator for the batch, or one per history, which
         makes each history's samples independent of what else is in the batch.
@@ -374,11 +395,16 @@ class CoopDiff(nn.Module):
         visited = (self.schedule.ddim_timesteps(steps) if sampler == "ddim"
                    else list(range(self.schedule.steps - 1, -1, -1)))
         corrected = correction_steps(visited, correction.cfg) if correction is not None else set()
+        object_cols = self.object_columns.to(past)
         scene = {k: batch[k].repeat_interleave(num_samples, dim=0).double().cpu().numpy()
                  for k in ("contact_anchors", "contact_mask", "object_points")} if corrected else {}
 
         def denoise(x_t, t):
-            x0 = torch.cat([past, self(self.with_known_past(x_t, past), t, cond)[:, p:]], dim=1)  # in-painting
+            est = self(self.with_known_past(x_t, past), t, cond)
+            future = est[:, p:]
+            if anchor_object:  # shift the object's future by the estimate's error on the last known frame
+                future = future - (est[:, p - 1: p] - past[:, p - 1: p]) * object_cols
+            x0 = torch.cat([past, future], dim=1)  # in-painting
             step = int(t[0])
             if step in corrected:
                 x0 = torch.cat([past, (self._correct(x0 + ref, correction, scene, step) - ref)[:, p:]], dim=1)
