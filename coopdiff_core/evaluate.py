@@ -57,6 +57,16 @@ def score(predictions: list[dict], truths: list[tuple[dict, np.ndarray]]) -> tup
     return aggregate(per_window), curves
 
 
+def predict_windows(predictor: Predictor, windows: list[tuple[Sequence, int]], cfg: WindowConfig,
+                    batch_size: int = 16, progress: bool = False, desc: str = "") -> list[dict]:
+    """Canonical predictions (`Prediction.canonical`) of the windows, in batches."""
+    canonical = []
+    for i in tqdm(range(0, len(windows), batch_size), desc=desc, disable=not progress, leave=False):
+        chunk = windows[i:i + batch_size]
+        canonical += [p.canonical for p in predictor.predict_batch([history_of(seq, s, cfg) for seq, s in chunk])]
+    return canonical
+
+
 def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: WindowConfig, seed: int = 0,
              batch_size: int = 16, progress: bool = True, horizon: int | None = None) -> dict:
     """{"methods": {name: metrics}, "windows": N, "curves": {name: {metric: per-frame list}}}.
@@ -74,10 +84,7 @@ def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: W
             raise ValueError(f"method '{name}' predicts {predictor.cfg.past}+{predictor.cfg.future} frames, "
                              f"the evaluation uses {cfg.past}+{cfg.future}")
         predictor.seed = seed  # each window is sampled with prediction_seed(seed, its last stamp)
-        canonical = []
-        for i in tqdm(range(0, len(windows), batch_size), desc=name, disable=not progress, leave=False):
-            chunk = windows[i:i + batch_size]
-            canonical += [p.canonical for p in predictor.predict_batch([history_of(seq, s, cfg) for seq, s in chunk])]
+        canonical = predict_windows(predictor, windows, cfg, batch_size, progress, name)
         results[name], curves[name] = score(canonical, truths)
     return {"methods": results, "windows": len(windows), "curves": curves}
 

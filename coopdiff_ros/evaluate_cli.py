@@ -30,7 +30,7 @@ from coopdiff_ros.datasets import load_sequences
 def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, seed: int, device: str,
                      correction: str = "off", anchor: str = "on"):
     """Predictors by name; with correction "both", each learned method also as NAME+correction."""
-    predictors = {}
+    predictors, anchored = {}, anchor == "on"
     for spec in specs:
         if spec in BASELINES:
             predictors[spec] = Predictor.baseline(spec, num_samples=samples)
@@ -42,10 +42,10 @@ def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, s
             fail(f"method '{spec}': expected a baseline ({', '.join(BASELINES)}), 'embedded' or NAME=CHECKPOINT")
         if correction in ("off", "both"):
             predictors[name] = Predictor.from_checkpoint(path, samples, sampler, steps, seed, device,
-                                                         anchor_object=anchor == "on")
+                                                         anchor_object=anchored)
         if correction in ("on", "both"):
             predictors[f"{name}+correction"] = Predictor.from_checkpoint(path, samples, sampler, steps, seed, device,
-                                                                          correction=True, anchor_object=anchor == "on")
+                                                                          correction=True, anchor_object=anchored)
     return predictors
 
 

@@ -13,7 +13,7 @@ from collections import defaultdict
 import numpy as np
 import torch
 
-from coopdiff_core.evaluate import evaluation_windows, ground_truth, history_of
+from coopdiff_core.evaluate import evaluation_windows, ground_truth, predict_windows
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import Predictor
 from coopdiff_ros.datasets import load_sequences
@@ -23,10 +23,7 @@ METRICS = ("trans_mm", "rot_q1e3")
 
 def per_window(predictor: Predictor, windows, truths) -> list[dict]:
     predictor.seed = 0
-    canonical = []
-    for i in range(0, len(windows), 16):
-        chunk = windows[i:i + 16]
-        canonical += [p.canonical for p in predictor.predict_batch([history_of(s, st, predictor.cfg) for s, st in chunk])]
+    canonical = predict_windows(predictor, windows, predictor.cfg)
     return [window_metrics(p, gt, points) for p, (gt, points) in zip(canonical, truths)]
 
 

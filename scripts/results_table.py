@@ -13,13 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
+from coopdiff_core.predictor import BASELINES
+
 COLUMNS = ("mpjpe_h_mm", "mpjpe_o_mm", "trans_mm", "rot_q1e3", "rot_deg", "pene_permille", "contact_dist_mm",
            "contact_precision", "contact_recall")
 ORDER = ("zero_velocity", "constant_velocity", "baseline", "dcp", "cont", "ccc_uniform", "ccc", "coopdiff_uniform",
          "coopdiff", "coopdiff (training seed 1)", "coopdiff+correction", "human_aligned", "object_aligned")
-
-
-BASELINES = ("zero_velocity", "constant_velocity")
 
 
 def main(*folders):
