@@ -28,7 +28,7 @@ from torch.utils.data import DataLoader, Dataset, DistributedSampler, RandomSamp
 from tqdm import tqdm
 
 from coopdiff_core.data.windows import WindowConfig
-from coopdiff_core.model.checkpoint import load_checkpoint, save_checkpoint
+from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 
 
@@ -88,8 +88,9 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
           stages: list[int] | None = None, info: dict | None = None, init: str | Path | None = None) -> Path:
     """Train and write `out_dir/model.safetensors`; returns its path.
 
-    `init`: a checkpoint of the same model config to start from (fine-tuning,
-    e.g. `stages=[3]` for more joint training); a resumable run ignores it."""
+    `init`: a checkpoint of the same network to start from (fine-tuning, e.g.
+    `stages=[3]` for more joint training); `model_cfg` may change its loss
+    (LOSS_FIELDS). A resumable run ignores it."""
     out_dir = Path(out_dir)
     rank, world = _distributed()
     if cfg.threads:
@@ -112,7 +113,12 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
             state["optimizer"] = saved["optimizer"]
         torch.set_rng_state(saved["rng"].cpu())
     elif init is not None:
-        model.load_state_dict(load_checkpoint(init, expect_config=model_cfg, device=device)[0].state_dict())
+        start = load_checkpoint(init, device=device)[0]
+        differences = model_cfg.network_differences(start.cfg)
+        if differences:
+            raise CheckpointError(f"{init}: checkpoint was trained with another config (expected, found): "
+                                  f"{differences}")
+        model.load_state_dict(start.state_dict())
     if rank == 0:
         out_dir.mkdir(parents=True, exist_ok=True)
     log = open(out_dir / "log.jsonl", "a") if rank == 0 else None

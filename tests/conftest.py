@@ -1,7 +1,9 @@
-"""Shared fixtures: the real BEHAVE sample (skipped when absent) and small copies of it."""
+"""Shared fixtures: a per-test watchdog, the real BEHAVE sample (skipped when absent) and small copies of it."""
 
 from __future__ import annotations
 
+import faulthandler
+import os
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +11,28 @@ import pytest
 
 BEHAVE_SAMPLE = Path(__file__).resolve().parents[1].parent / "shared" / "behave_sample"
 SAMPLE_NAME = "Date01_Sub01_backpack_back"
+# The slowest test takes about a minute. A test still running after this long is hung: dump every
+# thread's stack and end the run, so CI fails instead of waiting. faulthandler's watchdog is a C
+# thread, so it fires even while the main thread waits for the GIL (a node test once hung so).
+WATCHDOG_S = float(os.environ.get("COOPDIFF_TEST_WATCHDOG_S", 600))
+_real_stderr = None
+
+
+def pytest_configure(config):
+    global _real_stderr
+    capture = config.pluginmanager.getplugin("capturemanager")
+    if capture is None:  # -p no:capture
+        _real_stderr = os.fdopen(os.dup(2), "w")
+        return
+    with capture.global_and_fixture_disabled():  # fd 2 itself, not pytest's capture file (lost on exit)
+        _real_stderr = os.fdopen(os.dup(2), "w")
+
+
+@pytest.fixture(autouse=True)
+def watchdog():
+    faulthandler.dump_traceback_later(WATCHDOG_S, exit=True, file=_real_stderr)
+    yield
+    faulthandler.cancel_dump_traceback_later()
 
 
 @pytest.fixture(scope="session")

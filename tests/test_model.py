@@ -104,6 +104,39 @@ def test_consistency_grad_object_holds_the_human_contacts_fixed(batch, grad):
         ModelConfig(consistency_grad="human")
 
 
+@pytest.mark.parametrize("grad", ["both", "object"])
+def test_him_grad_object_keeps_the_object_loss_out_of_the_human_branch(batch, grad):
+    torch.manual_seed(0)
+    model = CoopDiff(ModelConfig(**TINY, him_grad=grad))
+    model.trainable_for_stage(3)
+    for fc in [*model.him_in, *model.him_out]:  # as after stage 2: zero-initialised layers pass no gradient
+        torch.nn.init.normal_(fc.weight, std=0.1)
+    model.losses(batch, torch.Generator().manual_seed(0))["object"].backward()
+    human_grad = sum(p.grad.abs().sum().item() for p in model.human_decoder.parameters() if p.grad is not None)
+    assert (human_grad == 0.0) == (grad == "object")
+    assert sum(p.grad.abs().sum().item() for p in model.him.parameters() if p.grad is not None) > 0
+    assert ModelConfig.from_dict({}).him_grad == "both"  # checkpoints from before the field
+    with pytest.raises(ValueError, match="him_grad"):
+        ModelConfig(him_grad="human")
+
+
+def test_contact_weight_scales_the_contacts_share_of_the_human_loss(batch):
+    model = CoopDiff(ModelConfig(**TINY))
+    x0 = model.pack(batch)
+    hd, hs = feat.HUMAN_DIM, model.cfg.human_stream_dim
+    pred = x0.clone()
+    pred[..., :hd] += 0.1    # every human column 0.1 off ...
+    pred[..., hd:hs] += 0.2  # ... every contact column 0.2 off
+    plain = model.loss_terms(pred, x0, batch)["human"].item()
+    assert plain == pytest.approx((hd * 0.01 + (hs - hd) * 0.04) / hs, rel=1e-4)  # weight 1: one MSE over [h, C]
+    model.cfg.contact_weight = 0.25
+    assert model.loss_terms(pred, x0, batch)["human"].item() == pytest.approx(
+        (hd * 0.01 + 0.25 * (hs - hd) * 0.04) / hs, rel=1e-4)
+    assert ModelConfig.from_dict({}).contact_weight == 1.0  # checkpoints from before the field
+    with pytest.raises(ValueError, match="contact_weight"):
+        ModelConfig(contact_weight=-1.0)
+
+
 def test_loss_terms_are_zero_for_a_perfect_prediction(batch):
     model = CoopDiff(ModelConfig(**TINY))
     x0 = model.pack(batch)

@@ -60,7 +60,7 @@ def test_resume_refuses_another_config(bags, tmp_path):
     assert exc.value.code == 2
 
 
-def test_init_starts_from_a_checkpoint_of_the_same_config(bags, tmp_path, capsys):
+def test_init_starts_from_a_checkpoint_of_the_same_network(bags, tmp_path, capsys):
     base = [str(bags), "--model-config", TINY, "--steps", "3", "1", "2", "--batch-size", "4"]
     train_main(base + ["--out", str(tmp_path / "first")])
     first = tmp_path / "first" / "model.safetensors"
@@ -69,10 +69,16 @@ def test_init_starts_from_a_checkpoint_of_the_same_config(bags, tmp_path, capsys
     start = load_checkpoint(first)[0].state_dict()
     again = load_checkpoint(tmp_path / "again" / "model.safetensors")[0].state_dict()
     assert all(torch.equal(start[k], again[k]) for k in start)
-    with pytest.raises(SystemExit) as exc:  # another config
+    # a fine-tune may change the loss, not the network
+    loss_only = json.dumps({**json.loads(TINY), "him_grad": "object", "lambda_consistency": 0.5})
+    train_main([str(bags), "--model-config", loss_only, "--steps", "1", "1", "1", "--batch-size", "4",
+                "--out", str(tmp_path / "new_loss"), "--init", str(first), "--stages", "3"])
+    assert load_checkpoint(tmp_path / "new_loss" / "model.safetensors")[0].cfg.him_grad == "object"
+    with pytest.raises(SystemExit) as exc:  # another network
         train_main([str(bags), "--model-config", json.dumps({**json.loads(TINY), "width": 16}), "--steps", "1", "1",
                     "1", "--batch-size", "4", "--out", str(tmp_path / "other"), "--init", str(first), "--stages", "3"])
-    assert exc.value.code == 2 and "another config" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "another config" in err and "width" in err and "lambda" not in err
 
 
 def test_no_train_sequences(tmp_path, capsys):

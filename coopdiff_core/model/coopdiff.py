@@ -28,6 +28,14 @@ Choices the paper leaves open, all config fields (see ModelConfig):
   consistency_grad : which branch L_consistency trains: "both" (default), or
                 "object", where the human branch's contacts are a fixed target
                 (detached) and only the object side moves to meet them.
+  him_grad    : what the object loss trains through HIM: "both" (default), the
+                human decoder's features as well, or "object", where they enter
+                HIM detached, so the human branch learns from L_human (and
+                L_consistency) alone and is not bent toward the object's needs.
+  contact_weight : the contact columns' weight inside L_human (1: every column
+                of [h, C] alike, as one MSE). The contacts are points carried by
+                the object, so they ask the human branch to predict the object's
+                motion as well; 0.25 in the shipped model's last 8,000 steps.
   past_input  : what the decoders see of the past frames: "noisy" (default)
                 noises them with the future, so at high noise only the
                 condition encoder tells where the motion left off; "clean"
@@ -73,7 +81,11 @@ REFERENCES = ("none", "last", "velocity")
 # Checkpoints written before these fields existed denoised the absolute state
 # with uniformly weighted consistency and the past noised like the future.
 LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform", "past_input": "noisy",
-                   "consistency_grad": "both"}
+                   "consistency_grad": "both", "him_grad": "both",
+                   "contact_weight": 1.0}
+# Fields that change only the training loss, not the network: a fine-tune (`--init`) may change them.
+LOSS_FIELDS = ("lambda_human", "lambda_object", "lambda_consistency", "consistency_weighting",
+               "consistency_grad", "him_grad", "contact_weight", "dropout")
 PAST_INPUTS = ("noisy", "clean")
 
 
@@ -100,6 +112,8 @@ class ModelConfig:
     consistency_weighting: str = "signal"   # "uniform" | "signal" (alpha_bar_t)
     past_input: str = "noisy"               # "noisy" | "clean" (see the module docstring)
     consistency_grad: str = "both"          # "both" | "object" (see the module docstring)
+    him_grad: str = "both"                  # "both" | "object" (see the module docstring)
+    contact_weight: float = 1.0             # the contacts' weight in L_human (see the module docstring)
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
@@ -112,6 +126,10 @@ class ModelConfig:
             raise ValueError(f"unknown consistency_weighting '{self.consistency_weighting}' (uniform or signal)")
         if self.consistency_grad not in ("both", "object"):
             raise ValueError(f"unknown consistency_grad '{self.consistency_grad}' (both or object)")
+        if self.him_grad not in ("both", "object"):
+            raise ValueError(f"unknown him_grad '{self.him_grad}' (both or object)")
+        if not self.contact_weight >= 0:
+            raise ValueError(f"contact_weight must be >= 0, got {self.contact_weight}")
         if self.width % self.heads:
             raise ValueError(f"width {self.width} is not divisible by heads {self.heads}")
 
@@ -135,6 +153,11 @@ class ModelConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def network_differences(self, other: "ModelConfig") -> dict:
+        """{field: (self's, other's)} of the fields that shape the network (all but LOSS_FIELDS)."""
+        return {k: (v, getattr(other, k)) for k, v in self.to_dict().items()
+                if k not in LOSS_FIELDS and getattr(other, k) != v}
 
     @property
     def flags(self) -> dict:
@@ -309,7 +332,8 @@ class CoopDiff(nn.Module):
         for i, block in enumerate(od.blocks):
             z = block(z, cond["object"], cond["object_tokens"], cond.cache)
             if use_him:
-                g = self.him.blocks[i](g + self.him_in[i](human_feats[i]), cond["object"], cond["object_tokens"],
+                h_i = human_feats[i].detach() if self.cfg.him_grad == "object" else human_feats[i]
+                g = self.him.blocks[i](g + self.him_in[i](h_i), cond["object"], cond["object_tokens"],
                                        cond.cache)
                 z = z + self.him_out[i](g)
         object_out = od.head(od.norm(z))
@@ -338,6 +362,10 @@ class CoopDiff(nn.Module):
         cfg = self.cfg
         hs = cfg.human_stream_dim
         human = F.mse_loss(pred[..., :hs], x0[..., :hs])
+        if cfg.flags["contacts"] and cfg.contact_weight != 1.0:  # = the plain MSE at weight 1
+            hd = feat.HUMAN_DIM
+            human = (F.mse_loss(pred[..., :hd], x0[..., :hd]) * hd
+                     + cfg.contact_weight * F.mse_loss(pred[..., hd:hs], x0[..., hd:hs]) * (hs - hd)) / hs
         obj = F.mse_loss(pred[..., hs:], x0[..., hs:])
         out = {"human": human, "object": obj}
         total = cfg.lambda_human * human + cfg.lambda_object * obj
