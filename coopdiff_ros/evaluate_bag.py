@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -117,7 +117,9 @@ def run(bag: Path, record: Path, params: dict, rate: float, overwrite: bool, set
         node = Anticipator(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
         recorder = Recorder()
         player = BagPlayer(messages, rate)
-        executor = MultiThreadedExecutor(num_threads=3)
+        # one executor thread: the node infers in its own thread, and a multi-threaded executor
+        # here stalled the replay for seconds at a time (frames lost in bursts of up to 18)
+        executor = SingleThreadedExecutor()
         for n in (node, recorder, player):
             executor.add_node(n)
         spinner = threading.Thread(target=executor.spin, daemon=True)
