@@ -28,7 +28,7 @@ from torch.utils.data import DataLoader, Dataset, DistributedSampler, RandomSamp
 from tqdm import tqdm
 
 from coopdiff_core.data.windows import WindowConfig
-from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from coopdiff_core.model.checkpoint import load_checkpoint, save_checkpoint
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 
 
@@ -113,12 +113,7 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
             state["optimizer"] = saved["optimizer"]
         torch.set_rng_state(saved["rng"].cpu())
     elif init is not None:
-        start = load_checkpoint(init, device=device)[0]
-        differences = model_cfg.network_differences(start.cfg)
-        if differences:
-            raise CheckpointError(f"{init}: checkpoint was trained with another config (expected, found): "
-                                  f"{differences}")
-        model.load_state_dict(start.state_dict())
+        model.load_state_dict(load_checkpoint(init, expect_network=model_cfg, device=device)[0].state_dict())
     if rank == 0:
         out_dir.mkdir(parents=True, exist_ok=True)
     log = open(out_dir / "log.jsonl", "a") if rank == 0 else None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import faulthandler
 import os
 from pathlib import Path
@@ -20,11 +21,9 @@ _real_stderr = None
 
 def pytest_configure(config):
     global _real_stderr
-    capture = config.pluginmanager.getplugin("capturemanager")
-    if capture is None:  # -p no:capture
-        _real_stderr = os.fdopen(os.dup(2), "w")
-        return
-    with capture.global_and_fixture_disabled():  # fd 2 itself, not pytest's capture file (lost on exit)
+    capture = config.pluginmanager.getplugin("capturemanager")  # None under -p no:capture
+    # fd 2 itself, not pytest's capture file (lost when the watchdog ends the process)
+    with capture.global_and_fixture_disabled() if capture else contextlib.nullcontext():
         _real_stderr = os.fdopen(os.dup(2), "w")
 
 

@@ -234,7 +234,7 @@ def test_checkpoint_round_trip_and_errors(tmp_path, batch):
     x_t, t = torch.randn(4, 35, cfg.state_dim), torch.full((4,), 300)
     torch.testing.assert_close(back(x_t, t, cond_b), model(x_t, t, cond_a))
     with pytest.raises(CheckpointError, match="another config"):
-        load_checkpoint(path, expect_config=ModelConfig(**{**TINY, "width": 64}))
+        load_checkpoint(path, expect_network=ModelConfig(**{**TINY, "width": 64}))
     truncated = tmp_path / "truncated.safetensors"
     truncated.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
     with pytest.raises(CheckpointError, match="truncated"):

@@ -56,9 +56,12 @@ def read_metadata(path: str | Path) -> dict:
     return meta
 
 
-def load_checkpoint(path: str | Path, expect_config: ModelConfig | None = None,
+def load_checkpoint(path: str | Path, expect_network: ModelConfig | None = None,
                     device: str | torch.device = "cpu") -> tuple[CoopDiff, WindowConfig, dict]:
-    """(model in eval mode, window config, training info)."""
+    """(model in eval mode, window config, training info).
+
+    `expect_network`: refuse a checkpoint whose config builds another network
+    (its loss fields, ModelConfig.network_differences, may differ)."""
     path = Path(path)
     meta = read_metadata(path)
     try:
@@ -68,8 +71,8 @@ def load_checkpoint(path: str | Path, expect_config: ModelConfig | None = None,
         use_him = json.loads(meta.get("use_him", "false"))
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{path}: malformed checkpoint metadata ({exc})") from exc
-    if expect_config is not None and expect_config != cfg:
-        diff = {k: (v, getattr(cfg, k)) for k, v in expect_config.to_dict().items() if getattr(cfg, k) != v}
+    diff = expect_network.network_differences(cfg) if expect_network is not None else {}
+    if diff:
         raise CheckpointError(f"{path}: checkpoint was trained with another config (expected, found): {diff}")
     try:
         tensors = load_file(str(path), device=str(device))

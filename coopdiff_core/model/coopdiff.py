@@ -361,11 +361,12 @@ class CoopDiff(nn.Module):
         """Losses of the x0 estimate `pred` against `x0`, both relative to `ref` (None: absolute)."""
         cfg = self.cfg
         hs = cfg.human_stream_dim
-        human = F.mse_loss(pred[..., :hs], x0[..., :hs])
-        if cfg.flags["contacts"] and cfg.contact_weight != 1.0:  # = the plain MSE at weight 1
+        if cfg.flags["contacts"] and cfg.contact_weight != 1.0:  # at weight 1: the plain MSE below
             hd = feat.HUMAN_DIM
             human = (F.mse_loss(pred[..., :hd], x0[..., :hd]) * hd
                      + cfg.contact_weight * F.mse_loss(pred[..., hd:hs], x0[..., hd:hs]) * (hs - hd)) / hs
+        else:
+            human = F.mse_loss(pred[..., :hs], x0[..., :hs])
         obj = F.mse_loss(pred[..., hs:], x0[..., hs:])
         out = {"human": human, "object": obj}
         total = cfg.lambda_human * human + cfg.lambda_object * obj
