@@ -65,6 +65,29 @@ class NodeProcess:
         self.log.close()
 
 
+class Spinner:
+    """An executor spun in a thread, stopped by joining that thread before the executor shuts
+    down: shutting an executor down while its thread was inside spin() once left the thread
+    spinning at full CPU, starving the main thread of the GIL (the run hung for 20 minutes)."""
+
+    def __init__(self, node):
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(node)
+        self.running = True
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while self.running and rclpy.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def shutdown(self):
+        self.running = False
+        self.thread.join(timeout=10)
+        assert not self.thread.is_alive(), "executor thread did not stop"
+        self.executor.shutdown()
+
+
 class Planner:
     """A subscriber like a planner's: predictions and diagnostics, spun in a thread."""
 
@@ -74,10 +97,7 @@ class Planner:
         self.diagnostics: list[DiagnosticArray] = []
         self.node.create_subscription(HOIPrediction, "/hoi/prediction", self.predictions.append, 100)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 10)
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spinner = Spinner(self.node)
 
     def wait_for(self, condition, timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -91,7 +111,7 @@ class Planner:
         return self.diagnostics[-1].status[0] if self.diagnostics else None
 
     def close(self):
-        self.executor.shutdown()
+        self.spinner.shutdown()
         self.node.destroy_node()
 
 
@@ -109,14 +129,11 @@ def wait_node_ready(planner: Planner, node: NodeProcess, timeout=60.0):
 
 def play(bag_messages, rate=1.0, **kwargs):
     player = BagPlayer(bag_messages, rate, **kwargs)
-    executor = SingleThreadedExecutor()
-    executor.add_node(player)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    spinner = Spinner(player)
     assert player.wait_for_subscribers(20.0)
     time.sleep(0.5)  # let the latched mesh reach the node first
     player.play()
-    return player, executor
+    return player, spinner
 
 
 def test_replay_yields_one_prediction_per_history_frame(ros, bag, tmp_path):
