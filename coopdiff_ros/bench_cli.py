@@ -20,14 +20,12 @@ import json
 import os
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import rclpy
 import torch
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from tqdm import tqdm
 
@@ -47,6 +45,7 @@ from coopdiff_ros.bagio import HUMAN_TOPIC, PREDICTION_TOPIC, BagError, find_bag
 from coopdiff_ros.cli import fail
 from coopdiff_ros.datasets import load_sequences
 from coopdiff_ros.replay import BagPlayer, read_bag
+from coopdiff_ros.spinner import Spinner
 
 SETTINGS = [("ddim", 5), ("ddim", 10), ("ddim", 20), ("ddim", 50), ("ddpm", 1000)]
 SAMPLES = (1, 8)
@@ -140,10 +139,7 @@ def node_latency(bag: Path, parameters: dict) -> dict:
     rclpy.init()
     try:
         probe, player = Probe(), BagPlayer(messages, rate=1.0)
-        executor = SingleThreadedExecutor()
-        executor.add_node(probe)
-        executor.add_node(player)
-        threading.Thread(target=executor.spin, daemon=True).start()
+        spinner = Spinner(probe, player)
         if not player.wait_for_subscribers(60.0):
             raise RuntimeError("the anticipator did not subscribe within 60 s")
         deadline = time.monotonic() + 60.0
@@ -152,7 +148,7 @@ def node_latency(bag: Path, parameters: dict) -> dict:
         time.sleep(1.0)  # latched mesh and id first
         player.play()
         time.sleep(2.0)  # the last predictions
-        executor.shutdown()
+        spinner.shutdown()
         sent = {ts: at for (topic, ts), at in player.sent_at.items() if topic == HUMAN_TOPIC}
         arrived, diagnostics = dict(probe.arrived), dict(probe.diagnostics)
     finally:

@@ -18,13 +18,11 @@ import argparse
 import json
 import shutil
 import tempfile
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -38,6 +36,7 @@ from coopdiff_ros.anticipator import Anticipator
 from coopdiff_ros.bagio import PREDICTION_TOPIC, BagError, header_stamp_ns, read_raw, read_sequence_bag, typestore
 from coopdiff_ros.cli import fail
 from coopdiff_ros.replay import BagPlayer, read_bag
+from coopdiff_ros.spinner import Spinner
 
 PREDICTION_TYPE = "coopdiff_msgs/msg/HOIPrediction"
 
@@ -119,11 +118,7 @@ def run(bag: Path, record: Path, params: dict, rate: float, overwrite: bool, set
         player = BagPlayer(messages, rate)
         # one executor thread: the node infers in its own thread, and a multi-threaded executor
         # here stalled the replay for seconds at a time (frames lost in bursts of up to 18)
-        executor = SingleThreadedExecutor()
-        for n in (node, recorder, player):
-            executor.add_node(n)
-        spinner = threading.Thread(target=executor.spin, daemon=True)
-        spinner.start()
+        spinner = Spinner(node, recorder, player)
         if not player.wait_for_subscribers(20.0):
             raise RuntimeError("the node did not subscribe to the replayed topics within 20 s")
         time.sleep(0.5)  # latched mesh and id first
@@ -133,7 +128,7 @@ def run(bag: Path, record: Path, params: dict, rate: float, overwrite: bool, set
             if len(recorder.messages) != last:
                 last, quiet_since = len(recorder.messages), time.monotonic()
             time.sleep(0.1)
-        executor.shutdown()
+        spinner.shutdown()
         for n in (node, recorder, player):
             n.destroy_node()
         write_prediction_bag(recorder.messages, record, overwrite)

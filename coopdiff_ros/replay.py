@@ -24,6 +24,7 @@ from coopdiff_ros import conversions as conv
 from coopdiff_ros.bagio import CONTACT_TOPIC, LATCHED_TOPICS, TOPIC_TYPES, BagError, read_raw
 from coopdiff_ros.cli import fail
 from coopdiff_ros.qos import LATCHED, STREAM
+from coopdiff_ros.spinner import Spinner
 
 
 def read_bag(bag: str | Path) -> list[tuple[int, str, str, bytes]]:
@@ -97,8 +98,7 @@ def main(argv: list[str] | None = None) -> None:
         fail(f"--rate must be positive, got {args.rate}")
     rclpy.init(args=ros_args or None)
     player = BagPlayer(messages, args.rate, args.clock, args.loop)
-    spinner = threading.Thread(target=rclpy.spin, args=(player,), daemon=True)
-    spinner.start()
+    spinner = Spinner(player)
     try:
         player.wait_for_subscribers(args.wait)
         player.play()
@@ -107,6 +107,7 @@ def main(argv: list[str] | None = None) -> None:
         pass
     finally:
         player.stop.set()
+        spinner.shutdown()
         player.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

@@ -10,12 +10,19 @@
 #   VARIANTS="coopdiff baseline" bash scripts/evaluate_models.sh
 #   RUNS=runs/long RESULTS=out/results_20k bash scripts/evaluate_models.sh   # the 20,000-step budget
 #   ANCHOR=off ...                                   # without anchored in-painting (the earlier tables)
+#   TEST=out/synth/test_fresh SYNTH_SPLIT=all SPLITS=synth ROLLOUT=off ...   # another synthetic draw (all its bags), no BEHAVE or rollouts
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
 cd "$REPO_ROOT"
 BIN=.venv/bin
-TEST=out/synth/test
-[[ -d $TEST ]] || $BIN/coopdiff-synth $TEST --sequences 40 --seed 1
+TEST=${TEST:-out/synth/test}
+if [[ ! -d $TEST ]]; then  # only the test split is made here; another draw must exist
+  [[ $TEST == out/synth/test ]] || { echo "$TEST: no such folder" >&2; exit 2; }
+  $BIN/coopdiff-synth $TEST --sequences 40 --seed 1
+fi
+SPLITS=${SPLITS:-"synth behave"}
+SYNTH_SPLIT=${SYNTH_SPLIT:-test}  # coopdiff-evaluate --split: only seed-1 bags count as "test"
+ROLLOUT=${ROLLOUT:-on}
 RUNS=${RUNS:-runs/seed0}
 RESULTS=${RESULTS:-out/results}
 BEHAVE=out/results/behave_bags
@@ -26,12 +33,12 @@ ANCHOR=${ANCHOR:-on}  # anchored in-painting of the object (coopdiff-evaluate --
 mkdir -p "$RESULTS"
 evaluate() {  # split method-spec name seed [extra coopdiff-evaluate arguments]
   local split=$1 spec=$2 name=$3 seed=$4 bags=$TEST extra=("${@:5}")
-  [[ $split == behave ]] && bags=$BEHAVE && extra+=(--split all)
+  if [[ $split == behave ]]; then bags=$BEHAVE; extra+=(--split all); else extra+=(--split "$SYNTH_SPLIT"); fi
   local out=$RESULTS/${split}_${name}_seed$seed.json
   [[ -f $out ]] && return 0
   $BIN/coopdiff-evaluate $bags "${extra[@]}" --methods "$spec" --steps 10 --seed "$seed" --anchor "$ANCHOR" --json "$out" > /dev/null
 }
-for split in synth behave; do
+for split in $SPLITS; do
   for b in zero_velocity constant_velocity; do evaluate $split $b $b 0; done
   for v in $VARIANTS; do
     [[ -f $RUNS/$v/model.safetensors ]] || continue
@@ -49,6 +56,7 @@ for split in synth behave; do
   fi
 done
 # long horizon: 100-frame autoregressive rollouts on the synthetic test split
+[[ $ROLLOUT == on ]] || { echo "wrote $RESULTS/"; exit 0; }
 evaluate rollout100 constant_velocity constant_velocity 0 --horizon 100
 if [[ -f $RUNS/coopdiff/model.safetensors ]]; then
   for seed in $SEEDS; do evaluate rollout100 coopdiff=$RUNS/coopdiff/model.safetensors coopdiff "$seed" --horizon 100; done

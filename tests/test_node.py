@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -15,13 +14,13 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
 
 from coopdiff_msgs.msg import HOIPrediction, HumanPose
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.bagio import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, write_sequence_bag
 from coopdiff_ros.qos import LATCHED, STREAM
 from coopdiff_ros.replay import BagPlayer, read_bag
+from coopdiff_ros.spinner import Spinner
 
 from .test_bags import handmade_sequence
 
@@ -63,29 +62,6 @@ class NodeProcess:
                 os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.wait()
         self.log.close()
-
-
-class Spinner:
-    """An executor spun in a thread, stopped by joining that thread before the executor shuts
-    down: shutting an executor down while its thread was inside spin() once left the thread
-    spinning at full CPU, starving the main thread of the GIL (the run hung for 20 minutes)."""
-
-    def __init__(self, node):
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(node)
-        self.running = True
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        while self.running and rclpy.ok():
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def shutdown(self):
-        self.running = False
-        self.thread.join(timeout=10)
-        assert not self.thread.is_alive(), "executor thread did not stop"
-        self.executor.shutdown()
 
 
 class Planner:
@@ -143,7 +119,7 @@ def test_replay_yields_one_prediction_per_history_frame(ros, bag, tmp_path):
         wait_node_ready(planner, node)
         messages = read_bag(bag)
         frames = sum(1 for m in messages if m[1] == HUMAN_TOPIC)
-        player, executor = play(messages, rate=0.25)  # slow enough that no history is superseded
+        player, spinner = play(messages, rate=0.25)  # slow enough that no history is superseded
         expected = frames - 10 + 1
         planner.wait_for(lambda: len(planner.predictions) >= expected, 20.0)
         time.sleep(1.0)
@@ -166,7 +142,7 @@ def test_replay_yields_one_prediction_per_history_frame(ros, bag, tmp_path):
         values = {kv.key: kv.value for kv in planner.last_status().values}
         assert int(values["predictions"]) == expected and values["dropped"] == "0"
         assert float(values["inference_latency_ms_p50"]) > 0
-        executor.shutdown()
+        spinner.shutdown()
         player.destroy_node()
     finally:
         planner.close()
@@ -271,7 +247,7 @@ def test_markers_rate_parameter_and_sim_time(ros, bag, tmp_path):
         wait_node_ready(planner, node)
         messages = read_bag(bag)
         frames = sum(1 for m in messages if m[1] == HUMAN_TOPIC)
-        player, executor = play(messages, rate=0.25, clock=True)  # 1.5 s of bag time over 6 s
+        player, spinner = play(messages, rate=0.25, clock=True)  # 1.5 s of bag time over 6 s
         time.sleep(1.0)
         assert clocks, "the replay publishes /clock"
         n = len(planner.predictions)
@@ -283,7 +259,7 @@ def test_markers_rate_parameter_and_sim_time(ros, bag, tmp_path):
         types = {t for _, _, t in spaces}
         assert {0x5, 0xB, 0x7} <= types  # LINE_LIST skeleton, TRIANGLE_LIST mesh, SPHERE_LIST contacts
         assert all(m.header.frame_id == "map" for m in markers[-1].markers)
-        executor.shutdown()
+        spinner.shutdown()
         player.destroy_node()
     finally:
         planner.close()
@@ -296,12 +272,12 @@ def test_correction_and_long_horizon_parameters(ros, bag, tmp_path):
     planner = Planner()
     try:
         wait_node_ready(planner, node)
-        player, executor = play(read_bag(bag), rate=0.25)
+        player, spinner = play(read_bag(bag), rate=0.25)
         assert planner.wait_for(lambda: len(planner.predictions) >= 3, 20.0), node.text()[-2000:]
         msg = planner.predictions[-1]
         assert msg.horizon == 40 and conv.prediction_arrays(msg)["joints"].shape == (1, 40, 22, 3)
         assert "coopdiff+correction (unanchored)" in node.text() and "-> 40 future" in node.text()
-        executor.shutdown()
+        spinner.shutdown()
         player.destroy_node()
     finally:
         planner.close()
