@@ -45,7 +45,7 @@ class CorrectionConfig:
     attach_gap_m: float = 0.05  # an anchor this close to the body counts as still in contact
     skip_pene: float = 0.0      # leave a sample alone with at most this share of object points inside...
     skip_gap_m: float = 0.01    # ...and this mean anchor gap on its contact frames
-    margin_m: float = 0.0002    # pushed-out objects end this far outside the surface
+    margin_m: float = 0.0002    # pushed-out objects and pulled-on anchors end this far outside the surface
     iterations: int = 10
     max_push_m: float = 0.05    # a wedged object is pushed at most this much beyond its depth
     attach: str = "pull"        # "pull": pull on only; "offset": follow the part, then pull on; "none"
@@ -111,7 +111,8 @@ class InteractionCorrection:
             last, idx = past - 1, past + frames
             if self.cfg.attach == "offset":
                 trans[idx] = joints[idx, part] + (trans[last] - joints[last, part])
-            trans[idx] = self._pulled_on(trans[idx], rot[idx], anchors[part], a[frames], b[frames], r)
+            trans[idx] = self._pulled_on(trans[idx], rot[idx], anchors[part], a[frames], b[frames], r,
+                                         self.cfg.margin_m)
         self._push_out(trans[f], rot[f], points, a, b, r)
         trans[:] = original[0] + self.cfg.strength * (trans - original[0])
         posed = np.einsum("tij,pj->tpi", rot[f], points) + trans[f, None]
@@ -119,11 +120,13 @@ class InteractionCorrection:
             trans[:], rot[:] = original
 
     @staticmethod
-    def _pulled_on(trans, rot, anchor, a, b, r) -> np.ndarray:
-        """Translations (T, 3) that put each frame's anchor point on the nearest capsule surface."""
+    def _pulled_on(trans, rot, anchor, a, b, r, margin) -> np.ndarray:
+        """Translations (T, 3) that put each frame's anchor point `margin` outside the nearest
+        capsule surface. Not on it: an anchor placed exactly there ends a few nanometres inside
+        once the state is rounded to float32, and counts as penetration."""
         q = np.einsum("tij,j->ti", rot, anchor) + trans                               # (T, 3)
         depth, normal = InteractionCorrection._penetration(q[:, None], a, b, r)      # (T, 1), (T, 1, 3)
-        return trans + np.where(depth < 0, depth, 0.0) * normal[:, 0]                # outside: move in by the gap
+        return trans + np.where(depth < 0, depth + margin, 0.0) * normal[:, 0]       # outside: move in by the gap
 
     def _push_out(self, trans, rot, points, a, b, r) -> None:
         """Translate each frame's object out of the capsules: along the outward normal of

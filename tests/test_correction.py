@@ -82,6 +82,9 @@ def test_a_sample_already_touching_and_outside_is_left_alone():
     np.testing.assert_array_equal(kept, trans[None])  # nothing inside, gap under skip_gap_m: skipped
     pulled, _ = InteractionCorrection(CorrectionConfig(strength=1.0, skip_gap_m=0.001))(*args, past=10, t=0)
     assert np.abs(pulled[0, 10:] - trans[10:]).max() > 0.004  # a stricter skip pulls it onto the skin
+    # ...to margin_m outside it, not onto it: a point exactly on the surface can round to inside
+    gap = capsule_signed_distance(pulled[0, 10:, None].astype(np.float32).astype(np.float64), a[10:], b[10:], r)
+    np.testing.assert_allclose(gap, CorrectionConfig().margin_m, atol=1e-6)
 
 
 def test_sampling_with_correction_keeps_the_past_exact():
@@ -97,12 +100,12 @@ def test_sampling_with_correction_keeps_the_past_exact():
     torch.testing.assert_close(plain[..., :198], out[..., :198])        # the human was not
 
 
-def test_default_correction_never_raises_penetration_on_a_test_window(test_sequences):
-    """Embedded model, bundled synthetic test windows, seed 0: at the default strength, per
-    window, the share of object points inside the body with correction is at most the share
-    without. At full strength it at least halves on average, and rises in at most 5% of the
-    windows (the embedded model: 2 of 51; the sampler's steps after a correction can move
-    points back inside)."""
+def test_correction_never_raises_penetration_on_a_test_window(test_sequences):
+    """Embedded model, bundled synthetic test windows, seed 0: at the default strength and at
+    full strength, per window, the share of object points inside the body with correction is
+    at most the share without; at full strength it at least halves on average. (Full strength
+    once raised it in 2 of 51 windows: anchors pulled exactly onto the surface ended a few
+    nanometres inside after rounding to float32.)"""
     off = Predictor.from_checkpoint(None)
     windows = evaluation_windows(test_sequences, off.cfg)
     histories = [history_of(seq, s, off.cfg) for seq, s in windows]
@@ -116,11 +119,10 @@ def test_default_correction_never_raises_penetration_on_a_test_window(test_seque
     corrected = {strength: penetration(Predictor.from_checkpoint(None, correction=CorrectionConfig(strength=strength)))
                  for strength in (CorrectionConfig().strength, 1.0)}
     default, full = corrected[CorrectionConfig().strength], corrected[1.0]
-    assert np.all(default <= without), np.nonzero(default > without)
     for with_ in (default, full):
+        assert np.all(with_ <= without), np.nonzero(with_ > without)
         assert with_.mean() < without.mean() and np.any(with_ < without)  # and it does something
     assert full.mean() < 0.5 * without.mean()
-    assert np.mean(full > without) <= 0.05, np.nonzero(full > without)
 
 
 def test_rollout_length_and_seams(test_sequences):
