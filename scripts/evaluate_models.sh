@@ -11,6 +11,7 @@
 #   RUNS=runs/long RESULTS=out/results_20k bash scripts/evaluate_models.sh   # the 20,000-step budget
 #   ANCHOR=off ...                                   # without anchored in-painting (the earlier tables)
 #   TEST=out/synth/test_fresh SYNTH_SPLIT=all SPLITS=synth ROLLOUT=off ...   # another synthetic draw (all its bags), no BEHAVE or rollouts
+#   CORRECTION=off ...                               # without the correction rows
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
 cd "$REPO_ROOT"
@@ -23,6 +24,7 @@ fi
 SPLITS=${SPLITS:-"synth behave"}
 SYNTH_SPLIT=${SYNTH_SPLIT:-test}  # coopdiff-evaluate --split: only seed-1 bags count as "test"
 ROLLOUT=${ROLLOUT:-on}
+CORRECTION=${CORRECTION:-on}  # also score CoopDiff with the interaction correction
 RUNS=${RUNS:-runs/seed0}
 RESULTS=${RESULTS:-out/results}
 BEHAVE=out/results/behave_bags
@@ -49,7 +51,7 @@ for split in $SPLITS; do
       evaluate $split "coopdiff (training seed 1)=runs/seed1/coopdiff/model.safetensors" coopdiff_trainseed1 "$seed"
     done
   fi
-  if [[ -f $RUNS/coopdiff/model.safetensors ]]; then  # the interaction correction's row
+  if [[ $CORRECTION == on && -f $RUNS/coopdiff/model.safetensors ]]; then  # the interaction correction's row
     for seed in $SEEDS; do
       evaluate $split coopdiff=$RUNS/coopdiff/model.safetensors coopdiff_correction "$seed" --correction on
     done
