@@ -126,7 +126,7 @@ class InteractionCorrection:
         once the state is rounded to float32, and counts as penetration."""
         q = np.einsum("tij,j->ti", rot, anchor) + trans                               # (T, 3)
         depth, normal = InteractionCorrection._penetration(q[:, None], a, b, r)      # (T, 1), (T, 1, 3)
-        return trans + np.where(depth < 0, depth + margin, 0.0) * normal[:, 0]       # outside: move in by the gap
+        return trans + np.where(depth < 0, depth + margin, 0.0) * normal[:, 0]       # outside: in to `margin` off it
 
     def _push_out(self, trans, rot, points, a, b, r) -> None:
         """Translate each frame's object out of the capsules: along the outward normal of

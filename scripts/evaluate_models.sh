@@ -58,9 +58,10 @@ for split in $SPLITS; do
   fi
 done
 # long horizon: 100-frame autoregressive rollouts on the synthetic test split
-[[ $ROLLOUT == on ]] || { echo "wrote $RESULTS/"; exit 0; }
-evaluate rollout100 constant_velocity constant_velocity 0 --horizon 100
-if [[ -f $RUNS/coopdiff/model.safetensors ]]; then
-  for seed in $SEEDS; do evaluate rollout100 coopdiff=$RUNS/coopdiff/model.safetensors coopdiff "$seed" --horizon 100; done
+if [[ $ROLLOUT == on ]]; then
+  evaluate rollout100 constant_velocity constant_velocity 0 --horizon 100
+  if [[ -f $RUNS/coopdiff/model.safetensors ]]; then
+    for seed in $SEEDS; do evaluate rollout100 coopdiff=$RUNS/coopdiff/model.safetensors coopdiff "$seed" --horizon 100; done
+  fi
 fi
 echo "wrote $RESULTS/"

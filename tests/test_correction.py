@@ -82,7 +82,8 @@ def test_a_sample_already_touching_and_outside_is_left_alone():
     np.testing.assert_array_equal(kept, trans[None])  # nothing inside, gap under skip_gap_m: skipped
     pulled, _ = InteractionCorrection(CorrectionConfig(strength=1.0, skip_gap_m=0.001))(*args, past=10, t=0)
     assert np.abs(pulled[0, 10:] - trans[10:]).max() > 0.004  # a stricter skip pulls it onto the skin
-    # ...to margin_m outside it, not onto it: a point exactly on the surface can round to inside
+    # ...to margin_m outside it (here the push-out would leave it there too; the window test below
+    # is the one that failed while the pull put anchors exactly onto the surface)
     gap = capsule_signed_distance(pulled[0, 10:, None].astype(np.float32).astype(np.float64), a[10:], b[10:], r)
     np.testing.assert_allclose(gap, CorrectionConfig().margin_m, atol=1e-6)
 
