@@ -6,6 +6,7 @@
 #   bash scripts/train_models.sh                       # 5,000 steps each, runs/seed0/
 #   VARIANTS="coopdiff" SEED=1 bash scripts/train_models.sh
 #   BUDGET=20000 RUNS=runs/long VARIANTS="coopdiff" bash scripts/train_models.sh   # step 1 of the shipped model (coopdiff_core/checkpoints/README.md)
+#   MODEL_CONFIG='{"empty_contacts": "joint"}' VARIANTS=coopdiff bash scripts/train_models.sh   # ModelConfig fields for every run
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
 cd "$REPO_ROOT"
@@ -16,10 +17,12 @@ VARIANTS=${VARIANTS:-"coopdiff baseline dcp cont ccc human_aligned object_aligne
 SEED=${SEED:-0}
 BUDGET=${BUDGET:-5000}
 RUNS=${RUNS:-runs/seed$SEED}
+MODEL_CONFIG=${MODEL_CONFIG:-'{}'}
 run() {  # variant
   local v=$1 steps="$BUDGET 0 0"
   [[ $v == coopdiff || $v == *_aligned ]] && steps="$((BUDGET * 3 / 5)) $((BUDGET / 5)) $((BUDGET / 5))"
-  $BIN/coopdiff-train $DATA --out $RUNS/$v --variant $v --steps $steps --seed $SEED --threads 1 > $RUNS/$v.log 2>&1
+  $BIN/coopdiff-train $DATA --out $RUNS/$v --variant $v --steps $steps --seed $SEED --threads 1 \
+      --model-config "$MODEL_CONFIG" > $RUNS/$v.log 2>&1
 }
 mkdir -p $RUNS
 set -- $VARIANTS

@@ -89,6 +89,31 @@ def test_consistency_loss_is_zero_exactly_for_consistent_contacts(batch):
     assert model.consistency(shifted, no_mask).item() == 0.0
 
 
+def test_empty_contacts_joint_puts_each_untouched_regions_joint_in_its_place(batch):
+    mask = batch["contact_mask"].bool()
+    assert mask.any() and (~mask).any()
+    centroid = CoopDiff(ModelConfig(**TINY)).pack(batch)
+    model = CoopDiff(ModelConfig(**TINY, empty_contacts="joint"))
+    joint = model.pack(batch)
+    b, t = joint.shape[:2]
+    c_old = centroid[..., feat.HUMAN_DIM:model.cfg.human_stream_dim].reshape(b, t, 22, 3)
+    c_new = joint[..., feat.HUMAN_DIM:model.cfg.human_stream_dim].reshape(b, t, 22, 3)
+    m = mask[:, None, :, None].expand_as(c_new)
+    torch.testing.assert_close(c_new[m], c_old[m])  # touched regions keep their object-carried point
+    torch.testing.assert_close(c_new[~m], batch["joints"][~m])  # the others hold their joint
+    # the old form: an untouched region's zero anchor is carried to the object's centroid
+    centroids = batch["obj_trans"][:, :, None, :].expand_as(c_old)
+    torch.testing.assert_close(c_old[~m], centroids[~m])
+    # the consistency loss is masked, so the fill does not enter it
+    assert model.consistency(joint, batch).item() == pytest.approx(0.0, abs=1e-9)
+    assert model.losses(batch)["total"].isfinite()
+    assert model.sample(batch, num_samples=2, steps=2).shape == (4, 2, 35, model.cfg.state_dim)
+    assert ModelConfig.from_dict({}).empty_contacts == "centroid"  # checkpoints from before the field
+    assert "empty_contacts" in ModelConfig().network_differences(ModelConfig(empty_contacts="joint"))
+    with pytest.raises(ValueError, match="empty_contacts"):
+        ModelConfig(empty_contacts="zero")
+
+
 @pytest.mark.parametrize("grad", ["both", "object"])
 def test_consistency_grad_object_holds_the_human_contacts_fixed(batch, grad):
     model = CoopDiff(ModelConfig(**TINY, consistency_grad=grad))

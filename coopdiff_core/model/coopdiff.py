@@ -36,6 +36,13 @@ Choices the paper leaves open, all config fields (see ModelConfig):
                 of [h, C] alike, as one MSE). The contacts are points carried by
                 the object, so they ask the human branch to predict the object's
                 motion as well; 0.25 in the shipped model's last 8,000 steps.
+  empty_contacts : what stands in C for a region without contact (M_i = 0),
+                where the paper's c_i is undefined: "centroid" (the form before
+                2026-12-13: its zero anchor, carried by the object, is the
+                object's centroid, so the human branch predicted the object's
+                path once per empty region) or "joint" (the region's own joint,
+                which the human branch predicts anyway). Masked out of
+                L_consistency either way.
   past_input  : what the decoders see of the past frames: "noisy" (default)
                 noises them with the future, so at high noise only the
                 condition encoder tells where the motion left off; "clean"
@@ -82,7 +89,7 @@ REFERENCES = ("none", "last", "velocity")
 # with uniformly weighted consistency and the past noised like the future.
 LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform", "past_input": "noisy",
                    "consistency_grad": "both", "him_grad": "both",
-                   "contact_weight": 1.0}
+                   "contact_weight": 1.0, "empty_contacts": "centroid"}
 # Fields that change only the training loss, not the network: a fine-tune (`--init`) may change them.
 LOSS_FIELDS = ("lambda_human", "lambda_object", "lambda_consistency", "consistency_weighting",
                "consistency_grad", "him_grad", "contact_weight", "dropout")
@@ -114,6 +121,7 @@ class ModelConfig:
     consistency_grad: str = "both"          # "both" | "object" (see the module docstring)
     him_grad: str = "both"                  # "both" | "object" (see the module docstring)
     contact_weight: float = 1.0             # the contacts' weight in L_human (see the module docstring)
+    empty_contacts: str = "centroid"        # "centroid" | "joint" (see the module docstring)
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
@@ -128,6 +136,8 @@ class ModelConfig:
             raise ValueError(f"unknown consistency_grad '{self.consistency_grad}' (both or object)")
         if self.him_grad not in ("both", "object"):
             raise ValueError(f"unknown him_grad '{self.him_grad}' (both or object)")
+        if self.empty_contacts not in feat.EMPTY_CONTACTS:
+            raise ValueError(f"unknown empty_contacts '{self.empty_contacts}', expected one of {feat.EMPTY_CONTACTS}")
         if not self.contact_weight >= 0:
             raise ValueError(f"contact_weight must be >= 0, got {self.contact_weight}")
         if self.width % self.heads:
@@ -260,7 +270,7 @@ class CoopDiff(nn.Module):
         """Clean state x0 (B, T, state_dim) of a batch of windows."""
         parts = [feat.human(batch)]
         if self.cfg.flags["contacts"]:
-            parts.append(feat.contacts(batch))
+            parts.append(feat.contacts(batch, self.cfg.empty_contacts))
         parts.append(feat.object_(batch))
         return torch.cat(parts, dim=-1)
 
@@ -295,7 +305,7 @@ class CoopDiff(nn.Module):
         shape = self.shape(batch["object_points"])
         if not self.cfg.flags["decoupled"]:
             return Condition(memory=self.encoder(hist, shape))
-        contact_hist = torch.cat([feat.contacts(batch), feat.labels(batch)], dim=-1)[:, :p]
+        contact_hist = torch.cat([feat.contacts(batch, self.cfg.empty_contacts), feat.labels(batch)], dim=-1)[:, :p]
         human_in = torch.cat([hist, contact_hist], -1) if self.human_raw else hist
         object_in = torch.cat([hist, contact_hist], -1) if self.object_raw else hist
         return Condition(

@@ -3,7 +3,10 @@
 
 Human h: 22 joint positions (66) + 22 local 6D rotations (132) = 198.
 Object o: centroid (3) + 6D rotation (6) = 9.
-Contacts C: N = 22 regions x S points x 3 positions.
+Contacts C: N = 22 regions x S points x 3 positions. A region without contact
+in the window (M_i = 0) has no contact point; `contacts(..., empty="joint")`
+puts its joint there, `empty="centroid"` leaves the object's centroid that
+its zero anchor gives (the form before 2026-12-13).
 No mean/std normalisation (InterDiff): canonical-frame metres and 6D values
 are already of order one.
 """
@@ -31,9 +34,19 @@ def object_(batch: dict) -> torch.Tensor:
     return torch.cat([batch["obj_trans"], batch["obj_rot6d"]], dim=-1)
 
 
-def contacts(batch: dict) -> torch.Tensor:
-    b, t = batch["contact_points"].shape[:2]
-    return batch["contact_points"].reshape(b, t, -1)
+EMPTY_CONTACTS = ("centroid", "joint")
+
+
+def contacts(batch: dict, empty: str = "centroid") -> torch.Tensor:
+    """(B, T, 22*S*3): the contact points, each region without contact (M_i = 0) filled by `empty`."""
+    points = batch["contact_points"]
+    b, t = points.shape[:2]
+    if empty == "joint":
+        touched = batch["contact_mask"].bool()[:, None, :, None, None]  # (B, 1, 22, 1, 1)
+        points = torch.where(touched, points, batch["joints"][:, :, :, None, :].expand_as(points))
+    elif empty != "centroid":
+        raise ValueError(f"unknown empty-contact fill '{empty}', expected one of {EMPTY_CONTACTS}")
+    return points.reshape(b, t, -1)
 
 
 def labels(batch: dict) -> torch.Tensor:
