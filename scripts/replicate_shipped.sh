@@ -31,4 +31,4 @@ finetune() {  # variant
 pids=()
 for v in $VARIANTS; do finetune "$v" & pids+=($!); done
 for p in "${pids[@]}"; do wait "$p"; done
-echo "wrote $RUNS/{${VARIANTS// /,}}/model.safetensors"
+for v in $VARIANTS; do echo "wrote $RUNS/$v/model.safetensors"; done

@@ -42,7 +42,10 @@ Choices the paper leaves open, all config fields (see ModelConfig):
                 object's centroid, so the human branch predicted the object's
                 path once per empty region) or "joint" (the region's own joint,
                 which the human branch predicts anyway). Masked out of
-                L_consistency either way.
+                L_consistency either way. "joint" cut the human error by 20-31%
+                and lost contact distance and recall (docs/results.md, "A change
+                written down before it was trained"); the shipped model is
+                "centroid", so that stays the default.
   past_input  : what the decoders see of the past frames: "noisy" (default)
                 noises them with the future, so at high noise only the
                 condition encoder tells where the motion left off; "clean"
