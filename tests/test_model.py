@@ -7,6 +7,7 @@ import torch
 from torch.utils.data import DataLoader
 
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
+from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from coopdiff_core.model.coopdiff import VARIANTS, CoopDiff, ModelConfig
@@ -112,6 +113,30 @@ def test_empty_contacts_joint_puts_each_untouched_regions_joint_in_its_place(bat
     assert "empty_contacts" in ModelConfig().network_differences(ModelConfig(empty_contacts="joint"))
     with pytest.raises(ValueError, match="empty_contacts"):
         ModelConfig(empty_contacts="zero")
+
+
+def test_empty_contacts_nearest_carries_the_object_point_nearest_each_untouched_joint(batch):
+    mask = batch["contact_mask"].bool()
+    model = CoopDiff(ModelConfig(**TINY, empty_contacts="nearest"))
+    x0 = model.pack(batch)
+    b, t = x0.shape[:2]
+    p = model.cfg.past
+    c = x0[..., feat.HUMAN_DIM:model.cfg.human_stream_dim].reshape(b, t, 22, 3)
+    centroid = CoopDiff(ModelConfig(**TINY)).pack(batch)[..., feat.HUMAN_DIM:model.cfg.human_stream_dim]
+    m = mask[:, None, :, None].expand_as(c)
+    torch.testing.assert_close(c[m], centroid.reshape(b, t, 22, 3)[m])  # touched regions keep their point
+    rot = sixd_to_matrix(batch["obj_rot6d"])
+    posed = torch.einsum("btij,bpj->btpi", rot, batch["object_points"]) + batch["obj_trans"][:, :, None]
+    gap = torch.cdist(batch["joints"][:, p - 1], posed[:, p - 1])  # (B, 22, P)
+    filled = torch.linalg.norm(c[:, p - 1] - batch["joints"][:, p - 1], dim=-1)
+    torch.testing.assert_close(filled[~mask], gap.min(-1).values[~mask])  # the nearest point at the last seen frame
+    local = torch.einsum("btji,btnj->btni", rot, c - batch["obj_trans"][:, :, None])  # back in the object frame
+    for frame in (0, t - 1):  # carried rigidly: the same object-frame point on every frame
+        torch.testing.assert_close(local[:, frame][~mask], local[:, p - 1][~mask], atol=1e-5, rtol=0)
+    assert model.consistency(x0, batch).item() == pytest.approx(0.0, abs=1e-9)
+    assert model.sample(batch, num_samples=2, steps=2).isfinite().all()
+    with pytest.raises(ValueError, match="observed frames"):
+        feat.contacts(batch, "nearest")
 
 
 @pytest.mark.parametrize("grad", ["both", "object"])

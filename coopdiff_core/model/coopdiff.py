@@ -40,12 +40,15 @@ Choices the paper leaves open, all config fields (see ModelConfig):
                 where the paper's c_i is undefined: "centroid" (the form before
                 2026-12-13: its zero anchor, carried by the object, is the
                 object's centroid, so the human branch predicted the object's
-                path once per empty region) or "joint" (the region's own joint,
-                which the human branch predicts anyway). Masked out of
-                L_consistency either way. "joint" cut the human error by 20-31%
-                and lost contact distance and recall (docs/results.md, "A change
-                written down before it was trained"); the shipped model is
-                "centroid", so that stays the default.
+                path once per empty region), "joint" (the region's own joint,
+                which the human branch predicts anyway) or "nearest" (the
+                object point nearest the region's joint at the last observed
+                frame, carried by the object: the object near each body part).
+                Masked out of L_consistency in every form. "joint" cut the
+                human error by 20-31% and lost contact distance and recall
+                (docs/results.md, "A change written down before it was
+                trained"); the shipped model is "centroid", so that stays the
+                default.
   past_input  : what the decoders see of the past frames: "noisy" (default)
                 noises them with the future, so at high noise only the
                 condition encoder tells where the motion left off; "clean"
@@ -124,7 +127,7 @@ class ModelConfig:
     consistency_grad: str = "both"          # "both" | "object" (see the module docstring)
     him_grad: str = "both"                  # "both" | "object" (see the module docstring)
     contact_weight: float = 1.0             # the contacts' weight in L_human (see the module docstring)
-    empty_contacts: str = "centroid"        # "centroid" | "joint" (see the module docstring)
+    empty_contacts: str = "centroid"        # "centroid" | "joint" | "nearest" (see the module docstring)
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
@@ -273,7 +276,7 @@ class CoopDiff(nn.Module):
         """Clean state x0 (B, T, state_dim) of a batch of windows."""
         parts = [feat.human(batch)]
         if self.cfg.flags["contacts"]:
-            parts.append(feat.contacts(batch, self.cfg.empty_contacts))
+            parts.append(feat.contacts(batch, self.cfg.empty_contacts, self.cfg.past))
         parts.append(feat.object_(batch))
         return torch.cat(parts, dim=-1)
 
@@ -308,7 +311,7 @@ class CoopDiff(nn.Module):
         shape = self.shape(batch["object_points"])
         if not self.cfg.flags["decoupled"]:
             return Condition(memory=self.encoder(hist, shape))
-        contact_hist = torch.cat([feat.contacts(batch, self.cfg.empty_contacts), feat.labels(batch)], dim=-1)[:, :p]
+        contact_hist = torch.cat([feat.contacts(batch, self.cfg.empty_contacts, p), feat.labels(batch)], dim=-1)[:, :p]
         human_in = torch.cat([hist, contact_hist], -1) if self.human_raw else hist
         object_in = torch.cat([hist, contact_hist], -1) if self.object_raw else hist
         return Condition(

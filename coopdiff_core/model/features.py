@@ -5,8 +5,10 @@ Human h: 22 joint positions (66) + 22 local 6D rotations (132) = 198.
 Object o: centroid (3) + 6D rotation (6) = 9.
 Contacts C: N = 22 regions x S points x 3 positions. A region without contact
 in the window (M_i = 0) has no contact point; `contacts(..., empty="joint")`
-puts its joint there, `empty="centroid"` leaves the object's centroid that
-its zero anchor gives (the form before 2026-12-13).
+puts its joint there, `empty="nearest"` the object point nearest that joint
+at the last observed frame, carried by the object, and `empty="centroid"`
+leaves the object's centroid that its zero anchor gives (the form before
+2026-12-13).
 No mean/std normalisation (InterDiff): canonical-frame metres and 6D values
 are already of order one.
 """
@@ -16,6 +18,7 @@ from __future__ import annotations
 import torch
 
 from coopdiff_core.body import NUM_JOINTS
+from coopdiff_core.geometry import sixd_to_matrix
 
 HUMAN_DIM = NUM_JOINTS * 3 + NUM_JOINTS * 6
 OBJECT_DIM = 9
@@ -34,19 +37,34 @@ def object_(batch: dict) -> torch.Tensor:
     return torch.cat([batch["obj_trans"], batch["obj_rot6d"]], dim=-1)
 
 
-EMPTY_CONTACTS = ("centroid", "joint")
+EMPTY_CONTACTS = ("centroid", "joint", "nearest")
 
 
-def contacts(batch: dict, empty: str = "centroid") -> torch.Tensor:
-    """(B, T, 22*S*3): the contact points, each region without contact (M_i = 0) filled by `empty`."""
+def contacts(batch: dict, empty: str = "centroid", past: int | None = None) -> torch.Tensor:
+    """(B, T, 22*S*3): the contact points, each region without contact (M_i = 0) filled by `empty`
+    ("nearest" needs `past`, the number of observed frames)."""
     points = batch["contact_points"]
     b, t = points.shape[:2]
-    if empty == "joint":
+    if empty in ("joint", "nearest"):
+        fill = batch["joints"] if empty == "joint" else nearest_object_points(batch, past)
         touched = batch["contact_mask"].bool()[:, None, :, None, None]  # (B, 1, 22, 1, 1)
-        points = torch.where(touched, points, batch["joints"][:, :, :, None, :].expand_as(points))
+        points = torch.where(touched, points, fill[:, :, :, None, :].expand_as(points))
     elif empty != "centroid":
         raise ValueError(f"unknown empty-contact fill '{empty}', expected one of {EMPTY_CONTACTS}")
     return points.reshape(b, t, -1)
+
+
+def nearest_object_points(batch: dict, past: int) -> torch.Tensor:
+    """(B, T, 22, 3): per region, the object point (of the batch's template sample) nearest the
+    region's joint at the last observed frame, carried by the object over all frames. Only the
+    history picks the point, so a live predictor can fill it in the same way."""
+    if not past or past > batch["joints"].shape[1]:
+        raise ValueError(f"the nearest-point fill needs the number of observed frames, got {past}")
+    posed = (torch.einsum("btij,bpj->btpi", sixd_to_matrix(batch["obj_rot6d"]), batch["object_points"])
+             + batch["obj_trans"][:, :, None, :])                                          # (B, T, P, 3)
+    nearest = torch.cdist(batch["joints"][:, past - 1], posed[:, past - 1]).argmin(-1)     # (B, 22)
+    index = nearest[:, None, :, None].expand(-1, posed.shape[1], -1, 3)
+    return torch.gather(posed, 2, index)
 
 
 def labels(batch: dict) -> torch.Tensor:
