@@ -60,11 +60,11 @@ def nearest_object_points(batch: dict, past: int) -> torch.Tensor:
     history picks the point, so a live predictor can fill it in the same way."""
     if not past or past > batch["joints"].shape[1]:
         raise ValueError(f"the nearest-point fill needs the number of observed frames, got {past}")
-    posed = (torch.einsum("btij,bpj->btpi", sixd_to_matrix(batch["obj_rot6d"]), batch["object_points"])
-             + batch["obj_trans"][:, :, None, :])                                          # (B, T, P, 3)
-    nearest = torch.cdist(batch["joints"][:, past - 1], posed[:, past - 1]).argmin(-1)     # (B, 22)
-    index = nearest[:, None, :, None].expand(-1, posed.shape[1], -1, 3)
-    return torch.gather(posed, 2, index)
+    rot, trans, points = sixd_to_matrix(batch["obj_rot6d"]), batch["obj_trans"], batch["object_points"]
+    seen = torch.einsum("bij,bpj->bpi", rot[:, past - 1], points) + trans[:, past - 1, None]  # (B, P, 3)
+    nearest = torch.cdist(batch["joints"][:, past - 1], seen).argmin(-1)                    # (B, 22)
+    anchors = torch.gather(points, 1, nearest[..., None].expand(-1, -1, 3))                 # (B, 22, 3), object frame
+    return torch.einsum("btij,bnj->btni", rot, anchors) + trans[:, :, None, :]              # as C = R c + L
 
 
 def labels(batch: dict) -> torch.Tensor:
