@@ -77,6 +77,35 @@ def test_zero_initialised_him_leaves_stage_one_outputs_unchanged(batch):
     torch.testing.assert_close(model.him.blocks[0].ff[0].weight, model.object_decoder.blocks[0].ff[0].weight)
 
 
+def test_human_sees_object_starts_as_the_model_it_grew_from_then_reads_the_object(batch):
+    torch.manual_seed(0)
+    old = CoopDiff(ModelConfig(**TINY, empty_contacts="joint")).eval()
+    cfg = ModelConfig(**TINY, empty_contacts="joint", human_sees_object=True)
+    grown = CoopDiff(cfg).eval()
+    grown.load_grown(old.state_dict())
+    x_t = torch.randn(4, 35, cfg.state_dim)
+    t = torch.tensor([10, 200, 600, 999])
+    hs = cfg.human_stream_dim
+    torch.testing.assert_close(grown(x_t, t, grown.encode(batch)), old(x_t, t, old.encode(batch)))
+    # once its input layer is trained, the human branch's output moves with the object stream alone
+    loss = grown.losses(batch)["human"]
+    loss.backward()
+    assert grown.human_object_in.weight.grad.abs().sum() > 0
+    with torch.no_grad():
+        grown.human_object_in.weight.normal_()
+    other = x_t.clone()
+    other[..., hs:] += 1.0
+    cond = grown.encode(batch)
+    assert not torch.allclose(grown(x_t, t, cond)[..., :hs], grown(other, t, cond)[..., :hs])
+    assert ModelConfig.from_dict({}).human_sees_object is False  # checkpoints from before the field
+    # a fine-tune may switch it on, not off, and it is still another network
+    assert cfg.network_differences(old.cfg, grown=True) == {}
+    assert "human_sees_object" in old.cfg.network_differences(cfg, grown=True)
+    assert "human_sees_object" in cfg.network_differences(old.cfg)
+    with pytest.raises(ValueError, match="do not fit"):
+        grown.load_grown({**old.state_dict(), "stray.weight": torch.zeros(1)})
+
+
 def test_consistency_loss_is_zero_exactly_for_consistent_contacts(batch):
     model = CoopDiff(ModelConfig(**TINY))
     x0 = model.pack(batch)

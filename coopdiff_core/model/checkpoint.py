@@ -57,11 +57,12 @@ def read_metadata(path: str | Path) -> dict:
 
 
 def load_checkpoint(path: str | Path, expect_network: ModelConfig | None = None,
-                    device: str | torch.device = "cpu") -> tuple[CoopDiff, WindowConfig, dict]:
+                    device: str | torch.device = "cpu", grown: bool = False) -> tuple[CoopDiff, WindowConfig, dict]:
     """(model in eval mode, window config, training info).
 
     `expect_network`: refuse a checkpoint whose config builds another network
-    (its loss fields, ModelConfig.network_differences, may differ)."""
+    (its loss fields, ModelConfig.network_differences, may differ; with
+    `grown`, so may GROWN_FIELDS that `expect_network` switches on)."""
     path = Path(path)
     meta = read_metadata(path)
     try:
@@ -71,7 +72,7 @@ def load_checkpoint(path: str | Path, expect_network: ModelConfig | None = None,
         use_him = json.loads(meta.get("use_him", "false"))
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{path}: malformed checkpoint metadata ({exc})") from exc
-    diff = expect_network.network_differences(cfg) if expect_network is not None else {}
+    diff = expect_network.network_differences(cfg, grown) if expect_network is not None else {}
     if diff:
         raise CheckpointError(f"{path}: checkpoint was trained with another config (expected, found): {diff}")
     try:

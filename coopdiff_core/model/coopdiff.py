@@ -49,6 +49,16 @@ Choices the paper leaves open, all config fields (see ModelConfig):
                 (docs/results.md, "A change written down before it was
                 trained"); the shipped model is "centroid", so that stays the
                 default.
+  human_sees_object : the human decoder also reads the noisy object stream
+                (through a zero-initialised FC layer added to its input
+                embedding); it still predicts only [h, C]. The paper's human
+                branch sees the object's future only through the contact
+                columns; with the joint fill those carry the object for
+                touched regions alone (0.84 of 22 in a test window), and the
+                predicted body ends up further from the predicted object
+                (docs/results.md, "A third change written down before it was
+                trained"). Zero-initialised, so a fine-tune may switch it on
+                (GROWN_FIELDS) from a checkpoint without it.
   past_input  : what the decoders see of the past frames: "noisy" (default)
                 noises them with the future, so at high noise only the
                 condition encoder tells where the motion left off; "clean"
@@ -95,10 +105,13 @@ REFERENCES = ("none", "last", "velocity")
 # with uniformly weighted consistency and the past noised like the future.
 LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform", "past_input": "noisy",
                    "consistency_grad": "both", "him_grad": "both",
-                   "contact_weight": 1.0, "empty_contacts": "centroid"}
+                   "contact_weight": 1.0, "empty_contacts": "centroid", "human_sees_object": False}
 # Fields that change only the training loss, not the network: a fine-tune (`--init`) may change them.
 LOSS_FIELDS = ("lambda_human", "lambda_object", "lambda_consistency", "consistency_weighting",
                "consistency_grad", "him_grad", "contact_weight", "dropout")
+# Network fields a fine-tune may switch from False to True: the weights they add start at zero,
+# so the loaded model computes what it did before the first step.
+GROWN_FIELDS = ("human_sees_object",)
 PAST_INPUTS = ("noisy", "clean")
 
 
@@ -128,6 +141,7 @@ class ModelConfig:
     him_grad: str = "both"                  # "both" | "object" (see the module docstring)
     contact_weight: float = 1.0             # the contacts' weight in L_human (see the module docstring)
     empty_contacts: str = "centroid"        # "centroid" | "joint" | "nearest" (see the module docstring)
+    human_sees_object: bool = False         # the human decoder reads the noisy object stream (module docstring)
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
@@ -170,10 +184,12 @@ class ModelConfig:
     def to_dict(self) -> dict:
         return asdict(self)
 
-    def network_differences(self, other: "ModelConfig") -> dict:
-        """{field: (self's, other's)} of the fields that shape the network (all but LOSS_FIELDS)."""
+    def network_differences(self, other: "ModelConfig", grown: bool = False) -> dict:
+        """{field: (self's, other's)} of the fields that shape the network (all but LOSS_FIELDS).
+        `grown`: leave out GROWN_FIELDS that self switches on and `other` has off."""
         return {k: (v, getattr(other, k)) for k, v in self.to_dict().items()
-                if k not in LOSS_FIELDS and getattr(other, k) != v}
+                if k not in LOSS_FIELDS and getattr(other, k) != v
+                and not (grown and k in GROWN_FIELDS and v and not getattr(other, k))}
 
     @property
     def flags(self) -> dict:
@@ -256,6 +272,7 @@ class CoopDiff(nn.Module):
         self.human_tokens = ContactTokens(contact_hist_dim, **tok) if self.human_tok else None
         self.object_tokens = ContactTokens(contact_hist_dim, **tok) if self.object_tok else None
         self.human_decoder = StreamDecoder(cfg, cfg.human_stream_dim, second_cross=self.human_tok)
+        self.human_object_in = zero_linear(feat.OBJECT_DIM, w) if cfg.human_sees_object else None
         self.object_decoder = StreamDecoder(cfg, feat.OBJECT_DIM, second_cross=self.object_tok)
         if f["him"]:
             self.him = StreamDecoder(cfg, feat.OBJECT_DIM, second_cross=self.object_tok)
@@ -334,6 +351,8 @@ class CoopDiff(nn.Module):
         human_x = x_t[..., : self.cfg.human_stream_dim]
         hd = self.human_decoder
         y = hd.embed(human_x, t)
+        if self.human_object_in is not None:
+            y = y + self.human_object_in(parts["object"])
         human_feats = []
         for block in hd.blocks:
             y = block(y, cond["human"], cond["human_tokens"], cond.cache)
@@ -354,6 +373,14 @@ class CoopDiff(nn.Module):
                 z = z + self.him_out[i](g)
         object_out = od.head(od.norm(z))
         return torch.cat([human_out, object_out], dim=-1)
+
+    def load_grown(self, state: dict) -> None:
+        """Load the weights of a model without this one's GROWN_FIELDS; what they add keeps its zeros."""
+        grown = {k for k in self.state_dict() if k.startswith("human_object_in.")}
+        missing, unexpected = self.load_state_dict(state, strict=False)
+        if unexpected or set(missing) - grown:
+            raise ValueError(f"weights do not fit: missing {sorted(set(missing) - grown)[:5]}, "
+                             f"unexpected {sorted(unexpected)[:5]}")
 
     def init_him_from_object_branch(self) -> None:
         """Stage 2 starts HIM as a copy of the trained object decoder (ControlNet)."""
