@@ -57,8 +57,12 @@ Choices the paper leaves open, all config fields (see ModelConfig):
                 touched regions alone (0.84 of 22 in a test window), and the
                 predicted body ends up further from the predicted object
                 (docs/results.md, "A third change written down before it was
-                trained"). Zero-initialised, so a fine-tune may switch it on
-                (GROWN_FIELDS) from a checkpoint without it.
+                trained"). Switched on for the last 8,000 steps it brought
+                the body back to the object (contact distance and recall
+                better than the joint fill alone) and raised penetration;
+                not shipped, so off by default. Zero-initialised, so a
+                fine-tune may switch it on (GROWN_FIELDS) from a checkpoint
+                without it.
   past_input  : what the decoders see of the past frames: "noisy" (default)
                 noises them with the future, so at high noise only the
                 condition encoder tells where the motion left off; "clean"
