@@ -1,25 +1,29 @@
 """Predictor.predict time per bundled test bag, for checkpoints side by side (one torch thread,
-checkpoints alternating so machine noise hits them alike). Median ms per prediction.
+checkpoints alternating so machine noise hits them alike). Median ms per prediction, as the
+node predicts (DDIM 5 unless --steps, K = 1).
 
     .venv/bin/python scripts/predict_time_per_bag.py [NAME=CHECKPOINT ...]   # default: the embedded model
+    .venv/bin/python scripts/predict_time_per_bag.py --correction            # and with the interaction correction
 """
 
-import sys
+import argparse
 import time
 
 import numpy as np
 import torch
 
-from coopdiff_core.predictor import Predictor
+from coopdiff_core.predictor import DEFAULT_DDIM_STEPS, Predictor
 from coopdiff_ros.bench_cli import DEFAULT_BAGS, histories_with_contacts
 from coopdiff_ros.datasets import load_sequences
 
 
-def main(*specs, repeats: int = 3):
+def main(specs, steps: int, correction: bool, repeats: int = 3):
     torch.set_num_threads(1)
-    specs = specs or ("shipped=",)
-    predictors = {name: Predictor.from_checkpoint(path or None)
-                  for name, _, path in (s.partition("=") for s in specs)}
+    predictors = {}
+    for name, _, path in (s.partition("=") for s in specs or ("shipped=",)):
+        predictors[name] = Predictor.from_checkpoint(path or None, steps=steps)
+        if correction:
+            predictors[f"{name}+correction"] = Predictor.from_checkpoint(path or None, steps=steps, correction=True)
     cfg = next(iter(predictors.values())).cfg
     sequences = load_sequences([DEFAULT_BAGS], None, progress=False)
     warm_up = histories_with_contacts(sequences[:1], cfg, 5)
@@ -41,4 +45,9 @@ def main(*specs, repeats: int = 3):
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("specs", nargs="*", metavar="NAME=CHECKPOINT", help="empty CHECKPOINT: the embedded model")
+    parser.add_argument("--steps", type=int, default=DEFAULT_DDIM_STEPS, help="DDIM steps")
+    parser.add_argument("--correction", action="store_true", help="each checkpoint also with the correction")
+    args = parser.parse_args()
+    main(args.specs, args.steps, args.correction)
