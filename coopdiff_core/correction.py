@@ -132,22 +132,26 @@ class InteractionCorrection:
         """Translate each frame's object out of the capsules: along the outward normal of
         its deepest point, a few times; if that does not clear it (an object wedged between
         two parts), along the mean outward normal by growing steps until no point is inside,
-        at most `max_push_m` beyond the depth."""
-        for t in range(len(trans)):
-            posed = points @ rot[t].T
-            for _ in range(self.cfg.iterations):
-                depth, normals = self._penetration(posed + trans[t], a[t], b[t], r)
-                if depth.max() <= 0:
-                    break
-                p = depth.argmax()
-                trans[t] += (depth[p] + self.cfg.margin_m) * normals[p]
-            depth, normals = self._penetration(posed + trans[t], a[t], b[t], r)
+        at most `max_push_m` beyond the depth. The frames still inside move together, one
+        array operation per iteration: per frame the same steps as one at a time."""
+        posed = np.matmul(points[None], rot.transpose(0, 2, 1))                     # (T, P, 3)
+        inside = np.arange(len(trans))
+        for _ in range(self.cfg.iterations):
+            depth, normals = self._penetration(posed[inside] + trans[inside, None], a[inside], b[inside], r)
+            still = depth.max(-1) > 0
+            inside, depth, normals = inside[still], depth[still], normals[still]
+            if not len(inside):
+                return
+            p, rows = depth.argmax(-1), np.arange(len(inside))
+            trans[inside] += (depth[rows, p] + self.cfg.margin_m)[:, None] * normals[rows, p]
+        for t in inside:  # after `iterations` pushes: wedged, or cleared by the last one
+            depth, normals = self._penetration(posed[t] + trans[t], a[t], b[t], r)
             if depth.max() <= 0:
                 continue
             direction = normals[depth > 0].mean(0)
             direction = direction / max(np.linalg.norm(direction), 1e-9)
             step, limit = self.cfg.margin_m + depth.max(), depth.max() + self.cfg.max_push_m
-            while self._penetration(posed + trans[t] + step * direction, a[t], b[t], r)[0].max() > 0:
+            while self._penetration(posed[t] + trans[t] + step * direction, a[t], b[t], r)[0].max() > 0:
                 if step * 1.5 > limit:
                     break  # a far push would trade penetration for a worse pose
                 step *= 1.5
