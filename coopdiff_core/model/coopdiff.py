@@ -113,9 +113,9 @@ LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform", "pas
 # Fields that change only the training loss, not the network: a fine-tune (`--init`) may change them.
 LOSS_FIELDS = ("lambda_human", "lambda_object", "lambda_consistency", "consistency_weighting",
                "consistency_grad", "him_grad", "contact_weight", "dropout")
-# Network fields a fine-tune may switch from False to True: the weights they add start at zero,
-# so the loaded model computes what it did before the first step.
-GROWN_FIELDS = ("human_sees_object",)
+# Network fields a fine-tune may switch from False to True, and the zero-initialised module each
+# adds: the loaded model computes what it did before the first step.
+GROWN_FIELDS = {"human_sees_object": "human_object_in"}
 PAST_INPUTS = ("noisy", "clean")
 
 
@@ -380,7 +380,8 @@ class CoopDiff(nn.Module):
 
     def load_grown(self, state: dict) -> None:
         """Load the weights of a model without this one's GROWN_FIELDS; what they add keeps its zeros."""
-        grown = {k for k in self.state_dict() if k.startswith("human_object_in.")}
+        modules = tuple(f"{m}." for f, m in GROWN_FIELDS.items() if getattr(self.cfg, f))
+        grown = {k for k in self.state_dict() if k.startswith(modules)}
         missing, unexpected = self.load_state_dict(state, strict=False)
         if unexpected or set(missing) - grown:
             raise ValueError(f"weights do not fit: missing {sorted(set(missing) - grown)[:5]}, "
