@@ -164,6 +164,18 @@ def capsule_signed_distance(points: np.ndarray, seg_a: np.ndarray, seg_b: np.nda
     return dist if per_capsule else dist.min(axis=-1)
 
 
+def capsules_near(points: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray, radius: np.ndarray,
+                  within: float) -> np.ndarray:
+    """Which capsules (..., C) may come closer than `within` to the points (..., P, 3) of the
+    same leading index: the only ones that can give any of them a signed distance below it.
+    Exact, because a capsule's signed distance changes by at most the distance moved: a
+    capsule at `gap` from the points' mean is at least `gap - reach` from every point."""
+    centre = points.mean(axis=-2)                                           # (..., 3)
+    reach = np.linalg.norm(points - centre[..., None, :], axis=-1).max(-1)  # (...,)
+    gap = capsule_signed_distance(centre[..., None, :], seg_a, seg_b, radius, per_capsule=True)[..., 0, :]
+    return gap - reach[..., None] < within
+
+
 @dataclass(frozen=True)
 class FreeBody:
     """The built-in body: no licensed files, shape parameters are ignored."""
@@ -198,10 +210,7 @@ class FreeBody:
         if within is None:
             return capsule_signed_distance(points, a, b, r)
         points = np.asarray(points)
-        centre = points.mean(axis=-2)                                        # (..., 3)
-        reach = np.linalg.norm(points - centre[..., None, :], axis=-1).max(-1)  # (..., )
-        gap = capsule_signed_distance(centre[..., None, :], a, b, r, per_capsule=True)[..., 0, :]  # (..., C)
-        near = gap - reach[..., None] < within                               # (..., C)
+        near = capsules_near(points, a, b, r, within)                        # (..., C)
         keep = np.nonzero(near.reshape(-1, near.shape[-1]).any(axis=0))[0]
         if len(keep) == 0:
             return np.full(points.shape[:-1], np.inf)

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coopdiff_core.body import JOINT, FreeBody, capsule_signed_distance, global_rotations
+from coopdiff_core.body import JOINT, FreeBody, capsule_signed_distance, capsules_near, global_rotations
 from coopdiff_core.geometry import matrix_to_6d, sixd_to_matrix
 
 WRISTS = (JOINT["left_wrist"], JOINT["right_wrist"])
@@ -87,8 +87,7 @@ class InteractionCorrection:
         """Corrects trans (T,3) and rot (T,3,3) in place on the future frames."""
         f = slice(past, None)
         a, b, r = self.body.capsules(joints[f], glob[f])
-        posed = np.einsum("tij,pj->tpi", rot[f], points) + trans[f, None]
-        inside = (capsule_signed_distance(posed, a, b, r) < 0).mean()
+        inside = self._inside_share(np.einsum("tij,pj->tpi", rot[f], points) + trans[f, None], a, b, r)
         regions = np.nonzero(mask)[0]
         part, gap = None, None
         if len(regions):
@@ -116,7 +115,7 @@ class InteractionCorrection:
         self._push_out(trans[f], rot[f], points, a, b, r)
         trans[:] = original[0] + self.cfg.strength * (trans - original[0])
         posed = np.einsum("tij,pj->tpi", rot[f], points) + trans[f, None]
-        if (capsule_signed_distance(posed, a, b, r) < 0).mean() > inside:  # stuck between parts: keep the estimate
+        if self._inside_share(posed, a, b, r) > inside:  # stuck between parts: keep the estimate
             trans[:], rot[:] = original
 
     @staticmethod
@@ -137,7 +136,7 @@ class InteractionCorrection:
         posed = np.matmul(points[None], rot.transpose(0, 2, 1))                     # (T, P, 3)
         inside = np.arange(len(trans))
         for _ in range(self.cfg.iterations):
-            depth, normals = self._penetration(posed[inside] + trans[inside, None], a[inside], b[inside], r)
+            depth, normals = self._penetration_near(posed[inside] + trans[inside, None], a[inside], b[inside], r)
             still = depth.max(-1) > 0
             inside, depth, normals = inside[still], depth[still], normals[still]
             if not len(inside):
@@ -145,29 +144,69 @@ class InteractionCorrection:
             p, rows = depth.argmax(-1), np.arange(len(inside))
             trans[inside] += (depth[rows, p] + self.cfg.margin_m)[:, None] * normals[rows, p]
         for t in inside:  # after `iterations` pushes: wedged, or cleared by the last one
-            depth, normals = self._penetration(posed[t] + trans[t], a[t], b[t], r)
+            depth, normals = self._penetration_near(posed[t] + trans[t], a[t], b[t], r)
             if depth.max() <= 0:
                 continue
             direction = normals[depth > 0].mean(0)
             direction = direction / max(np.linalg.norm(direction), 1e-9)
             step, limit = self.cfg.margin_m + depth.max(), depth.max() + self.cfg.max_push_m
-            while self._penetration(posed[t] + trans[t] + step * direction, a[t], b[t], r)[0].max() > 0:
+            while self._penetration_near(posed[t] + trans[t] + step * direction, a[t], b[t], r)[0].max() > 0:
                 if step * 1.5 > limit:
                     break  # a far push would trade penetration for a worse pose
                 step *= 1.5
             trans[t] += step * direction
 
     @staticmethod
+    def _inside_share(points, a, b, r) -> float:
+        """Share of the points (T, P, 3) inside the capsules (T, C, 3)."""
+        a, b, r = _capsules_that_may_hold(points, a, b, r)
+        return float((_capsule_depths(points, a, b, r)[0].max(-1) > 0).mean()) if len(r) else 0.0
+
+    @staticmethod
+    def _penetration_near(points, a, b, r) -> tuple[np.ndarray, np.ndarray]:
+        """`_penetration` against only the capsules that may hold a point: exact for the points
+        inside (positive depth), all that pushing out reads; a point outside may get another
+        negative depth, or -inf where no capsule is near."""
+        a, b, r = _capsules_that_may_hold(points, a, b, r)
+        if not len(r):
+            return np.full(points.shape[:-1], -np.inf), np.zeros(points.shape)
+        return InteractionCorrection._penetration(points, a, b, r)
+
+    @staticmethod
     def _penetration(points, a, b, r) -> tuple[np.ndarray, np.ndarray]:
         """Depth inside the body (..., P), positive inside, and the outward unit normal
-        (..., P, 3) of the nearest capsule, for points (..., P, 3) and capsules (..., C, 3)."""
-        ab = b - a                                                                    # (..., C, 3)
-        s = np.clip(np.einsum("...pcj,...cj->...pc", points[..., :, None, :] - a[..., None, :, :], ab)
-                    / np.maximum((ab * ab).sum(-1), 1e-12)[..., None, :], 0, 1)
-        offset = points[..., :, None, :] - (a[..., None, :, :] + s[..., None] * ab[..., None, :, :])  # (..., P, C, 3)
-        length = np.linalg.norm(offset, axis=-1)
-        c = (length - r).argmin(-1)[..., None]                                        # nearest capsule
-        length = np.take_along_axis(length, c, -1)[..., 0]
-        normal = np.take_along_axis(offset, c[..., None], -2)[..., 0, :] / np.maximum(length, 1e-9)[..., None]
+        (..., P, 3) of the deepest capsule, for points (..., P, 3) and capsules (..., C, 3)."""
+        depths, s = _capsule_depths(points, a, b, r)                                  # (..., P, C) x 2
+        c = depths.argmax(-1)[..., None]                                              # (..., P, 1)
+        ab = b - a
+        on_axis = (np.take_along_axis(a, c, -2)
+                   + np.take_along_axis(s, c, -1) * np.take_along_axis(ab, c, -2))  # (..., P, 3)
+        offset = points - on_axis
+        length = np.sqrt(np.einsum("...j,...j->...", offset, offset))
+        normal = offset / np.maximum(length, 1e-9)[..., None]
         normal[length < 1e-9] = (0.0, 0.0, 1.0)
         return r[c[..., 0]] - length, normal
+
+
+def _capsules_that_may_hold(points, a, b, r):
+    """The capsules (a, b, r) that some frame's points (..., P, 3) may be inside, for all frames
+    alike: testing only those is the full test, at a fraction of the cost when the object is
+    near a few body parts. The 1 um tolerance keeps rounding from dropping a capsule."""
+    near = capsules_near(points, a, b, r, within=1e-6)
+    keep = np.nonzero(near.reshape(-1, near.shape[-1]).any(axis=0))[0]
+    return a[..., keep, :], b[..., keep, :], r[keep]
+
+
+def _capsule_depths(points, a, b, r):
+    """Depth of the points (..., P, 3) inside each capsule (..., C, 3), positive inside, and
+    where on each axis the nearest point lies (0..1), both (..., P, C). From dot products, as
+    matrix products: no (..., P, C, 3) temporaries (float64 rounding near a surface: ~1e-15 m)."""
+    ab = b - a
+    ab_ab = np.maximum(np.einsum("...cj,...cj->...c", ab, ab), 1e-12)[..., None, :]   # (..., 1, C)
+    p_ab = points @ np.swapaxes(ab, -1, -2)                                           # (..., P, C)
+    ap_ab = p_ab - np.einsum("...cj,...cj->...c", a, ab)[..., None, :]
+    ap_ap = (np.einsum("...pj,...pj->...p", points, points)[..., None]
+             - 2 * points @ np.swapaxes(a, -1, -2) + np.einsum("...cj,...cj->...c", a, a)[..., None, :])
+    s = np.clip(ap_ab / ab_ab, 0.0, 1.0)
+    squared = np.maximum(ap_ap - 2 * s * ap_ab + s * s * ab_ab, 0.0)
+    return r - np.sqrt(squared), s

@@ -7,7 +7,7 @@ import pytest
 import torch
 from torch.utils.data import DataLoader
 
-from coopdiff_core.body import JOINT, FreeBody, capsule_signed_distance
+from coopdiff_core.body import JOINT, FreeBody, capsule_signed_distance, capsules_near
 from coopdiff_core.correction import CorrectionConfig, InteractionCorrection, correction_steps
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.evaluate import evaluate, evaluation_windows, ground_truth, history_of
@@ -36,6 +36,34 @@ def test_correction_steps_follow_interdiff():
     chosen = sorted(correction_steps(s.ddim_timesteps(50)), reverse=True)
     assert chosen[0] <= 500 and chosen[-1] == 0 and set(chosen) <= set(s.ddim_timesteps(50))
     assert all(a - b >= 50 for a, b in zip(chosen[:-2], chosen[1:-1]))  # 50 apart, and t = 0 always
+
+
+def test_culled_depths_agree_with_the_full_signed_distance():
+    """The push-out tests only the capsules near the object and computes distances from dot
+    products; against `capsule_signed_distance` over every capsule, per point: the same
+    inside/outside, the same depth inside, and a unit normal that leads out of the body."""
+    body = FreeBody()
+    seq = handmade_sequence(12)
+    joints, glob = body.forward(seq.local_rotations, seq.joints[:, 0])
+    a, b, r = body.capsules(joints, glob)
+    rng = np.random.default_rng(0)
+    # per frame an object-sized cloud by one joint (a different one each frame), so most capsules are culled
+    near_body = joints[np.arange(12), rng.permutation(22)[:12], None] + rng.normal(0, 0.06, (12, 200, 3))
+    points = near_body
+    full = capsule_signed_distance(points, a, b, r)
+    assert 0.05 < (full < 0).mean() < 0.45
+    assert capsules_near(points, a, b, r, 0.0).sum(-1).max() < len(r) / 2
+    depth, normal = InteractionCorrection._penetration_near(points, a, b, r)
+    inside = full < 0
+    np.testing.assert_array_equal(depth > 0, inside)
+    np.testing.assert_allclose(depth[inside], -full[inside], atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(normal[inside], axis=-1), 1.0, atol=1e-12)
+    out = capsule_signed_distance(points + 1e-4 * normal, a, b, r)  # a small step along the normal...
+    assert (out[inside] > full[inside]).all()                      # ...leads outwards
+    assert InteractionCorrection._inside_share(points, a, b, r) == inside.mean()
+    far = points + 3.0                                              # no capsule near: nothing inside
+    assert InteractionCorrection._inside_share(far, a, b, r) == 0.0
+    assert np.isneginf(InteractionCorrection._penetration_near(far, a, b, r)[0]).all()
 
 
 def test_push_out_leaves_no_point_inside_and_never_touches_the_past():
