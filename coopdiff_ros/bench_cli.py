@@ -196,6 +196,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--slow-repeats", type=int, default=3,
                    help="timed predictions for the slow rows (1000-step DDPM, every paper-size row)")
     p.add_argument("--node-steps", type=int, help="sampling_steps for the node run (default: the node's default)")
+    p.add_argument("--node-correction", action="store_true", help="the node run with the interaction correction on")
     p.add_argument("--skip-node", action="store_true")
     p.add_argument("--node-only", action="store_true", help="only the node's end-to-end run")
     p.add_argument("--quick", action="store_true", help="few rows and repeats: checks the script, not the machine")
@@ -229,6 +230,8 @@ def main(argv: list[str] | None = None) -> None:
         params = {"threads": args.threads, **({"sampling_steps": args.node_steps} if args.node_steps else {})}
         if args.checkpoint:
             params["checkpoint"] = str(Path(args.checkpoint).resolve())
+        if args.node_correction:
+            params["correction"] = "true"
         try:
             result["node"] = node_latency(bags[0], params)
         except RuntimeError as exc:

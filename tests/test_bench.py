@@ -26,3 +26,11 @@ def test_quick_bench_writes_the_documented_layout(tmp_path):
     assert "| shipped | ddim | 5 | 1 |" in out.with_suffix(".md").read_text()
     assert out.with_suffix(".png").stat().st_size > 10_000
 
+
+
+def test_node_only_run_with_the_correction(tmp_path):
+    out = tmp_path / "node.json"
+    bench_main(["--json", str(out), "--node-only", "--node-correction"])
+    node = json.loads(out.read_text())["node"]
+    assert node["parameters"]["correction"] == "true" and node["predictions"] > 0
+    assert node["inference_p50_ms"] > 0
