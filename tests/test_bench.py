@@ -27,7 +27,6 @@ def test_quick_bench_writes_the_documented_layout(tmp_path):
     assert out.with_suffix(".png").stat().st_size > 10_000
 
 
-
 def test_node_only_run_with_the_correction(tmp_path):
     out = tmp_path / "node.json"
     bench_main(["--json", str(out), "--node-only", "--node-correction"])

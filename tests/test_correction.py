@@ -48,8 +48,7 @@ def test_culled_depths_agree_with_the_full_signed_distance():
     a, b, r = body.capsules(joints, glob)
     rng = np.random.default_rng(0)
     # per frame an object-sized cloud by one joint (a different one each frame), so most capsules are culled
-    near_body = joints[np.arange(12), rng.permutation(22)[:12], None] + rng.normal(0, 0.06, (12, 200, 3))
-    points = near_body
+    points = joints[np.arange(12), rng.permutation(22)[:12], None] + rng.normal(0, 0.06, (12, 200, 3))
     full = capsule_signed_distance(points, a, b, r)
     assert 0.05 < (full < 0).mean() < 0.45
     assert capsules_near(points, a, b, r, 0.0).sum(-1).max() < len(r) / 2
