@@ -46,6 +46,21 @@ def nearest_joint(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
     return np.argmin(d, axis=-1)
 
 
+def sampled_labels(body, joints: np.ndarray, global_rotmats: np.ndarray, object_rotation: np.ndarray,
+                   object_translation: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(..., T, 22) float labels M from the object point sample `points` (P, 3, object frame) posed
+    on every frame: predictions and ground truth are scored from the same points with this."""
+    lead = joints.shape[:-2]
+    posed = np.einsum("...ab,pb->...pa", object_rotation, points) + object_translation[..., None, :]
+    n = int(np.prod(lead))
+    regions = extract_contacts(body, joints.reshape(n, *joints.shape[-2:]),
+                               global_rotmats.reshape(n, *global_rotmats.shape[-3:]), posed.reshape(n, -1, 3))
+    labels = np.zeros((n, joints.shape[-2]), dtype=np.float32)
+    rows, cols = np.nonzero(regions >= 0)
+    labels[rows, regions[rows, cols]] = 1.0
+    return labels.reshape(*lead, joints.shape[-2])
+
+
 def region_labels(contact_regions: np.ndarray, num_regions: int) -> np.ndarray:
     """(T, V) region indices -> (T, N) bool labels M."""
     t = contact_regions.shape[0]

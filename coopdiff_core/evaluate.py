@@ -8,6 +8,8 @@ from dataclasses import replace
 import numpy as np
 from tqdm import tqdm
 
+from coopdiff_core.body import FreeBody, global_rotations
+from coopdiff_core.contacts import sampled_labels
 from coopdiff_core.data.windows import WindowConfig, frame_step, make_window, window_starts
 from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.metrics import aggregate, window_metrics
@@ -36,13 +38,15 @@ def ground_truth(seq: Sequence, start: int, cfg: WindowConfig) -> tuple[dict, np
     """Canonical future of a window (with the window's canonical transform), and its object point sample."""
     w = make_window(seq, start, cfg)
     f = slice(cfg.past, None)
-    gt = {"joints": w["joints"][f].astype(np.float64),
-          "local_rotations": sixd_to_matrix(w["rot6d"][f].astype(np.float64)),
-          "object_rotation": sixd_to_matrix(w["obj_rot6d"][f].astype(np.float64)),
-          "object_translation": w["obj_trans"][f].astype(np.float64),
-          "contact_labels": w["contact_labels"][f],
+    joints, local = w["joints"][f].astype(np.float64), sixd_to_matrix(w["rot6d"][f].astype(np.float64))
+    obj_rot, obj_trans = sixd_to_matrix(w["obj_rot6d"][f].astype(np.float64)), w["obj_trans"][f].astype(np.float64)
+    points = w["object_points"].astype(np.float64)
+    # labelled from the same object point sample as the predictions, so the true future scores 1
+    labels = sampled_labels(FreeBody(), joints, global_rotations(local), obj_rot, obj_trans, points) > 0.5
+    gt = {"joints": joints, "local_rotations": local, "object_rotation": obj_rot, "object_translation": obj_trans,
+          "contact_labels": labels,
           "canon_rot": w["canon_rot"].astype(np.float64), "canon_origin": w["canon_origin"].astype(np.float64)}
-    return gt, w["object_points"].astype(np.float64)
+    return gt, points
 
 
 def score(predictions: list[dict], truths: list[tuple[dict, np.ndarray]]) -> tuple[dict, dict]:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from coopdiff_core.body import FreeBody
+from coopdiff_core.body import FreeBody, global_rotations
 from coopdiff_core.contacts import extract_contacts
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.predictor import History
@@ -122,9 +122,10 @@ class HistoryBuffer:
 
     def _contacts(self, frame: Frame) -> None:
         """Contacts are computed once per frame, not at every prediction."""
-        joints, glob = self.body.forward(frame.local_rotations[None], frame.joints[None, 0])
+        # the body surface is posed on the joints as received (measured joints keep the subject's bones)
         posed = self.template.posed(frame.object_rotation[None], frame.object_translation[None])
-        frame.contact_regions = extract_contacts(self.body, joints, glob, posed)[0]
+        frame.contact_regions = extract_contacts(self.body, frame.joints[None],
+                                                 global_rotations(frame.local_rotations[None]), posed)[0]
 
     def _append(self, frame: Frame) -> None:
         if self.template is not None:  # else later, once the object's shape is known

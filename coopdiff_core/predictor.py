@@ -9,6 +9,7 @@ of each predicted future.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,7 +17,7 @@ import numpy as np
 import torch
 
 from coopdiff_core.body import JOINT, NUM_JOINTS, FreeBody, global_rotations
-from coopdiff_core.contacts import extract_contacts
+from coopdiff_core.contacts import extract_contacts, sampled_labels
 from coopdiff_core.correction import CorrectionConfig, InteractionCorrection
 from coopdiff_core.data.windows import WindowConfig, object_point_sample, window_arrays
 from coopdiff_core.geometry import canonical_frame, sixd_to_matrix
@@ -139,7 +140,8 @@ class Predictor:
         return self.method.name
 
     def _object_points(self, template: ObjectTemplate) -> np.ndarray:
-        key = (template.name, len(template.vertices))
+        # keyed by content: objects of one name and vertex count may differ in size
+        key = (template.name, hashlib.sha256(np.ascontiguousarray(template.vertices).tobytes()).hexdigest())
         if key not in self._points_cache:
             self._points_cache[key] = object_point_sample(template, self.cfg.object_points)
         return self._points_cache[key]
@@ -149,9 +151,9 @@ class Predictor:
         history.validate(self.cfg.past)
         regions = history.contact_regions
         if regions is None:
-            joints, glob = self.body.forward(history.local_rotations, history.joints[:, 0])
+            # the body surface is posed on the joints as given (measured joints keep the subject's bones)
             posed = history.template.posed(history.object_rotation, history.object_translation)
-            regions = extract_contacts(self.body, joints, glob, posed)
+            regions = extract_contacts(self.body, history.joints, global_rotations(history.local_rotations), posed)
         return window_arrays(history.joints, history.local_rotations, history.object_rotation,
                              history.object_translation, regions, history.template.vertices,
                              self._object_points(history.template), self.cfg)
@@ -227,19 +229,14 @@ class Predictor:
         obj_trans = obj_trans_c @ rot + origin
         points = self._object_points(template)
         posed = np.einsum("ktab,pb->ktpa", obj_rot, points) + obj_trans[..., None, :]
-        k, t = joints.shape[:2]
-        regions = extract_contacts(self.body, joints.reshape(k * t, NUM_JOINTS, 3),
-                                   glob.reshape(k * t, NUM_JOINTS, 3, 3), posed.reshape(k * t, -1, 3))
-        labels = np.zeros((k * t, NUM_JOINTS), dtype=np.float32)
-        rows, cols = np.nonzero(regions >= 0)
-        labels[rows, regions[rows, cols]] = 1.0
+        labels = sampled_labels(self.body, joints, glob, obj_rot, obj_trans, points)
         if "contacts" in out:
             contact_points = out["contacts"][i] @ rot + origin
         else:  # no contact head: the predicted object point nearest to each joint
             d = np.linalg.norm(posed[:, :, None] - joints[:, :, :, None], axis=-1)  # (K, T, 22, P)
             contact_points = np.take_along_axis(posed[:, :, None], d.argmin(-1)[..., None, None], axis=3)[:, :, :, 0]
-        canonical["contact_labels"] = labels.reshape(k, t, NUM_JOINTS)
+        canonical["contact_labels"] = labels
         return Prediction(joints=joints, local_rotations=local, global_rotations=glob, object_rotation=obj_rot,
                           object_translation=obj_trans, contact_points=contact_points,
-                          contact_labels=labels.reshape(k, t, NUM_JOINTS), frame_period=1.0 / self.cfg.fps,
+                          contact_labels=labels, frame_period=1.0 / self.cfg.fps,
                           canonical=canonical)

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 import torch.distributed as dist
 from torch import nn
-from torch.utils.data import DataLoader, Dataset, DistributedSampler, RandomSampler
+from torch.utils.data import DataLoader, Dataset, DistributedSampler, RandomSampler, Sampler
 from tqdm import tqdm
 
 from coopdiff_core.data.windows import WindowConfig
@@ -43,6 +43,7 @@ class TrainConfig:
     seed: int = 0
     log_every: int = 50
     save_every: int = 500
+    snapshot_every: int = 0      # > 0: also write model_stage<S>_step<N>.safetensors every N steps, to choose on validation
     device: str = "cpu"
     threads: int = 0             # 0: torch's default
 
@@ -133,9 +134,7 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
             wrapped = LossModel(model)
             if world > 1:
                 wrapped = nn.parallel.DistributedDataParallel(wrapped)
-            sampler = (DistributedSampler(dataset, world, rank, seed=cfg.seed + stage) if world > 1 else
-                       RandomSampler(dataset, replacement=True, num_samples=10**9,
-                                     generator=torch.Generator().manual_seed(cfg.seed + stage)))
+            sampler = _sampler(dataset, cfg, stage, rank, world)
             loader = iter(DataLoader(dataset, batch_size=cfg.batch_size, sampler=sampler, drop_last=True))
             epoch = 0
             model.train()
@@ -169,6 +168,10 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
                                           "grad_norm": round(float(grad_norm), 4), **values,
                                           "seconds": round(time.time() - t0, 2)}) + "\n")
                     log.flush()
+                if rank == 0 and cfg.snapshot_every and done % cfg.snapshot_every == 0 and done < total:
+                    save_checkpoint(out_dir / f"model_stage{stage}_step{done}.safetensors", model, window_cfg,
+                                    {"train_config": asdict(cfg), "stages": stages, "windows": len(dataset),
+                                     "snapshot": {"stage": stage, "step": done}, **(info or {})})
                 if rank == 0 and (done % cfg.save_every == 0 or done == total):
                     _save_resume(resume_path, model, optim, stage if done < total else stage + 1,
                                  done if done < total else 0, model_cfg)
@@ -184,6 +187,31 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
         if world > 1 and dist.is_initialized():
             dist.barrier()
             dist.destroy_process_group()
+
+
+class EndlessWeightedSampler(Sampler):
+    """Window indices drawn with replacement by weight, a chunk at a time (torch's
+    WeightedRandomSampler draws all of its samples at once)."""
+
+    def __init__(self, weights: torch.Tensor, generator: torch.Generator, chunk: int = 4096):
+        self.weights, self.generator, self.chunk = weights.double(), generator, chunk
+
+    def __iter__(self):
+        while True:
+            yield from torch.multinomial(self.weights, self.chunk, replacement=True, generator=self.generator).tolist()
+
+
+def _sampler(dataset: Dataset, cfg: TrainConfig, stage: int, rank: int, world: int):
+    """Windows drawn with replacement, by the dataset's `window_weights` where it has them."""
+    weights = getattr(dataset, "window_weights", None)
+    if world > 1:
+        if weights is not None:
+            raise ValueError("weighted bag folders are not supported under torchrun; give no --weights")
+        return DistributedSampler(dataset, world, rank, seed=cfg.seed + stage)
+    generator = torch.Generator().manual_seed(cfg.seed + stage)
+    if weights is not None:
+        return EndlessWeightedSampler(torch.as_tensor(weights), generator)
+    return RandomSampler(dataset, replacement=True, num_samples=10**9, generator=generator)
 
 
 def _save_resume(path: Path, model: CoopDiff, optim, stage: int, step: int, cfg: ModelConfig) -> None:

@@ -206,6 +206,10 @@ def find_bags(paths) -> list[Path]:
             found.append(p)
         elif p.is_dir():
             found.extend(sorted(m.parent for m in p.rglob("metadata.yaml")))
+        elif p.is_file() and p.suffix == ".mcap":
+            raise BagError(f"{p}: give the bag's folder (the one holding metadata.yaml), not its .mcap file")
+        elif p.exists():
+            raise BagError(f"{p}: not a bag folder (no metadata.yaml)")
         else:
             raise BagError(f"{p}: no such bag or folder")
     return found

@@ -10,6 +10,7 @@ from coopdiff_core.body import load_body_model
 from coopdiff_core.data.behave import BehaveFormatError, list_sequences, read_sequence
 from coopdiff_ros.bagio import write_sequence_bag
 from coopdiff_ros.cli import fail, writable_dir
+from coopdiff_ros.clip_conversion import summary
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -48,8 +49,7 @@ def main(argv: list[str] | None = None) -> None:
         except OSError as exc:
             fail(f"{out / name}: cannot write bag ({exc})")
         total += len(seq)
-        tqdm.write(f"{name}: {len(seq)} frames, {seq.fps:.1f} fps, object '{seq.template.name}', "
-                   f"{int((seq.contact_regions >= 0).any(1).sum())} frames with contact -> {out / name}")
+        tqdm.write(summary(seq, out / name))
     print(f"wrote {len(names)} bag(s), {total} frames, to {out}")
 
 

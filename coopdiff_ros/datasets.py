@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from tqdm import tqdm
 
-from coopdiff_core.data.windows import is_test_sequence
+from coopdiff_core.data.splits import SPLITS, split_of
 from coopdiff_core.sequence import Sequence
 from coopdiff_ros.bagio import BagError, find_bags, read_sequence_bag
 
 
 def load_sequences(paths, split: str | None = None, progress: bool = True,
                    frames: tuple[float, float] | None = None) -> list[Sequence]:
-    """Read every bag under `paths`; keep only `split` ("train"/"test") when given, and
+    """Read every bag under `paths`; keep only `split` ("train", "val" or "test") when given, and
     only the `frames` fraction (from, to) of every sequence when given."""
     bags = find_bags(paths)
     if not bags:
@@ -19,7 +19,9 @@ def load_sequences(paths, split: str | None = None, progress: bool = True,
     seqs = [read_sequence_bag(b) for b in tqdm(bags, desc="reading bags", unit="bag", disable=not progress,
                                                   leave=False)]
     if split is not None:
-        seqs = [s for s in seqs if is_test_sequence(s.name) == (split == "test")]
+        if split not in SPLITS:
+            raise ValueError(f"unknown split '{split}', expected one of {SPLITS}")
+        seqs = [s for s in seqs if split_of(s.name) == split]
         if not seqs:
             raise BagError(f"no {split} sequences among {len(bags)} bags under {', '.join(map(str, paths))}")
     if frames is not None:

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import torch
 
-from coopdiff_core.data.windows import WindowConfig, WindowError
+from coopdiff_core.data.windows import WindowConfig, WindowError, long_enough
 from coopdiff_core.evaluate import evaluate
 from coopdiff_core.files import write_text_atomic
 from coopdiff_core.model.checkpoint import CheckpointError
@@ -62,7 +63,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=1,
                    help="torch CPU threads (0: torch's default); one avoids OpenMP stalls on a shared CPU")
-    p.add_argument("--split", default="test", choices=["test", "train", "all"],
+    p.add_argument("--split", default="test", choices=["test", "val", "train", "all"],
                    help="which sequences (default: the test split)")
     p.add_argument("--title", default="", help="caption for the markdown table")
     p.add_argument("--frames", nargs=2, type=float, metavar=("FROM", "TO"),
@@ -84,13 +85,18 @@ def main(argv: list[str] | None = None) -> None:
         seqs = load_sequences(args.bags, None if args.split == "all" else args.split,
                               frames=tuple(args.frames) if args.frames else None)
         cfg = next(iter(predictors.values())).cfg if predictors else WindowConfig()
+        seqs, short = long_enough(seqs, cfg)
+        if short:
+            print(f"left out {len(short)} sequence(s) shorter than one window ({cfg.length} frames): "
+                  f"{', '.join(short[:3])}{' ...' if len(short) > 3 else ''}", file=sys.stderr)
         result = evaluate(predictors, seqs, cfg, seed=args.seed, horizon=args.horizon)
     except (BagError, CheckpointError, WindowError, ValueError) as exc:
         fail(str(exc))
     result["config"] = {"bags": args.bags, "split": args.split, "samples": args.samples, "sampler": args.sampler,
                         "steps": args.steps, "seed": args.seed, "past": cfg.past, "future": cfg.future,
                         "horizon": args.horizon or cfg.future, "correction": args.correction, "anchor": args.anchor,
-                        "fps": cfg.fps, "frames": args.frames, "sequences": [s.name for s in seqs]}
+                        "fps": cfg.fps, "frames": args.frames, "sequences": [s.name for s in seqs],
+                        "left_out_short": short}
     write_text_atomic(out, json.dumps(result, indent=2))
     table = markdown_table(result, args.title)
     write_text_atomic(out.with_suffix(".md"), table)

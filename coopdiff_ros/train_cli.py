@@ -14,7 +14,7 @@ import os
 import shlex
 import sys
 
-from coopdiff_core.data.windows import WindowConfig, WindowDataset, WindowError
+from coopdiff_core.data.windows import WindowConfig, WindowDataset, WindowError, long_enough
 from coopdiff_core.model.coopdiff import VARIANTS, ModelConfig
 from coopdiff_core.train import TrainConfig, train
 from coopdiff_ros.bagio import BagError
@@ -29,6 +29,11 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="coopdiff-train", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("bags", nargs="+", help="bag folders; their train split is used")
+    p.add_argument("--weights", nargs="+", type=float, metavar="W",
+                   help="one weight per bag folder: windows are drawn from folder i with probability W_i / sum(W), "
+                        "whatever its size (default: every window equally)")
+    p.add_argument("--split", default="train", choices=["train", "val", "test"],
+                   help="which split of the bags to train on (default: train)")
     p.add_argument("--out", required=True, help="run folder: model.safetensors, log.jsonl, resume.pt")
     p.add_argument("--variant", default="coopdiff", choices=sorted(VARIANTS))
     p.add_argument("--size", default="cpu", choices=sorted(SIZES), help="cpu: the shipped default; paper: 8+8 layers, width 256")
@@ -40,6 +45,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=0)
+    p.add_argument("--snapshot-every", type=int, default=0, metavar="N",
+                   help="also write model_stage<S>_step<N>.safetensors every N steps (to choose on validation)")
     p.add_argument("--all-sequences", action="store_true", help="train on every bag, ignoring the split")
     p.add_argument("--frames", nargs=2, type=float, metavar=("FROM", "TO"),
                    help="use only this fraction of every sequence, e.g. 0 0.7 (a within-sequence split)")
@@ -54,12 +61,25 @@ def main(argv: list[str] | None = None) -> None:
     window_cfg = WindowConfig(past=model_cfg.past, future=model_cfg.future, points_per_region=model_cfg.points_per_region,
                               object_points=model_cfg.object_points)
     train_cfg = TrainConfig(stage_steps=tuple(args.steps), batch_size=args.batch_size, lr=args.lr, seed=args.seed,
-                            device=args.device, threads=args.threads)
+                            device=args.device, threads=args.threads, snapshot_every=args.snapshot_every)
     try:
         rank0 = os.environ.get("RANK", "0") == "0"
-        seqs = load_sequences(args.bags, None if args.all_sequences else "train", progress=rank0,
-                              frames=tuple(args.frames) if args.frames else None)
-        dataset = WindowDataset(seqs, window_cfg)
+        if args.weights is not None and len(args.weights) != len(args.bags):
+            raise ValueError(f"--weights: {len(args.weights)} weights for {len(args.bags)} bag folders")
+        if args.weights is not None and min(args.weights) <= 0:
+            raise ValueError("--weights: every weight must be positive")
+        split = None if args.all_sequences else args.split
+        frames = tuple(args.frames) if args.frames else None
+        per_folder = []
+        for bag in args.bags:
+            kept, short = long_enough(load_sequences([bag], split, progress=rank0, frames=frames), window_cfg)
+            if short and rank0:
+                print(f"{bag}: left out {len(short)} sequence(s) shorter than one window ({window_cfg.length} "
+                      f"frames): {', '.join(short[:3])}{' ...' if len(short) > 3 else ''}", file=sys.stderr)
+            per_folder.append(kept)
+        seqs = [s for group in per_folder for s in group]
+        groups = [g for g, group in enumerate(per_folder) for _ in group]
+        dataset = WindowDataset(seqs, window_cfg, groups=groups, group_weights=args.weights)
     except (BagError, WindowError, ValueError) as exc:
         fail(str(exc))
     info = {"command": "coopdiff-train " + shlex.join(argv), "sequences": len(seqs)}

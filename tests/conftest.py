@@ -11,12 +11,32 @@ import numpy as np
 import pytest
 
 BEHAVE_SAMPLE = Path(__file__).resolve().parents[1].parent / "shared" / "behave_sample"
+REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 SAMPLE_NAME = "Date01_Sub01_backpack_back"
 # The slowest test takes about a minute. A test still running after this long is hung: dump every
 # thread's stack and end the run, so CI fails instead of waiting. faulthandler's watchdog is a C
 # thread, so it fires even while the main thread waits for the GIL (a node test once hung so).
 WATCHDOG_S = float(os.environ.get("COOPDIFF_TEST_WATCHDOG_S", 600))
 _real_stderr = None
+
+
+# Test tiers (pytest -m unit|integration|system): unit tests need nothing but the library, integration
+# tests write and read files (bags, checkpoints, converted data, training runs), system tests run ROS 2
+# over DDS, colcon or the benchmark. A module's tier is its default; a test may mark itself otherwise.
+TIERS = {
+    "system": ("test_node", "test_colcon", "test_bench", "test_live_types", "test_spinner", "test_bad_input"),
+    "integration": ("test_bags", "test_behave", "test_train", "test_evaluate", "test_realdata", "test_render",
+                    "test_synthetic", "test_correction"),
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if any(item.get_closest_marker(t) for t in ("unit", "integration", "system")):
+            continue
+        module = item.module.__name__.rsplit(".", 1)[-1]
+        tier = next((t for t, modules in TIERS.items() if module in modules), "unit")
+        item.add_marker(getattr(pytest.mark, tier))
 
 
 def pytest_configure(config):
@@ -39,6 +59,13 @@ def behave_sample() -> Path:
     if not (BEHAVE_SAMPLE / "sequences" / SAMPLE_NAME).is_dir():
         pytest.skip(f"BEHAVE sample not found at {BEHAVE_SAMPLE}")
     return BEHAVE_SAMPLE
+
+
+@pytest.fixture(scope="session")
+def realdata() -> Path:
+    if not (REALDATA / "interact" / "OMOMO").is_dir():
+        pytest.skip(f"real interaction data not found at {REALDATA}")
+    return REALDATA
 
 
 def write_behave_copy(src: Path, dst: Path, frames: int, name: str = SAMPLE_NAME) -> Path:

@@ -87,6 +87,8 @@ def test_bad_bags(tmp_path, bag):
     with pytest.raises(bagio.BagError, match="no such bag"):
         bagio.find_bags([tmp_path / "nothing"])
     assert bagio.find_bags([path.parent]) == [path]
+    with pytest.raises(bagio.BagError, match="not its .mcap file"):
+        bagio.find_bags([path / f"{path.name}.mcap"])
 
 
 def test_prediction_stamp_is_read_from_the_raw_message():

@@ -112,3 +112,30 @@ def test_distributed_data_parallel_two_processes(bags, tmp_path):
     _, _, info = load_checkpoint(run / "model.safetensors")
     assert info["world_size"] == 2
     assert [(e["stage"], e["step"]) for e in log_lines(run)] == [(1, 3), (2, 2), (3, 2)]
+
+
+def test_weighted_bag_folders_and_snapshots(tmp_path, capsys):
+    from coopdiff_core.data.windows import WindowConfig, WindowDataset
+    from coopdiff_core.train import EndlessWeightedSampler
+
+    seq = handmade_sequence(60)
+    long_seq = handmade_sequence(200)
+    cfg = WindowConfig()
+    ds = WindowDataset([seq, long_seq], cfg, groups=[0, 1], group_weights=[3.0, 1.0])
+    sampler = iter(EndlessWeightedSampler(torch.as_tensor(ds.window_weights), torch.Generator().manual_seed(0)))
+    drawn = [next(sampler) for _ in range(8000)]
+    first = sum(ds.index[i][0] == 0 for i in drawn) / len(drawn)
+    assert abs(first - 0.75) < 0.03  # the short folder drawn three times as often, whatever its size
+
+    folders = []
+    for i, frames in enumerate((60, 120)):
+        s = handmade_sequence(frames)
+        s.name = f"synth_s0_000{i}_box_lift"
+        folders.append(write_sequence_bag(s, tmp_path / f"folder{i}" / s.name).parent)
+    run = tmp_path / "run"
+    train_main([str(folders[0]), str(folders[1]), "--weights", "1", "2", "--out", str(run), "--model-config", TINY,
+                "--variant", "baseline", "--steps", "4", "0", "0", "--batch-size", "2", "--snapshot-every", "2"])
+    assert (run / "model.safetensors").is_file() and (run / "model_stage1_step2.safetensors").is_file()
+    with pytest.raises(SystemExit) as exc:
+        train_main([str(folders[0]), str(folders[1]), "--weights", "1", "--out", str(tmp_path / "r2")])
+    assert exc.value.code == 2 and "2 bag folders" in capsys.readouterr().err

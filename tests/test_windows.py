@@ -4,7 +4,8 @@ import torch
 from torch.utils.data import DataLoader
 
 from coopdiff_core.body import JOINT
-from coopdiff_core.data.windows import (WindowConfig, WindowDataset, WindowError, is_test_sequence, make_window,
+from coopdiff_core.data.splits import is_test_sequence
+from coopdiff_core.data.windows import (WindowConfig, WindowDataset, WindowError, make_window,
                                         window_starts)
 from coopdiff_core.geometry import sixd_to_matrix
 

@@ -48,14 +48,6 @@ class WindowError(ValueError):
     """A sequence cannot give windows under this config; the message says why."""
 
 
-def is_test_sequence(name: str, synthetic_test_seeds=(1,)) -> bool:
-    """BEHAVE: recorded on Date03 (InterDiff's split). Synthetic: generated from a test seed."""
-    if name.startswith("synth_s"):
-        seed = name[len("synth_s"):].split("_", 1)[0]
-        return seed.isdigit() and int(seed) in synthetic_test_seeds
-    return name.startswith("Date03")
-
-
 def _stable_seed(*parts) -> int:
     return int.from_bytes(hashlib.sha256(repr(parts).encode()).digest()[:8], "little")
 
@@ -78,6 +70,14 @@ def window_starts(seq: Sequence, cfg: WindowConfig, test: bool) -> np.ndarray:
                           f"({cfg.length} frames at {cfg.fps} fps)")
     stride = cfg.length * step if test else cfg.train_stride * step
     return np.arange(0, len(seq) - span + 1, stride)
+
+
+def long_enough(sequences: list[Sequence], cfg: WindowConfig) -> tuple[list[Sequence], list[str]]:
+    """(sequences that hold at least one window, names of those that do not)."""
+    keep, short = [], []
+    for seq in sequences:
+        (keep if len(seq) >= (cfg.length - 1) * frame_step(seq, cfg.fps) + 1 else short).append(seq)
+    return keep, [s.name for s in short]
 
 
 def object_point_sample(template: ObjectTemplate, count: int) -> np.ndarray:
@@ -143,12 +143,22 @@ def window_arrays(joints, local_rotations, object_rotation, object_translation, 
 class WindowDataset(Dataset):
     """All windows of the given sequences, as dicts of torch tensors."""
 
-    def __init__(self, sequences: list[Sequence], cfg: WindowConfig = WindowConfig(), test: bool = False):
+    def __init__(self, sequences: list[Sequence], cfg: WindowConfig = WindowConfig(), test: bool = False,
+                 groups: list[int] | None = None, group_weights: list[float] | None = None):
+        """`groups` (one per sequence) and `group_weights` (one per group): training draws a window
+        of group g with probability proportional to its weight, whatever the group's size."""
         if not sequences:
             raise WindowError("no sequences given")
         self.cfg, self.test = cfg, test
         self.sequences = sequences
         self.index = [(i, int(s)) for i, seq in enumerate(sequences) for s in window_starts(seq, cfg, test)]
+        self.window_weights = None
+        if group_weights is not None:
+            per_window = np.array([groups[i] for i, _ in self.index])
+            counts = np.bincount(per_window, minlength=len(group_weights))
+            if np.any(counts == 0):
+                raise WindowError(f"a weighted group has no windows (windows per group: {counts.tolist()})")
+            self.window_weights = np.asarray(group_weights, dtype=np.float64)[per_window] / counts[per_window]
 
     def __len__(self) -> int:
         return len(self.index)

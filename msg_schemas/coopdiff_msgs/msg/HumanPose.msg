@@ -5,7 +5,9 @@
 std_msgs/Header header
 
 # Which body model produced joint_positions from the rotations:
-# "coopdiff-free-v1" (the built-in skeleton) or "smplh".
+# "coopdiff-free-v1" (the built-in skeleton) or "smplh"; or "measured": the
+# joint positions were measured (a capture system) and the rotations fitted
+# to them on the built-in skeleton (coopdiff_core/skeleton_fit.py).
 string body_model
 
 # Names of the joints, in the order of every per-joint array below.

@@ -1,6 +1,6 @@
 """The interaction correction's settings, scored on the validation split (never the test split).
 
-    .venv/bin/python scripts/correction_sweep.py [out/synth/val] [--steps 5] [--seeds 0 1 2] [--checkpoint CK] [--anchor off]
+    .venv/bin/python experiments/correction_sweep.py [out/synth/val] [--steps 5] [--seeds 0 1 2] [--checkpoint CK] [--anchor off]
 
 The validation split is made by `coopdiff-synth out/synth/val --sequences 10 --seed 2`.
 Prints a markdown table (mean over sampling seeds) of a model (default: the

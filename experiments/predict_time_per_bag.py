@@ -2,8 +2,8 @@
 checkpoints alternating so machine noise hits them alike). Median ms per prediction, as the
 node predicts (DDIM 5 unless --steps, K = 1).
 
-    .venv/bin/python scripts/predict_time_per_bag.py [NAME=CHECKPOINT ...]   # default: the embedded model
-    .venv/bin/python scripts/predict_time_per_bag.py --correction            # and with the interaction correction
+    .venv/bin/python experiments/predict_time_per_bag.py [NAME=CHECKPOINT ...]   # default: the embedded model
+    .venv/bin/python experiments/predict_time_per_bag.py --correction            # and with the interaction correction
 """
 
 import argparse

@@ -1,7 +1,7 @@
 """Markdown tables (mean +- spread over seeds) from out/results/<split>_..._seed<S>.json
 (every method inside each file counts, under the split named by the file's prefix).
 
-    .venv/bin/python scripts/results_table.py [FOLDER] [FOLDER=LABEL ...]
+    .venv/bin/python experiments/results_table.py [FOLDER] [FOLDER=LABEL ...]
 
 Rows of a FOLDER=LABEL are named "METHOD (LABEL)"; its non-learned baselines
 are left out (they are the same in every folder)."""

@@ -4,9 +4,9 @@
 # thread each: does "CoopDiff beats the Baseline" survive a second training
 # seed? Reading fixed in advance in docs/results.md, "Checks written down
 # before they were run".
-#   bash scripts/replicate_shipped.sh            # seeds 2 (first 20,000 steps) and 3 (last 8,000)
-#   SEED=4 FT_SEED=5 RUNS=runs/rep4 bash scripts/replicate_shipped.sh
-#   VARIANTS=coopdiff MODEL_CONFIG='{"empty_contacts": "joint"}' RUNS=runs/ej0 SEED=0 FT_SEED=1 bash scripts/replicate_shipped.sh
+#   bash experiments/replicate_shipped.sh            # seeds 2 (first 20,000 steps) and 3 (last 8,000)
+#   SEED=4 FT_SEED=5 RUNS=runs/rep4 bash experiments/replicate_shipped.sh
+#   VARIANTS=coopdiff MODEL_CONFIG='{"empty_contacts": "joint"}' RUNS=runs/ej0 SEED=0 FT_SEED=1 bash experiments/replicate_shipped.sh
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
 cd "$REPO_ROOT"
@@ -17,7 +17,7 @@ RUNS=${RUNS:-runs/rep$SEED}
 VARIANTS=${VARIANTS:-"coopdiff baseline"}
 MODEL_CONFIG=${MODEL_CONFIG:-'{}'}  # ModelConfig fields for every run (network fields must stay the same after 20,000 steps)
 # the first 20,000 steps: train_models.sh's recipe (CoopDiff 12,000 + 4,000 + 4,000; Baseline 20,000)
-BUDGET=20000 SEED=$SEED RUNS=$RUNS/20k VARIANTS="$VARIANTS" MODEL_CONFIG="$MODEL_CONFIG" bash scripts/train_models.sh
+BUDGET=20000 SEED=$SEED RUNS=$RUNS/20k VARIANTS="$VARIANTS" MODEL_CONFIG="$MODEL_CONFIG" bash experiments/train_models.sh
 # the last 8,000: stage 3 again for CoopDiff, with the contacts weighted 0.25; the Baseline's one stage again
 finetune() {  # variant
   local v=$1 stages="1" steps="8000 0 0" config=$MODEL_CONFIG

@@ -3,9 +3,9 @@ chair, cylinder) of synthetic sequences, read from their names
 (synth_s<seed>_<n>_<object>_<action>); DDIM 10, one sample, sampling seed 0.
 Methods as in coopdiff-evaluate. Prints a markdown table.
 
-    .venv/bin/python scripts/per_action.py out/synth/test \\
+    .venv/bin/python experiments/per_action.py out/synth/test \\
         --methods constant_velocity coopdiff=runs/long/coopdiff/model.safetensors --anchor both
-    .venv/bin/python scripts/per_action.py out/synth/test_fresh --split all --by action object \\
+    .venv/bin/python experiments/per_action.py out/synth/test_fresh --split all --by action object \\
         --metrics mpjpe_h_mm trans_mm rot_q1e3 pene_permille \\
         --methods constant_velocity baseline=runs/ft/baseline/model.safetensors coopdiff=runs/ft2/cw025/model.safetensors
 """

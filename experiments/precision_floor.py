@@ -1,6 +1,6 @@
 """How precisely a trained network gives back a state it is shown almost clean.
 
-    .venv/bin/python scripts/precision_floor.py CHECKPOINT... [--bags out/synth/val]
+    .venv/bin/python experiments/precision_floor.py CHECKPOINT... [--bags out/synth/val]
 
 For 64 validation windows (fixed seed), the state is noised to step t and the
 network's x0 estimate is compared with the truth, before any in-painting:

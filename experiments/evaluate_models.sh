@@ -4,11 +4,11 @@
 # synthetic test split (seed 1) and, cross-domain, on the real BEHAVE sample;
 # and 100-frame rollouts (rollout100_*); DDIM 10 steps, three sampling seeds
 # per learned method. One JSON
-# per (split, method, seed) under $RESULTS; scripts/results_table.py
+# per (split, method, seed) under $RESULTS; experiments/results_table.py
 # turns them into the tables of docs/results.md.
-#   bash scripts/evaluate_models.sh                  # every variant of the 5,000-step budget
-#   VARIANTS="coopdiff baseline" bash scripts/evaluate_models.sh
-#   RUNS=runs/long RESULTS=out/results_20k bash scripts/evaluate_models.sh   # the 20,000-step budget
+#   bash experiments/evaluate_models.sh                  # every variant of the 5,000-step budget
+#   VARIANTS="coopdiff baseline" bash experiments/evaluate_models.sh
+#   RUNS=runs/long RESULTS=out/results_20k bash experiments/evaluate_models.sh   # the 20,000-step budget
 #   ANCHOR=off ...                                   # without anchored in-painting (the earlier tables)
 #   TEST=out/synth/test_fresh SYNTH_SPLIT=all SPLITS=synth ROLLOUT=off ...   # another synthetic draw (all its bags), no BEHAVE or rollouts
 #   CORRECTION=off ...                               # without the correction rows
@@ -47,7 +47,7 @@ for split in $SPLITS; do
     for seed in $SEEDS; do evaluate $split "$v=$RUNS/$v/model.safetensors" $v "$seed"; done
   done
   if [[ $split == synth && $RUNS == runs/seed0 && -f runs/seed1/coopdiff/model.safetensors ]]; then  # training-seed spread
-    for seed in $SEEDS; do  # trained by: SEED=1 VARIANTS=coopdiff bash scripts/train_models.sh
+    for seed in $SEEDS; do  # trained by: SEED=1 VARIANTS=coopdiff bash experiments/train_models.sh
       evaluate $split "coopdiff (training seed 1)=runs/seed1/coopdiff/model.safetensors" coopdiff_trainseed1 "$seed"
     done
   fi

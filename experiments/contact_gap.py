@@ -6,7 +6,7 @@ ground truth has contact, the gap (mm, 0 when touching or inside) between
 and the share of those frames where each gap is above InterDiff's 2 cm
 contact threshold. DDIM 10, one sample, anchored, sampling seed 0.
 
-    .venv/bin/python scripts/contact_gap.py out/synth/test \\
+    .venv/bin/python experiments/contact_gap.py out/synth/test \\
         --methods baseline=runs/ft/baseline/model.safetensors shipped=runs/ft2/cw025/model.safetensors
 """
 

@@ -1,0 +1,39 @@
+"""A `Sequence` from measured joint positions (real captures without SMPL-H parameters).
+
+The 22 joint positions are kept as measured; local rotations are fitted to
+them (`coopdiff_core.skeleton_fit`); contacts come from the free body's
+capsules posed on the measured joints, so the surface follows the subject's
+own bone lengths. Readers of real formats map their skeleton onto the 22
+SMPL-H body joints and call `measured_sequence`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coopdiff_core.body import FreeBody, global_rotations
+from coopdiff_core.contacts import CONTACT_THRESHOLD_M, extract_contacts
+from coopdiff_core.objects import ObjectTemplate
+from coopdiff_core.sequence import Sequence
+from coopdiff_core.skeleton_fit import fit_rotations
+
+MEASURED_BODY = "measured"  # HumanPose.body_model of measured joints with fitted rotations
+
+
+class ClipFormatError(ValueError):
+    """A clip file is missing, unreadable or not of the expected layout; the message names it."""
+
+
+def measured_sequence(name: str, fps: float, joints: np.ndarray, object_rotation: np.ndarray,
+                      object_translation: np.ndarray, template: ObjectTemplate, frame_id: str = "world") -> Sequence:
+    """Assemble a Sequence from (T, 22, 3) measured joints and (T, 3, 3) / (T, 3) object poses."""
+    joints = np.asarray(joints, dtype=np.float64)
+    local = fit_rotations(joints)
+    glob = global_rotations(local)
+    object_rotation = np.asarray(object_rotation, dtype=np.float64)
+    object_translation = np.asarray(object_translation, dtype=np.float64)
+    regions = extract_contacts(FreeBody(), joints, glob, template.posed(object_rotation, object_translation))
+    return Sequence(name=name, stamps=np.arange(len(joints)) / fps, local_rotations=local, pelvis=joints[:, 0].copy(),
+                    joints=joints, object_rotation=object_rotation, object_translation=object_translation,
+                    template=template, contact_regions=regions, body_model=MEASURED_BODY,
+                    contact_threshold=CONTACT_THRESHOLD_M, frame_id=frame_id)

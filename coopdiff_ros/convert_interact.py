@@ -1,0 +1,39 @@
+"""coopdiff-convert-interact: InterAct / InterMimic clips (<dataset>/<clip>.pt) -> one rosbag2/MCAP bag each."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from coopdiff_core.data import interact
+from coopdiff_core.data.measured import ClipFormatError
+from coopdiff_ros.cli import fail
+from coopdiff_ros.clip_conversion import clip_arguments, convert, objects_folder, select
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="coopdiff-convert-interact", description=__doc__)
+    clip_arguments(parser, "object templates: DIR/<name>/<name>.obj, else DIR/<name>/sample_points.npy")
+    args = parser.parse_args(argv)
+    objects = objects_folder(args)
+    if not objects.is_dir():
+        fail(f"{objects}: no such objects folder (give --objects DIR)")
+    try:
+        clips = select(interact.list_clips(args.src), args.clips, ", ".join(args.src))
+    except ClipFormatError as exc:
+        fail(str(exc))
+    templates: dict[str, tuple] = {}
+
+    def read(clip: Path):
+        name = interact.object_name(clip)
+        if name not in templates:
+            templates[name] = interact.load_object(objects, name)
+            if "convex hull" in templates[name][2]:
+                print(f"object '{name}': {templates[name][2]}")
+        return interact.read_clip(clip, objects, templates[name])
+
+    convert(clips, read, args.out_dir, args.overwrite)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+"""The linear floor: ridge regression of the body's future residual over constant velocity.
+
+Fitted on the canonical train windows (stride 1) of the given bags, scored on
+their test (or val) windows against constant velocity, body only (mpjpe_h_mm).
+The issue's floor: a learned model must clear this by a margin.
+
+    .venv/bin/python experiments/linear_floor.py out/real/bags/* --split test
+    .venv/bin/python experiments/linear_floor.py out/real/bags/OMOMO --test-bags out/real/behave --split all
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import torch
+
+from coopdiff_core.data.windows import WindowConfig, WindowDataset, long_enough
+from coopdiff_core.model import baselines
+from coopdiff_ros.datasets import load_sequences
+
+
+def arrays(seqs, cfg: WindowConfig, test: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(history features, future joints, constant-velocity future joints), canonical frame."""
+    ds = WindowDataset(long_enough(seqs, cfg)[0], cfg, test=test)
+    feats, futures, cvs = [], [], []
+    for i in range(len(ds)):
+        w = ds[i]
+        batch = {k: v[None] for k, v in w.items()}
+        cv = baselines.extrapolate(batch, cfg.past, cfg.future, True)["joints"][0, 0].numpy()
+        past = w["joints"][: cfg.past].numpy()
+        feats.append(np.concatenate([past.reshape(-1), (past[1:] - past[:-1]).reshape(-1)]))
+        futures.append(w["joints"][cfg.past:].numpy())
+        cvs.append(cv)
+    return np.array(feats), np.array(futures), np.array(cvs)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("bags", nargs="+", help="bag folders: their train split fits the model")
+    p.add_argument("--test-bags", nargs="+", help="score on these instead (default: the same bags)")
+    p.add_argument("--split", default="test", help="split scored (test, val or all)")
+    p.add_argument("--ridge", type=float, default=1.0)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    cfg = WindowConfig()
+    x, y, cv = arrays(load_sequences(args.bags, "train", progress=False), cfg, test=False)
+    mean = x.mean(0)
+    xc = np.concatenate([x - mean, np.ones((len(x), 1))], axis=1)
+    target = (y - cv).reshape(len(y), -1)
+    weights = np.linalg.solve(xc.T @ xc + args.ridge * np.eye(xc.shape[1]), xc.T @ target)
+    split = None if args.split == "all" else args.split
+    xt, yt, cvt = arrays(load_sequences(args.test_bags or args.bags, split, progress=False), cfg, test=True)
+    pred = cvt + (np.concatenate([xt - mean, np.ones((len(xt), 1))], axis=1) @ weights).reshape(cvt.shape)
+    err = lambda a: 1000 * np.linalg.norm(a - yt, axis=-1).mean()  # noqa: E731
+    print(f"train windows {len(x)}, scored windows {len(xt)}")
+    print(f"mpjpe_h_mm: constant velocity {err(cvt):.1f}, linear residual {err(pred):.1f} "
+          f"({100 * (1 - err(pred) / err(cvt)):.1f}% better)")
+
+
+if __name__ == "__main__":
+    main()
