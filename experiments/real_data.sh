@@ -4,8 +4,10 @@
 # sample (to report). Each step is skipped when its output exists. docs/results.md quotes these runs.
 #   bash experiments/real_data.sh convert    # out/real/bags/{OMOMO,BallPlay-M,ParaHome}, out/real/behave
 #   bash experiments/real_data.sh train      # runs/real/<candidate>, runs/real/scratch/<variant> (one thread each)
-#   bash experiments/real_data.sh validate   # out/real/val/<candidate>_step<N>_seed<S>.json
-#   bash experiments/real_data.sh test       # out/real/{test,behave}/<method>_k{1,8}_seed<S>.json
+#   bash experiments/real_data.sh validate   # out/real/val/<candidate>_step<N>_k1_seed<S>.json
+#   bash experiments/real_data.sh test       # out/real/{test,behave_eval}/<method>_k{1,8}_seed<S>.json
+# (`test` expects the chosen checkpoint embedded, and the one shipped before it at out/real/old_embedded.safetensors:
+#  git show e3f246a:coopdiff_core/checkpoints/coopdiff_cpu.safetensors > out/real/old_embedded.safetensors)
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 BIN=.venv/bin
@@ -13,7 +15,6 @@ RD=../shared/realdata
 BAGS=out/real/bags
 REAL="$BAGS/OMOMO $BAGS/BallPlay-M $BAGS/ParaHome"
 SHIP=coopdiff_core/checkpoints/coopdiff_cpu.safetensors
-SEEDS=${SEEDS:-"0 1 2"}
 
 convert() {
   [[ -d $BAGS/OMOMO ]] || $BIN/coopdiff-convert-interact $RD/interact/OMOMO $BAGS/OMOMO
@@ -48,40 +49,28 @@ train() {  # fine-tunings of the synthetic-trained model (stage 3, 8,000 steps),
   wait
 }
 
-evaluate() {  # split out name spec samples seed
-  local split=$1 out=$2 spec=$3 samples=$4 seed=$5 bags=$REAL extra=()
-  [[ $split == behave ]] && { bags=out/real/behave; split=all; }
-  [[ -f $out ]] || $BIN/coopdiff-evaluate $bags --split "$split" --methods "$spec" --samples "$samples" \
-    --seed "$seed" --json "$out" > /dev/null
+EVAL=".venv/bin/python experiments/real_eval.py"  # coopdiff-evaluate's code, the bags read once per split
+SCRATCH="scratch_coopdiff=runs/real/scratch/coopdiff/model.safetensors
+  scratch_baseline=runs/real/scratch/baseline/model.safetensors scratch_dcp=runs/real/scratch/dcp/model.safetensors"
+
+validate() {  # every snapshot with sampling seed 0; the last snapshot of each run with seeds 0-2
+  local snaps=() finals=()
+  for run in ft_real ft_real_synth; do
+    for s in 2000 4000 6000; do snaps+=("${run}_step$s=runs/real/$run/model_stage3_step$s.safetensors"); done
+    finals+=("${run}_step8000=runs/real/$run/model.safetensors")
+  done
+  for s in 1000 2000; do snaps+=("ft_real_synth_obj_step$s=runs/real/ft_real_synth_obj/model_stage3_step$s.safetensors"); done
+  finals+=("ft_real_synth_obj_step3000=runs/real/ft_real_synth_obj/model.safetensors")
+  $EVAL zero_velocity constant_velocity "${snaps[@]}" --split val --out out/real/val --seeds 0
+  $EVAL "${finals[@]}" $SCRATCH --split val --out out/real/val --seeds 0 1 2
 }
 
-validate() {  # every snapshot of the fine-tunings, one sampling seed; the finished runs, three
-  mkdir -p out/real/val
-  shopt -s nullglob
-  for b in zero_velocity constant_velocity; do evaluate val out/real/val/$b.json $b 1 0; done
-  for run in runs/real/ft_real runs/real/ft_real_synth runs/real/ft_real_synth_obj; do
-    for ckpt in "$run"/model_stage3_step*.safetensors; do
-      local tag; tag=$(basename "$run")_$(basename "$ckpt" .safetensors | sed 's/model_stage3_//')
-      evaluate val "out/real/val/${tag}_seed0.json" "$tag=$ckpt" 1 0
-    done
-  done
-  for run in runs/real/ft_real runs/real/ft_real_synth runs/real/ft_real_synth_obj runs/real/scratch/{coopdiff,baseline,dcp}; do
-    local tag; tag=$(echo "${run#runs/real/}" | tr / _)
-    for seed in $SEEDS; do evaluate val "out/real/val/${tag}_seed$seed.json" "$tag=$run/model.safetensors" 1 "$seed"; done
-  done
-}
-
-test_() {  # the shipped model (K = 1 and best of 8) and the from-scratch comparison, on the test split and BEHAVE
-  for split in test behave; do
-    mkdir -p out/real/$split
-    for b in zero_velocity constant_velocity; do evaluate $split out/real/$split/$b.json $b 1 0; done
-    for seed in $SEEDS; do
-      for k in 1 8; do evaluate $split "out/real/$split/embedded_k${k}_seed$seed.json" embedded $k "$seed"; done
-      for v in coopdiff baseline dcp; do
-        evaluate $split "out/real/$split/scratch_${v}_k1_seed$seed.json" "$v=runs/real/scratch/$v/model.safetensors" 1 "$seed"
-      done
-    done
-  done
+test_() {  # the shipped model (K = 1 and best of 8), the model shipped before, and the from-scratch comparison
+  $EVAL zero_velocity constant_velocity embedded --split test --out out/real/test --samples 1 8
+  $EVAL zero_velocity constant_velocity embedded old=out/real/old_embedded.safetensors --split behave \
+    --out out/real/behave_eval --samples 1 8
+  $EVAL $SCRATCH --split test --out out/real/test
+  $EVAL $SCRATCH --split behave --out out/real/behave_eval
 }
 
 case "${1:-}" in

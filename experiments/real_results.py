@@ -19,7 +19,7 @@ METRICS = ("mpjpe_h_mm", "trans_mm", "rot_q1e3", "mpjpe_o_mm", "pene_permille", 
 
 
 def load(folder: Path) -> tuple[dict, int]:
-    """{row name: {metric: [values over seeds]}}, windows."""
+    """{row name: {metric: [values over seeds]}}, windows. Rows in name order."""
     rows: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
     windows = 0
     for path in sorted(folder.glob("*.json")):
@@ -28,9 +28,10 @@ def load(folder: Path) -> tuple[dict, int]:
         row = re.sub(r"_seed\d+$", "", path.stem)
         for metrics in result["methods"].values():
             k = result["config"]["samples"]
-            for m in METRICS:
-                rows[row][m].append(metrics[m])
-                if k > 1 and f"{m}_best_of_{k}" in metrics:
+            for m in METRICS:  # K > 1: only the best of K (its sample 0 is the K = 1 row's sample)
+                if k == 1:
+                    rows[row][m].append(metrics[m])
+                elif f"{m}_best_of_{k}" in metrics:
                     rows[f"{row} best of {k}"][m].append(metrics[f"{m}_best_of_{k}"])
     return rows, windows
 
