@@ -13,6 +13,7 @@ dropped), so nothing queues without bound and callbacks return at once.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections import deque
@@ -23,6 +24,7 @@ import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -31,6 +33,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from coopdiff_core.history import HistoryBuffer
+from coopdiff_core.model.checkpoint import CheckpointError
 from coopdiff_core.objects import load_template
 from coopdiff_core.predictor import BASELINES, DEFAULT_DDIM_STEPS, Predictor
 from coopdiff_msgs.msg import HOIPrediction, HumanPose
@@ -46,6 +49,8 @@ class Anticipator(Node):
     def __init__(self, **kwargs):
         super().__init__("anticipator", **kwargs)
         p = self._declare_parameters()
+        if p["device"].startswith("cuda") and not torch.cuda.is_available():
+            raise ValueError(f"parameter device: '{p['device']}', but this torch build sees no CUDA device")
         if p["threads"]:
             torch.set_num_threads(p["threads"])
         if p["checkpoint"] in BASELINES:
@@ -291,7 +296,12 @@ def main(args=None) -> None:
     rclpy.init(args=args)
     node = None
     try:
-        node = Anticipator()
+        try:
+            node = Anticipator()
+        except (ValueError, CheckpointError, InvalidParameterValueException, OSError) as exc:
+            # bad start-up parameters: one line and exit code 2, as the other tools do
+            print(f"error: anticipator: {' '.join(str(exc).split())}", file=sys.stderr)
+            raise SystemExit(2) from None
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()

@@ -157,8 +157,8 @@ def read_raw(bag: str | Path, topics, required: bool = True) -> list[tuple[int, 
             return [(ts, c.topic, c.msgtype, bytes(raw)) for c, ts, raw in reader.messages(connections=conns)]
     except BagError:
         raise
-    except Exception as exc:  # rosbags raises several reader errors
-        raise BagError(f"{bag}: cannot read bag ({exc})") from exc
+    except Exception as exc:  # rosbags raises several reader errors, some over several lines (YAML)
+        raise BagError(f"{bag}: cannot read bag ({' '.join(str(exc).split())})") from exc
 
 
 def read_sequence_bag(bag_dir: str | Path) -> Sequence:

@@ -90,12 +90,23 @@ def human_pose_msg(types: TypeLookup, seconds: float, frame_id: str, body_model:
         joint_positions=point_msgs(types, joints), betas=np.asarray(betas, dtype=np.float32))
 
 
+def joint_names_mismatch(names: tuple[str, ...]) -> str:
+    """What is wrong with a joint-name list, in a few words."""
+    if len(names) != NUM_JOINTS:
+        return f"got {len(names)} names"
+    i = next(i for i, (a, b) in enumerate(zip(names, JOINT_NAMES)) if a != b)
+    if sorted(names) == sorted(JOINT_NAMES):
+        return f"got the right names in another order ('{names[i]}' at index {i}, expected '{JOINT_NAMES[i]}')"
+    return f"got '{names[i]}' at index {i}, expected '{JOINT_NAMES[i]}'"
+
+
 def human_pose_arrays(msg) -> dict[str, np.ndarray]:
     """HumanPose -> local rotations (22,3,3), pelvis (3,), joints (22,3), betas.
     Raises ValueError when the joint set or values are unusable."""
     names = tuple(msg.joint_names)
     if names != JOINT_NAMES:
-        raise ValueError(f"HumanPose joint_names must be the {NUM_JOINTS} SMPL-H body joints, got {len(names)}")
+        raise ValueError(f"HumanPose joint_names must be the {NUM_JOINTS} SMPL-H body joints in order: "
+                         f"{joint_names_mismatch(names)}")
     quats = quaternions_array(msg.local_rotations)
     joints = points_array(msg.joint_positions)
     if len(quats) != NUM_JOINTS or len(joints) != NUM_JOINTS:

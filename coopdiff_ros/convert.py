@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from tqdm import tqdm
 
@@ -34,7 +35,7 @@ def main(argv: list[str] | None = None) -> None:
         fail(f"{args.behave_root}: no such sequences {unknown}")
     if not names:
         fail(f"{args.behave_root}: no sequences found")
-    out = writable_dir(args.out_dir)
+    out = Path(args.out_dir)
     existing = [n for n in names if (out / n).exists()]
     if existing and not args.overwrite:
         fail(f"{out / existing[0]}: already exists (use --overwrite to replace it)")
@@ -43,8 +44,12 @@ def main(argv: list[str] | None = None) -> None:
     for name in tqdm(names, desc="converting", unit="seq"):
         try:
             seq = read_sequence(args.behave_root, name, body)
-            write_sequence_bag(seq, out / name, overwrite=args.overwrite)
         except (BehaveFormatError, ValueError) as exc:
+            fail(str(exc))
+        out = writable_dir(args.out_dir)  # only once a sequence has been read: bad input leaves no folder
+        try:
+            write_sequence_bag(seq, out / name, overwrite=args.overwrite)
+        except ValueError as exc:
             fail(str(exc))
         except OSError as exc:
             fail(f"{out / name}: cannot write bag ({exc})")

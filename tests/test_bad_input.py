@@ -24,7 +24,7 @@ def run_convert(root, out, capsys):
         convert_main([str(root), str(out)])
     assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert not out.exists() or not any(out.iterdir()), "nothing may be left half-written"
+    assert not out.exists(), "nothing may be left behind, not even an empty folder"
     return err
 
 
@@ -106,3 +106,24 @@ def test_failed_write_leaves_nothing(small_behave, tmp_path, monkeypatch):
     with pytest.raises(OSError, match="disk full"):
         bagio.write_sequence_bag(seq, tmp_path / "out" / "bag")
     assert list((tmp_path / "out").iterdir()) == []
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(frame_times=np.array([], dtype="<U9")), "0 frames"),
+    (dict(betas=np.zeros((0,), np.float32)), "'betas' is empty"),
+    ("poses_1d", "'poses' has shape"),
+    ("trans_1d", "'trans' has shape"),
+])
+def test_malformed_arrays_give_one_line(small_behave, tmp_path, capsys, change, message):
+    path = human_file(small_behave)
+    with np.load(path, allow_pickle=False) as data:
+        t = len(data["frame_times"])
+    if change == "poses_1d":
+        change = dict(poses=np.zeros(t, np.float32))
+    elif change == "trans_1d":
+        change = dict(trans=np.zeros(t, np.float32))
+    rewrite(path, **change)
+    err = run_convert(small_behave, tmp_path / "out", capsys)
+    lines = [line for line in err.splitlines() if "error:" in line]
+    assert len(lines) == 1 and message in lines[0] and "smpl_fit_all.npz" in lines[0], err
+    assert "Traceback" not in err

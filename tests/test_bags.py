@@ -87,6 +87,12 @@ def test_bad_bags(tmp_path, bag):
     with pytest.raises(bagio.BagError, match="no such bag"):
         bagio.find_bags([tmp_path / "nothing"])
     assert bagio.find_bags([path.parent]) == [path]
+    garbage = tmp_path / "garbage"
+    garbage.mkdir()
+    (garbage / "metadata.yaml").write_text("rosbag2_bagfile_information: [\n  {: : :\n\tnot yaml\n")
+    with pytest.raises(bagio.BagError) as exc:
+        bagio.read_sequence_bag(garbage)
+    assert "garbage" in str(exc.value) and "\n" not in str(exc.value)
     with pytest.raises(bagio.BagError, match="not its .mcap file"):
         bagio.find_bags([path / f"{path.name}.mcap"])
 
@@ -101,3 +107,21 @@ def test_prediction_stamp_is_read_from_the_raw_message():
     assert bagio.header_stamp_ns(serialize_message(msg)) == 1_700_000_123_000_456_789
     with pytest.raises(ValueError, match="CDR"):
         bagio.header_stamp_ns(b"\x00\x00" + serialize_message(msg)[2:])  # big-endian encapsulation
+
+
+def test_joint_name_errors_say_what_is_wrong():
+    from coopdiff_ros import conversions as conv
+
+    seq = handmade_sequence(3)
+    msg = conv.human_pose_msg(bagio.bag_types, seq.stamps[0], "map", seq.body_model, seq.local_rotations[0],
+                              seq.pelvis[0], seq.joints[0], seq.betas)
+    names = list(msg.joint_names)
+    msg.joint_names = [names[1], names[0]] + names[2:]
+    with pytest.raises(ValueError, match="right names in another order .'left_hip' at index 0, expected 'pelvis'"):
+        conv.human_pose_arrays(msg)
+    msg.joint_names = names[:21]
+    with pytest.raises(ValueError, match="got 21 names"):
+        conv.human_pose_arrays(msg)
+    msg.joint_names = ["nose"] + names[1:]
+    with pytest.raises(ValueError, match="got 'nose' at index 0"):
+        conv.human_pose_arrays(msg)

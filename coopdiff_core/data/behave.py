@@ -116,13 +116,16 @@ def read_sequence(root: str | Path, name: str, body: BodyModel | None = None) ->
     _check_finite(object_path, obj, ("angles", "trans"))
 
     t = len(human["frame_times"])
+    if t < 2:
+        raise BehaveFormatError(f"{human_path}: {t} frames in frame_times, need at least 2")
     shapes = {(human_path, "poses"): (t, None), (human_path, "trans"): (t, 3),
               (object_path, "angles"): (t, 3), (object_path, "trans"): (t, 3),
               (object_path, "frame_times"): (t,)}
     arrays = {human_path: human, object_path: obj}
     for (path, key), shape in shapes.items():
         got = arrays[path][key].shape
-        if got[0] != shape[0] or any(s is not None and g != s for g, s in zip(got[1:], shape[1:])):
+        if len(got) != len(shape) or got[0] != shape[0] or any(s is not None and g != s
+                                                                for g, s in zip(got[1:], shape[1:])):
             raise BehaveFormatError(f"{path}: '{key}' has shape {got}, expected {shape[0]} frames "
                                     f"like {human_path.name}'s frame_times")
     if human["poses"].shape[1] < 3 * NUM_JOINTS:
@@ -132,6 +135,8 @@ def read_sequence(root: str | Path, name: str, body: BodyModel | None = None) ->
     if not np.array_equal(stamps, parse_frame_times(object_path, obj["frame_times"])):
         raise BehaveFormatError(f"{object_path}: frame_times differ from {human_path}")
 
+    if human["betas"].ndim == 0 or human["betas"].size == 0:
+        raise BehaveFormatError(f"{human_path}: 'betas' is empty (shape {human['betas'].shape})")
     betas = human["betas"].reshape(-1, human["betas"].shape[-1])[0].astype(np.float32)
     category = object_category(seq_dir)
     template_path = find_template(root, category)
