@@ -55,10 +55,7 @@ def sampled_labels(body, joints: np.ndarray, global_rotmats: np.ndarray, object_
     n = int(np.prod(lead))
     regions = extract_contacts(body, joints.reshape(n, *joints.shape[-2:]),
                                global_rotmats.reshape(n, *global_rotmats.shape[-3:]), posed.reshape(n, -1, 3))
-    labels = np.zeros((n, joints.shape[-2]), dtype=np.float32)
-    rows, cols = np.nonzero(regions >= 0)
-    labels[rows, regions[rows, cols]] = 1.0
-    return labels.reshape(*lead, joints.shape[-2])
+    return region_labels(regions, joints.shape[-2]).astype(np.float32).reshape(*lead, joints.shape[-2])
 
 
 def region_labels(contact_regions: np.ndarray, num_regions: int) -> np.ndarray:

@@ -10,7 +10,7 @@ from tqdm import tqdm
 
 from coopdiff_core.body import FreeBody, global_rotations
 from coopdiff_core.contacts import sampled_labels
-from coopdiff_core.data.windows import WindowConfig, frame_step, make_window, window_starts
+from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, make_window, window_starts
 from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.metrics import aggregate, window_metrics
 from coopdiff_core.predictor import History, Predictor
@@ -95,10 +95,10 @@ def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: W
 
 def _evaluate_rollouts(predictors, sequences, cfg: WindowConfig, seed: int, horizon: int, progress: bool) -> dict:
     long_cfg = replace(cfg, future=horizon)
-    long_enough = [seq for seq in sequences if len(seq) >= (long_cfg.length - 1) * frame_step(seq, cfg.fps) + 1]
-    if not long_enough:
+    rollable, _ = long_enough(sequences, long_cfg)
+    if not rollable:
         raise ValueError(f"no sequence is long enough for a {cfg.past} + {horizon} frame rollout window")
-    windows = evaluation_windows(long_enough, long_cfg)
+    windows = evaluation_windows(rollable, long_cfg)
     truths = [ground_truth(seq, s, long_cfg) for seq, s in windows]
     results, curves = {}, {}
     for name, predictor in predictors.items():

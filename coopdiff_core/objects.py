@@ -7,7 +7,9 @@ V = R @ P + t, with t the centroid.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +31,12 @@ class ObjectTemplate:
             raise ValueError(f"object '{self.name}': vertices are not finite")
         if len(self.faces) and (self.faces.min() < 0 or self.faces.max() >= len(self.vertices)):
             raise ValueError(f"object '{self.name}': face indices out of range")
+
+    @cached_property
+    def digest(self) -> str:
+        """SHA-256 of the vertices: tells apart objects of one name and vertex count but another shape.
+        Computed once per template (templates are not changed after they are made)."""
+        return hashlib.sha256(np.ascontiguousarray(self.vertices).tobytes()).hexdigest()
 
     def posed(self, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
         """World vertices (..., V, 3) for rotations (..., 3, 3) and translations (..., 3)."""

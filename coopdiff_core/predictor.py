@@ -9,7 +9,6 @@ of each predicted future.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -140,8 +139,7 @@ class Predictor:
         return self.method.name
 
     def _object_points(self, template: ObjectTemplate) -> np.ndarray:
-        # keyed by content: objects of one name and vertex count may differ in size
-        key = (template.name, hashlib.sha256(np.ascontiguousarray(template.vertices).tobytes()).hexdigest())
+        key = (template.name, template.digest)  # by content: objects of one name may differ in size
         if key not in self._points_cache:
             self._points_cache[key] = object_point_sample(template, self.cfg.object_points)
         return self._points_cache[key]

@@ -49,8 +49,6 @@ class Anticipator(Node):
     def __init__(self, **kwargs):
         super().__init__("anticipator", **kwargs)
         p = self._declare_parameters()
-        if p["device"].startswith("cuda") and not torch.cuda.is_available():
-            raise ValueError(f"parameter device: '{p['device']}', but this torch build sees no CUDA device")
         if p["threads"]:
             torch.set_num_threads(p["threads"])
         if p["checkpoint"] in BASELINES:

@@ -7,10 +7,9 @@ to 30), 409 or 415 is ParaHome (30 fps; with two objects, the one that moves).
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from coopdiff_core.data import skillmimic
-from coopdiff_core.data.interact import list_clips, load_clip_tensor
+from coopdiff_core.data.interact import list_clips
 from coopdiff_core.data.measured import ClipFormatError
 from coopdiff_ros.cli import fail
 from coopdiff_ros.clip_conversion import clip_arguments, convert, objects_folder, select
@@ -26,14 +25,7 @@ def main(argv: list[str] | None = None) -> None:
         clips = select(list_clips(args.src), args.clips, ", ".join(args.src))
     except ClipFormatError as exc:
         fail(str(exc))
-
-    def read(clip: Path):
-        columns = load_clip_tensor(clip, (skillmimic.BALLPLAY_COLUMNS, *skillmimic.PARAHOME_COLUMNS)).shape[1]
-        if columns == skillmimic.BALLPLAY_COLUMNS:
-            return skillmimic.read_ballplay(clip)
-        return skillmimic.read_parahome(clip, objects)
-
-    convert(clips, read, args.out_dir, args.overwrite)
+    convert(clips, lambda clip: skillmimic.read_clip(clip, objects), args.out_dir, args.overwrite)
 
 
 if __name__ == "__main__":

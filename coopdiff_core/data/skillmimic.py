@@ -57,9 +57,27 @@ def ball_template() -> ObjectTemplate:
     return ObjectTemplate("ball", sphere.vertices, sphere.faces)
 
 
+def read_clip(path: str | Path, objects_dir: str | Path) -> Sequence:
+    """A BallPlay or a ParaHome clip, told by its columns."""
+    path = Path(path)
+    data = load_clip_tensor(path, (BALLPLAY_COLUMNS, *PARAHOME_COLUMNS))
+    if data.shape[1] == BALLPLAY_COLUMNS:
+        return _ballplay_sequence(path, data)
+    return _parahome_sequence(path, data, Path(objects_dir))
+
+
 def read_ballplay(path: str | Path) -> Sequence:
     path = Path(path)
-    data = load_clip_tensor(path, BALLPLAY_COLUMNS)[::2]  # 60 -> 30 fps
+    return _ballplay_sequence(path, load_clip_tensor(path, BALLPLAY_COLUMNS))
+
+
+def read_parahome(path: str | Path, objects_dir: str | Path) -> Sequence:
+    path = Path(path)
+    return _parahome_sequence(path, load_clip_tensor(path, PARAHOME_COLUMNS), Path(objects_dir))
+
+
+def _ballplay_sequence(path: Path, data: np.ndarray) -> Sequence:
+    data = data[::2]  # 60 -> 30 fps
     if len(data) < 2:
         raise ClipFormatError(f"{path}: too few frames at 30 fps")
     t = len(data)
@@ -83,9 +101,7 @@ def parahome_object_names(path: Path, objects_dir: Path, count: int) -> list[str
     raise ClipFormatError(f"{path}: two objects, but '{word}' does not start with a mesh name in {objects_dir}")
 
 
-def read_parahome(path: str | Path, objects_dir: str | Path) -> Sequence:
-    path, objects_dir = Path(path), Path(objects_dir)
-    data = load_clip_tensor(path, PARAHOME_COLUMNS)
+def _parahome_sequence(path: Path, data: np.ndarray, objects_dir: Path) -> Sequence:
     t = len(data)
     objects = [data[:, 402:408]] + ([data[:, 408:414]] if data.shape[1] == PARAHOME_COLUMNS[1] else [])
     names = parahome_object_names(path, objects_dir, len(objects))

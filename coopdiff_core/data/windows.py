@@ -61,10 +61,15 @@ def frame_step(seq: Sequence, fps: float) -> int:
     return step
 
 
+def window_span(seq: Sequence, cfg: WindowConfig) -> int:
+    """Frames of `seq` (at its own rate) that one window covers."""
+    return (cfg.length - 1) * frame_step(seq, cfg.fps) + 1
+
+
 def window_starts(seq: Sequence, cfg: WindowConfig, test: bool) -> np.ndarray:
     """First frames (in the sequence's own frame indices) of its windows."""
     step = frame_step(seq, cfg.fps)
-    span = (cfg.length - 1) * step + 1
+    span = window_span(seq, cfg)
     if len(seq) < span:
         raise WindowError(f"sequence '{seq.name}': {len(seq)} frames, shorter than one window "
                           f"({cfg.length} frames at {cfg.fps} fps)")
@@ -76,7 +81,7 @@ def long_enough(sequences: list[Sequence], cfg: WindowConfig) -> tuple[list[Sequ
     """(sequences that hold at least one window, names of those that do not)."""
     keep, short = [], []
     for seq in sequences:
-        (keep if len(seq) >= (cfg.length - 1) * frame_step(seq, cfg.fps) + 1 else short).append(seq)
+        (keep if len(seq) >= window_span(seq, cfg) else short).append(seq)
     return keep, [s.name for s in short]
 
 

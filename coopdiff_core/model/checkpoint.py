@@ -64,6 +64,8 @@ def load_checkpoint(path: str | Path, expect_network: ModelConfig | None = None,
     (its loss fields, ModelConfig.network_differences, may differ; with
     `grown`, so may GROWN_FIELDS that `expect_network` switches on)."""
     path = Path(path)
+    if torch.device(device).type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device '{device}': this torch build sees no CUDA device")
     meta = read_metadata(path)
     try:
         cfg = ModelConfig.from_dict(json.loads(meta["model_config"]))
