@@ -133,3 +133,33 @@ def test_converters_never_overwrite(realdata, tmp_path, capsys):
     assert exc.value.code == 2 and "already exists" in capsys.readouterr().err
     convert_skillmimic([str(home), str(tmp_path / "bags"), "--objects", str(realdata / "skillmimic" / "objects"),
                         "--overwrite"])
+
+
+def test_split_lists_each_clip_once_and_excludes_repeats():
+    import json
+
+    from coopdiff_core.data.splits import REAL_SPLIT_FILE, split_of
+
+    table = json.loads(REAL_SPLIT_FILE.read_text())
+    names = [c for dataset in table.values() for clips in dataset.values() for c in clips]
+    assert len(names) == len(set(names))
+    assert split_of("023pickle_layup_7") == "excluded" and split_of("034_023pickle_layup_007_019") == "train"
+    assert split_of("010_s6_pour_kettlecup_1650_1860") == "excluded"
+
+
+def test_no_frame_of_one_side_reappears_on_another(realdata):
+    """Clips of the real split share no body frame across train, val and test (a repeated clip would)."""
+    from coopdiff_core.data.splits import split_of
+
+    layouts = [("interact/OMOMO/*.pt", slice(162, 318)), ("skillmimic/BallPlay-M/*/*.pt", slice(165, 324)),
+               ("skillmimic/ParaHome/*/*.pt", slice(189, 402))]
+    for pattern, cols in layouts:
+        seen: dict[bytes, str] = {}
+        for clip in sorted(realdata.glob(pattern)):
+            side = split_of(clip.stem)
+            if side == "excluded":
+                continue
+            frames = torch.load(clip, weights_only=True, map_location="cpu").detach().numpy()[:, cols].round(5)
+            for row in frames:
+                other = seen.setdefault(row.tobytes(), side)
+                assert other == side, f"{clip.stem} ({side}) repeats a frame of a {other} clip"

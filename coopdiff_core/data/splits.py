@@ -3,7 +3,10 @@
 - Real clips listed in `real_split.json` (made once by `make_real_split`
   from the clip names under ../shared/realdata: per dataset, clips ranked by
   the SHA-256 of their name, the first 70% train, the next 15% val, the rest
-  test) take the split written there.
+  test) take the split written there. A clip listed as "excluded" belongs to
+  no split: it repeats the frames of a clip on another side (BallPlay's
+  `023pickle_layup_7` is `034_023pickle_layup_007_019` again, found after the
+  split was made; ParaHome's `pour_kettlecup` repeats `pour_kettle_2`).
 - BEHAVE: sequences recorded on Date03 are test (InterDiff's split).
 - Synthetic: sequences generated from a test seed are test.
 - Anything else is train.
@@ -26,6 +29,7 @@ def real_split() -> dict[str, str]:
     """clip name -> split, from the committed table."""
     table = json.loads(REAL_SPLIT_FILE.read_text())
     return {clip: split for dataset in table.values() for split, clips in dataset.items() for clip in clips}
+
 
 
 def make_real_split(clips_by_dataset: dict[str, list[str]]) -> dict[str, dict[str, list[str]]]:
