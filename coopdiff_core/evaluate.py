@@ -87,7 +87,7 @@ def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: W
         if (predictor.cfg.past, predictor.cfg.future) != (cfg.past, cfg.future):
             raise ValueError(f"method '{name}' predicts {predictor.cfg.past}+{predictor.cfg.future} frames, "
                              f"the evaluation uses {cfg.past}+{cfg.future}")
-        predictor.seed = seed  # each window is sampled with prediction_seed(seed, its last stamp)
+        predictor.set_seed(seed)  # each window is sampled with prediction_seed(seed, its last stamp)
         canonical = predict_windows(predictor, windows, cfg, batch_size, progress, name)
         results[name], curves[name] = score(canonical, truths)
     return {"methods": results, "windows": len(windows), "curves": curves}
@@ -102,7 +102,7 @@ def _evaluate_rollouts(predictors, sequences, cfg: WindowConfig, seed: int, hori
     truths = [ground_truth(seq, s, long_cfg) for seq, s in windows]
     results, curves = {}, {}
     for name, predictor in predictors.items():
-        predictor.seed = seed
+        predictor.set_seed(seed)
         canonical = [predictor.rollout(history_of(seq, s, cfg), horizon).canonical
                      for seq, s in tqdm(windows, desc=f"{name} rollout", disable=not progress, leave=False)]
         results[name], curves[name] = score(canonical, truths)

@@ -6,6 +6,9 @@ import os
 import tempfile
 from pathlib import Path
 
+# The clone's root (bags/, out/ and ../shared beside it), for the tools that default to those folders.
+REPOSITORY = Path(__file__).resolve().parents[1]
+
 
 def write_atomic(path: str | Path, save) -> Path:
     """Call save(temporary path) in the target folder, then rename it to `path`.

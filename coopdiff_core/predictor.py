@@ -77,11 +77,21 @@ def prediction_seed(seed: int, stamp: float) -> int:
 class DiffusionMethod:
     def __init__(self, model, sampler: str = "ddim", steps: int = DEFAULT_DDIM_STEPS,
                  correction: bool | CorrectionConfig = False, anchor_object: bool = True):
-        self.model, self.sampler, self.steps, self.anchor_object = model, sampler, steps, anchor_object
+        self.model, self.sampler, self.anchor_object = model, sampler, anchor_object
+        self.set_steps(steps)
+        self.set_correction(correction)
+
+    def set_steps(self, steps: int) -> None:
+        if steps < 1:
+            raise ValueError(f"sampling_steps must be at least 1, got {steps}")
+        self.steps = steps
+
+    def set_correction(self, correction: bool | CorrectionConfig) -> None:
         if correction is True:
             correction = CorrectionConfig()
         self.correction = InteractionCorrection(correction) if correction else None
-        self.name = model.cfg.variant + ("+correction" if correction else "") + ("" if anchor_object else " (unanchored)")
+        self.name = (self.model.cfg.variant + ("+correction" if correction else "")
+                     + ("" if self.anchor_object else " (unanchored)"))
 
     def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
         x = self.model.sample(batch, num_samples, self.sampler, self.steps, generator,
@@ -102,6 +112,13 @@ class BaselineMethod:
             raise ValueError(f"unknown baseline '{name}', expected one of {BASELINES}")
         self.name, self.past, self.future = name, past, future
 
+    def set_steps(self, steps: int) -> None:
+        raise ValueError(f"{self.name} does not sample: sampling_steps apply to learned methods only")
+
+    def set_correction(self, correction: bool | CorrectionConfig) -> None:
+        if correction:
+            raise ValueError(f"{self.name} does not sample: correction applies to learned methods only")
+
     def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
         out = baselines.extrapolate(batch, self.past, self.future, self.name == "constant_velocity")
         return {k: v.expand(-1, num_samples, *v.shape[2:]) for k, v in out.items()}
@@ -110,14 +127,28 @@ class BaselineMethod:
 class Predictor:
     def __init__(self, method, window_cfg: WindowConfig, num_samples: int = 1, seed: int = 0,
                  device: str = "cpu", body=None):
-        if num_samples < 1:
-            raise ValueError(f"num_samples must be at least 1, got {num_samples}")
-        self.method, self.cfg, self.num_samples = method, window_cfg, num_samples
+        self.method, self.cfg = method, window_cfg
         self.device = torch.device(device)
-        self.seed = seed
-        self.generator = torch.Generator(device=self.device).manual_seed(seed)
+        self.set_num_samples(num_samples)
+        self.set_seed(seed)
         self.body = body or FreeBody()
         self._points_cache: dict[tuple, np.ndarray] = {}
+
+    # Settings that may change between predictions (the node's run-time parameters).
+    def set_num_samples(self, num_samples: int) -> None:
+        if num_samples < 1:
+            raise ValueError(f"num_samples must be at least 1, got {num_samples}")
+        self.num_samples = num_samples
+
+    def set_seed(self, seed: int) -> None:
+        self.seed = seed
+        self.generator = torch.Generator(device=self.device).manual_seed(seed)
+
+    def set_sampling_steps(self, steps: int) -> None:
+        self.method.set_steps(steps)
+
+    def set_correction(self, correction: bool | CorrectionConfig) -> None:
+        self.method.set_correction(correction)
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, num_samples: int = 1, sampler: str = "ddim",

@@ -1,6 +1,7 @@
 """In-memory Sequence -> rosbag2/MCAP bag -> in-memory, read by rosbags and by the mcap library."""
 
 import numpy as np
+import yaml
 import pytest
 import trimesh
 from mcap.reader import make_reader
@@ -50,7 +51,7 @@ def test_round_trip(bag):
 def test_bag_readable_by_the_mcap_library(bag):
     seq, path = bag
     counts, humans = {}, []
-    with open(path / f"{path.name}.mcap", "rb") as f:
+    with open(next(path.glob("*.mcap")), "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
@@ -67,7 +68,7 @@ def test_bag_readable_by_the_mcap_library(bag):
 def test_schemas_come_from_msg_schemas(bag):
     _, path = bag
     text = (bagio.MSG_DIR / "HumanPose.msg").read_text()
-    with open(path / f"{path.name}.mcap", "rb") as f:
+    with open(next(path.glob("*.mcap")), "rb") as f:
         schemas = {s.name: s.data.decode() for s in make_reader(f).get_summary().schemas.values()}
     assert "geometry_msgs/Point[] joint_positions" in text
     assert "joint_positions" in schemas["coopdiff_msgs/msg/HumanPose"]
@@ -81,7 +82,7 @@ def test_bad_bags(tmp_path, bag):
     broken = tmp_path / "broken"
     broken.mkdir()
     (broken / "metadata.yaml").write_text((path / "metadata.yaml").read_text())
-    (broken / "broken.mcap").write_bytes((path / f"{path.name}.mcap").read_bytes()[:300])
+    (broken / "broken.mcap").write_bytes((next(path.glob("*.mcap"))).read_bytes()[:300])
     with pytest.raises(bagio.BagError, match="broken"):
         bagio.read_sequence_bag(broken)
     with pytest.raises(bagio.BagError, match="no such bag"):
@@ -94,7 +95,7 @@ def test_bad_bags(tmp_path, bag):
         bagio.read_sequence_bag(garbage)
     assert "garbage" in str(exc.value) and "\n" not in str(exc.value)
     with pytest.raises(bagio.BagError, match="not its .mcap file"):
-        bagio.find_bags([path / f"{path.name}.mcap"])
+        bagio.find_bags([next(path.glob("*.mcap"))])
 
 
 def test_prediction_stamp_is_read_from_the_raw_message():
@@ -125,3 +126,27 @@ def test_joint_name_errors_say_what_is_wrong():
     msg.joint_names = ["nose"] + names[1:]
     with pytest.raises(ValueError, match="got 'nose' at index 0"):
         conv.human_pose_arrays(msg)
+
+
+def test_bags_carry_what_rosbag2_writes(bag):
+    """ros_distro, each channel's topic_type_hash and offered QoS, zstd chunks: as `ros2 bag record` (Jazzy)."""
+    _, path = bag
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["ros_distro"] == "jazzy" and meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    hashes = {t["topic_metadata"]["name"]: t["topic_metadata"]["type_description_hash"]
+              for t in meta["topics_with_message_count"]}
+    with open(next(path.glob("*.mcap")), "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        channels = {c.topic: c for c in summary.channels.values()}
+        compressions = {c.compression for c in summary.chunk_indexes}
+    assert compressions == {"zstd"}
+    store = bagio.typestore()
+    for topic, msgtype in bagio.TOPIC_TYPES.items():
+        metadata = channels[topic].metadata
+        assert metadata["topic_type_hash"] == store.hash_rihs01(msgtype) == hashes[topic]
+        assert metadata["topic_type_hash"].startswith("RIHS01_")
+        (qos,) = yaml.safe_load(metadata["offered_qos_profiles"])
+        assert qos["durability"] == ("transient_local" if topic in bagio.LATCHED_TOPICS else "volatile")
+        assert qos["reliability"] == "reliable"
+    assert meta["starting_time"]["nanoseconds_since_epoch"] == 12_500_000_000  # the sequence's first stamp

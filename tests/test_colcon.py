@@ -1,35 +1,34 @@
-"""The ROS package builds with colcon (ament_python) and its installed executable starts."""
+"""A clone in a colcon workspace builds both ROS packages with plain `colcon build`; the installed
+anticipator starts on the workspace's own messages and code (the --symlink-install build and the
+`ros2` command line are in test_ros2_cli)."""
 
 import os
-import shutil
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+from .test_ros2_cli import clone_files, sourced_env
 
 
-def test_colcon_build_installs_a_starting_anticipator(tmp_path):
+def test_plain_colcon_build_of_a_clone_installs_both_packages_and_a_starting_anticipator(tmp_path):
     colcon = Path(sys.executable).parent / "colcon"
     assert colcon.exists(), "scripts/setup_env.sh installs colcon"
-    env = dict(os.environ, AMENT_PREFIX_PATH=os.environ.get("AMENT_PREFIX_PATH", str(Path(sys.prefix))))
-    source = tmp_path / "src"
-    shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(".venv", ".git", "build", "install", "log", "out",
-                                                                 "runs", "*.egg-info", "__pycache__", "bags"))
-    done = subprocess.run([str(colcon), "build", "--base-paths", str(source), "--packages-select", "coopdiff_ros"],
-                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    clone_files(tmp_path / "src" / "coopdiff-ros")
+    base = dict(os.environ, AMENT_PREFIX_PATH=sys.prefix, CMAKE_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED="1")
+    done = subprocess.run([str(colcon), "build", "--cmake-args", "-DBUILD_TESTING=OFF",
+                           f"-DPython3_EXECUTABLE={sys.executable}"],
+                          cwd=tmp_path, env=base, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    install = tmp_path / "install" / "coopdiff_ros"
-    exe = install / "lib" / "coopdiff_ros" / "anticipator"
+    install = tmp_path / "install"
+    exe = install / "coopdiff_ros" / "lib" / "coopdiff_ros" / "anticipator"
     assert exe.is_file() and os.access(exe, os.X_OK)
-    assert (install / "share" / "ament_index" / "resource_index" / "packages" / "coopdiff_ros").is_file()
-    assert (install / "share" / "coopdiff_ros" / "package.xml").is_file()
-    site = next(install.glob("lib/python3*/site-packages"))
-    run_env = dict(env, PYTHONPATH=str(site), PYTHONUNBUFFERED="1")
+    for package in ("coopdiff_ros", "coopdiff_msgs"):
+        assert (install / package / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
+    env = sourced_env(install / "setup.bash", base)
     proc = subprocess.Popen([str(exe), "--ros-args", "-p", "checkpoint:=constant_velocity"], cwd=tmp_path,
-                            env=run_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     try:
         deadline, out = time.monotonic() + 60, ""
@@ -40,7 +39,9 @@ def test_colcon_build_installs_a_starting_anticipator(tmp_path):
     finally:
         os.killpg(proc.pid, signal.SIGINT)
         proc.wait(timeout=20)
-    # the installed copy is the one that ran
-    probe = subprocess.run([sys.executable, "-c", "import coopdiff_ros, sys; print(coopdiff_ros.__file__)"],
-                           env=run_env, capture_output=True, text=True, cwd=tmp_path)
-    assert str(tmp_path) in probe.stdout
+    # the installed copies are the ones that ran: code and messages from the workspace, not the venv
+    probe = subprocess.run([sys.executable, "-c", "import coopdiff_ros, coopdiff_msgs; "
+                            "print(coopdiff_ros.__file__); print(coopdiff_msgs.__file__)"],
+                           env=env, capture_output=True, text=True, cwd=tmp_path)
+    paths = probe.stdout.split()
+    assert len(paths) == 2 and all(p.startswith(str(install)) for p in paths), probe.stdout + probe.stderr

@@ -181,7 +181,7 @@ def test_bad_messages_are_dropped_and_the_node_keeps_running(ros, bag, tmp_path)
             human.publish(human_msg(i))
             time.sleep(0.2)  # 2.4 s of human poses alone
         messages = [d.status[0].message for d in planner.diagnostics[n_diag:]]
-        assert any("waiting for /hoi/object/pose" in m for m in messages), (messages, node.text())
+        assert any("waiting for hoi/object/pose" in m for m in messages), (messages, node.text())
         assert planner.predictions == []
         # now bad messages among good ones
         for i in range(24, 45):
@@ -203,7 +203,7 @@ def test_bad_messages_are_dropped_and_the_node_keeps_running(ros, bag, tmp_path)
                                             ["rejected"]) == 3, 5.0)
         assert node.proc.poll() is None
         log = node.text()
-        assert "waiting for /hoi/object/pose" in log
+        assert "waiting for hoi/object/pose" in log
         assert "dropped HumanPose" in log and "NaN" in log
         # a burst of 1000 messages in one second: the node survives and its memory stays flat
         def burst(offset):

@@ -1,137 +1,112 @@
 rosbag2_bagfile_information:
-  compression_format: ''
-  compression_mode: ''
-  custom_data: null
+  version: 9
+  storage_identifier: mcap
   duration:
     nanoseconds: 12333333333
-  files:
-  - duration:
-      nanoseconds: 12333333333
-    message_count: 1115
-    path: synth_s0_0007_backpack_lift.mcap
-    starting_time:
-      nanoseconds_since_epoch: 168691140
-  message_count: 1115
-  relative_file_paths:
-  - synth_s0_0007_backpack_lift.mcap
-  ros_distro: rosbags
   starting_time:
     nanoseconds_since_epoch: 168691140
-  storage_identifier: mcap
+  message_count: 1115
   topics_with_message_count:
-  - message_count: 371
-    topic_metadata:
+  - topic_metadata:
       name: /hoi/human/pose
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 0
-          sec: 0
-        depth: 10
-        durability: volatile
-        history: keep_last
-        lifespan:
-          nsec: 0
-          sec: 0
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 0
-          sec: 0
-        reliability: reliable
-      serialization_format: cdr
       type: coopdiff_msgs/msg/HumanPose
-      type_description_hash: 
-        RIHS01_c1150e8c458490b2f737f09a7734d5c2b5ada7f0b0ad742fb3ef711e97499962
-  - message_count: 371
-    topic_metadata:
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline: &id001
+          sec: 0
+          nsec: 0
+        lifespan: *id001
+        liveliness: automatic
+        liveliness_lease_duration: *id001
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_c1150e8c458490b2f737f09a7734d5c2b5ada7f0b0ad742fb3ef711e97499962
+    message_count: 371
+  - topic_metadata:
       name: /hoi/object/pose
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 0
-          sec: 0
-        depth: 10
-        durability: volatile
-        history: keep_last
-        lifespan:
-          nsec: 0
-          sec: 0
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 0
-          sec: 0
-        reliability: reliable
-      serialization_format: cdr
       type: geometry_msgs/msg/PoseStamped
-      type_description_hash: 
-        RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 371
-    topic_metadata:
-      name: /hoi/contacts
+      serialization_format: cdr
       offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 0
-          sec: 0
+      - history: keep_last
         depth: 10
+        reliability: reliable
         durability: volatile
-        history: keep_last
-        lifespan:
-          nsec: 0
+        deadline: &id002
           sec: 0
+          nsec: 0
+        lifespan: *id002
         liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 0
-          sec: 0
-        reliability: reliable
-      serialization_format: cdr
+        liveliness_lease_duration: *id002
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
+    message_count: 371
+  - topic_metadata:
+      name: /hoi/contacts
       type: coopdiff_msgs/msg/ContactSet
-      type_description_hash: 
-        RIHS01_808e9545d6c7d580afe5380cc2b064fc62a2d04abe17ab7ffe88c16e7c42ad23
-  - message_count: 1
-    topic_metadata:
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline: &id003
+          sec: 0
+          nsec: 0
+        lifespan: *id003
+        liveliness: automatic
+        liveliness_lease_duration: *id003
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_808e9545d6c7d580afe5380cc2b064fc62a2d04abe17ab7ffe88c16e7c42ad23
+    message_count: 371
+  - topic_metadata:
       name: /hoi/object/mesh
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 0
-          sec: 0
-        depth: 1
-        durability: transient_local
-        history: keep_last
-        lifespan:
-          nsec: 0
-          sec: 0
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 0
-          sec: 0
-        reliability: reliable
-      serialization_format: cdr
       type: shape_msgs/msg/Mesh
-      type_description_hash: 
-        RIHS01_f2150b82d8ee7e8bc3f396a2b158aefb4b9a5510a474be271ba1268aebb55289
-  - message_count: 1
-    topic_metadata:
-      name: /hoi/object/id
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 0
-          sec: 0
-        depth: 1
-        durability: transient_local
-        history: keep_last
-        lifespan:
-          nsec: 0
-          sec: 0
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 0
-          sec: 0
-        reliability: reliable
       serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline: &id004
+          sec: 0
+          nsec: 0
+        lifespan: *id004
+        liveliness: automatic
+        liveliness_lease_duration: *id004
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_f2150b82d8ee7e8bc3f396a2b158aefb4b9a5510a474be271ba1268aebb55289
+    message_count: 1
+  - topic_metadata:
+      name: /hoi/object/id
       type: std_msgs/msg/String
-      type_description_hash: 
-        RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  version: 9
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1
+        reliability: reliable
+        durability: transient_local
+        deadline: &id005
+          sec: 0
+          nsec: 0
+        lifespan: *id005
+        liveliness: automatic
+        liveliness_lease_duration: *id005
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
+    message_count: 1
+  compression_format: ''
+  compression_mode: ''
+  relative_file_paths:
+  - synth_s0_0007_backpack_lift_0.mcap
+  files:
+  - path: synth_s0_0007_backpack_lift_0.mcap
+    starting_time:
+      nanoseconds_since_epoch: 168691140
+    duration:
+      nanoseconds: 12333333333
+    message_count: 1115
+  custom_data: {}
+  ros_distro: jazzy

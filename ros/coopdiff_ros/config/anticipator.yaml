@@ -1,0 +1,20 @@
+# Parameters of the anticipator node (ros2 run coopdiff_ros anticipator --ros-args --params-file <this>).
+# "/**" applies them to an anticipator in any namespace. Run-time parameters (ros2 param set) are marked;
+# the others are read at start-up only. docs/reference.md describes each.
+/**:
+  ros__parameters:
+    checkpoint: ""            # empty: the embedded default; or a .safetensors file, constant_velocity, zero_velocity
+    sampler: ddim             # ddim or ddpm
+    device: cpu
+    threads: 1                # torch CPU threads; 0: torch's default
+    anchor_object: true
+    template_file: ""         # object mesh used until hoi/object/mesh arrives
+    stamp_tolerance: 0.010    # s, to pair a human and an object pose
+    max_gap: 0.2              # s, a longer input gap restarts the history
+    num_samples: 1            # run-time: K futures per prediction
+    sampling_steps: 5         # run-time: DDIM steps
+    correction: false         # run-time: interaction correction during sampling
+    horizon: 0                # run-time: future frames; 0: the model's own (25)
+    seed: 0                   # run-time
+    rate: 0.0                 # run-time: predictions per second; 0: one per new frame
+    frame_id: ""              # run-time: frame of the outputs; empty: the input's

@@ -1,0 +1,253 @@
+"""coopdiff-bench: how fast prediction is on this machine, and what speed costs in accuracy.
+
+    coopdiff-bench --json out/bench.json              # the full run of docs/performance.md
+    coopdiff-bench --json out/bench.json --quick      # a few rows, a few repeats (a smoke run)
+
+Rows: the shipped model and the paper-size config (untrained weights: timing
+only), each with DDIM 5/10/20/50 steps and 1000-step DDPM, K = 1 and K = 8.
+Latency is `Predictor.predict` on real synthetic test histories, with history
+contacts given as the node gives them (computed once per frame on arrival;
+that per-frame cost is reported separately). Accuracy (shipped model only) is
+scored on the same windows and seeds for every row. Then the node runs in its
+own process while a test bag is replayed at 30 Hz; latency is input publish
+to prediction receipt, both on this process's clock.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+import torch
+from rclpy.node import Node
+from tqdm import tqdm
+
+from diagnostic_msgs.msg import DiagnosticArray
+
+from coopdiff_core.benchmark import gflop_per_prediction, latency_ms, machine_info, peak_matmul_gflops
+from coopdiff_core.body import FreeBody
+from coopdiff_core.contacts import extract_contacts
+from coopdiff_core.data.windows import frame_step
+from coopdiff_core.evaluate import evaluate, evaluation_windows, history_of
+from coopdiff_core.files import REPOSITORY, write_text_atomic
+from coopdiff_core.report import performance_table, plot_tradeoff
+from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
+from coopdiff_core.predictor import DEFAULT_DDIM_STEPS, DiffusionMethod, Predictor
+from coopdiff_msgs.msg import HOIPrediction
+from coopdiff_ros.bagio import HUMAN_TOPIC, PREDICTION_TOPIC, BagError, find_bags, header_stamp_ns
+from coopdiff_ros.cli import fail
+from coopdiff_ros.datasets import load_sequences
+from coopdiff_ros.replay import BagPlayer, read_bag
+from coopdiff_ros.spinner import Spinner
+
+SETTINGS = [("ddim", 5), ("ddim", 10), ("ddim", 20), ("ddim", 50), ("ddpm", 1000)]
+SAMPLES = (1, 8)
+DEFAULT_BAGS = REPOSITORY / "bags" / "synthetic" / "test"
+
+
+def histories_with_contacts(sequences, cfg, count: int):
+    """`count` test histories, contacts filled in as the node's HistoryBuffer fills them."""
+    out = []
+    for seq, start in evaluation_windows(sequences, cfg)[:count]:
+        h = history_of(seq, start, cfg)
+        frames = start + frame_step(seq, cfg.fps) * np.arange(cfg.past)  # as history_of picks them
+        h.contact_regions = seq.contact_regions[frames]
+        out.append(h)
+    return out
+
+
+def contact_ms_per_frame(sequences, frames: int = 200) -> float:
+    """Cost of one history frame's contacts (the node computes it once per arriving frame)."""
+    body, seq = FreeBody(), sequences[0]
+    joints, glob = body.forward(seq.local_rotations[:frames], seq.joints[:frames, 0])
+    posed = seq.template.posed(seq.object_rotation[:frames], seq.object_translation[:frames])
+    start = time.perf_counter()
+    for i in range(len(joints)):
+        extract_contacts(body, joints[i:i + 1], glob[i:i + 1], posed[i:i + 1])
+    return round(1000 * (time.perf_counter() - start) / len(joints), 3)
+
+
+def predictor_rows(shipped: Predictor, sequences, args) -> list[dict]:
+    cfg = shipped.cfg
+    histories = histories_with_contacts(sequences, cfg, 20)
+    paper_model = CoopDiff(ModelConfig.paper()).eval()
+    paper_model.use_him = True
+    configs = {"shipped": shipped.method.model, "paper": paper_model}
+    accuracy_seqs = sequences[:1] if args.quick else sequences
+    rows = []
+    # paper size with 1000-step DDPM takes about a minute per prediction here: K = 1 only
+    plan = [(c, s, n, k) for c in configs for s, n in SETTINGS for k in SAMPLES
+            if not (c == "paper" and n >= 1000 and k > 1)]
+    if args.quick:
+        plan = [(c, s, n, k) for c, s, n, k in plan if n in (5, 10) and (c == "shipped" or k == 1)]
+    for config, sampler, steps, k in tqdm(plan, desc="predictor rows", unit="row"):
+        model = configs[config]
+        predictor = Predictor(DiffusionMethod(model, sampler, steps), cfg, num_samples=k, seed=0)
+        slow = steps >= 1000 or config == "paper"
+        repeats = args.slow_repeats if slow else args.repeats
+        row = {"config": config, "sampler": sampler, "steps": steps, "samples": k,
+               **latency_ms(predictor, histories, warmup=1 if slow else 5, repeats=repeats),
+               "gflop": round(gflop_per_prediction(predictor, histories[0]), 4),
+               "mpjpe_h_mm": None, "trans_mm": None}
+        if config == "shipped":
+            result = evaluate({"m": predictor}, accuracy_seqs, cfg, seed=0, progress=False)["methods"]["m"]
+            row.update(mpjpe_h_mm=round(result["mpjpe_h_mm"], 2), trans_mm=round(result["trans_mm"], 2))
+            if k > 1:
+                row.update(mpjpe_h_mm_best=round(result[f"mpjpe_h_mm_best_of_{k}"], 2),
+                           trans_mm_best=round(result[f"trans_mm_best_of_{k}"], 2))
+        rows.append(row)
+        tqdm.write(json.dumps(row))
+    return rows
+
+
+class Probe(Node):
+    """Records when each prediction arrived, and the node's last diagnostics.
+    Predictions are taken raw and only their stamp is read: deserialising every
+    26 kB prediction in Python starved the replay in this process (stalls of
+    up to 1.8 s), which measured the harness instead of the node."""
+
+    def __init__(self):
+        super().__init__("coopdiff_bench_probe")
+        self.arrived: dict[int, float] = {}
+        self.diagnostics: dict[str, str] = {}
+        self.create_subscription(HOIPrediction, PREDICTION_TOPIC, self.on_prediction, 100, raw=True)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 10)
+
+    def on_prediction(self, raw: bytes) -> None:
+        self.arrived[header_stamp_ns(raw)] = time.monotonic()
+
+    def on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name.endswith("anticipator"):
+                self.diagnostics = {kv.key: kv.value for kv in status.values}
+
+
+def node_latency(bag: Path, parameters: dict) -> dict:
+    """Replay `bag` at 30 Hz into the node (its own process, default parameters
+    except `parameters`) and time every prediction from its input frame."""
+    messages = read_bag(bag)
+    args = [a for name, value in parameters.items() for a in ("-p", f"{name}:={value}")]
+    node = subprocess.Popen([sys.executable, "-m", "coopdiff_ros.anticipator", "--ros-args", *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    rclpy.init()
+    try:
+        probe, player = Probe(), BagPlayer(messages, rate=1.0)
+        spinner = Spinner(probe, player)
+        if not player.wait_for_subscribers(60.0):
+            raise RuntimeError("the anticipator did not subscribe within 60 s")
+        deadline = time.monotonic() + 60.0
+        while probe.count_publishers(PREDICTION_TOPIC) == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.0)  # latched mesh and id first
+        player.play()
+        time.sleep(2.0)  # the last predictions
+        spinner.shutdown()
+        sent = {ts: at for (topic, ts), at in player.sent_at.items() if topic == HUMAN_TOPIC}
+        arrived, diagnostics = dict(probe.arrived), dict(probe.diagnostics)
+    finally:
+        node.terminate()
+        node.wait(timeout=20)
+        if rclpy.ok():
+            rclpy.shutdown()
+    matched = sorted(s for s in arrived if s in sent)
+    if not matched:
+        raise RuntimeError("the node published no prediction during the replay")
+    lat = np.array([1000 * (arrived[s] - sent[s]) for s in matched])
+    # frames that can make a full history: every frame after the first `past` - 1
+    eligible = len(sent) - 9
+    quarter = max(1, len(lat) // 4)
+    first, last = float(np.median(lat[:quarter])), float(np.median(lat[-quarter:]))
+    predicted = len(matched) / eligible
+    return {"bag": str(bag), "frames": len(sent), "predictions": len(matched),
+            "predicted_fraction": round(predicted, 3),
+            "p50_ms": round(float(np.percentile(lat, 50)), 2), "p95_ms": round(float(np.percentile(lat, 95)), 2),
+            "first_quarter_p50_ms": round(first, 2), "last_quarter_p50_ms": round(last, 2),
+            # newest-wins hand-off: a slow model skips frames instead of queueing; both count as falling behind
+            "backlog": bool(last > 2 * first + 10 or predicted < 0.95),
+            # the node's own view: time inside Predictor.predict, histories superseded while it worked
+            "inference_p50_ms": _number(diagnostics.get("inference_latency_ms_p50")),
+            "inference_p95_ms": _number(diagnostics.get("inference_latency_ms_p95")),
+            "dropped": _number(diagnostics.get("dropped")),
+            "parameters": parameters}
+
+
+def _number(text: str | None) -> float | None:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return None
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="coopdiff-bench", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--json", required=True, help="output JSON")
+    p.add_argument("--bags", default=str(DEFAULT_BAGS), help="synthetic test bags (histories, accuracy, replay)")
+    p.add_argument("--checkpoint", default=None, help="the model to time (default: the embedded one)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads for the predictor and the node")
+    p.add_argument("--repeats", type=int, default=50, help="timed predictions per row")
+    p.add_argument("--slow-repeats", type=int, default=3,
+                   help="timed predictions for the slow rows (1000-step DDPM, every paper-size row)")
+    p.add_argument("--node-steps", type=int, help="sampling_steps for the node run (default: the node's default)")
+    p.add_argument("--node-correction", action="store_true", help="the node run with the interaction correction on")
+    p.add_argument("--skip-node", action="store_true")
+    p.add_argument("--node-only", action="store_true", help="only the node's end-to-end run")
+    p.add_argument("--quick", action="store_true", help="few rows and repeats: checks the script, not the machine")
+    args = p.parse_args(argv)
+    if args.quick:
+        args.repeats, args.slow_repeats = 3, 1
+    out = Path(args.json)
+    try:  # before the long run, not after it
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        fail(f"{out.parent}: cannot create the output folder ({exc})")
+    torch.set_num_threads(args.threads)
+    try:
+        bags = find_bags([args.bags])
+        if not bags:
+            raise BagError(f"no bags under {args.bags}")
+        sequences = load_sequences([args.bags], None, progress=False)
+        shipped = Predictor.from_checkpoint(args.checkpoint)
+    except (BagError, ValueError) as exc:
+        fail(str(exc))
+    result = {"machine": machine_info(), "peak_gflops": round(peak_matmul_gflops(), 2),
+              "windows": len(evaluation_windows(sequences, shipped.cfg)),
+              "contact_ms_per_frame": contact_ms_per_frame(sequences)}
+    if not args.node_only:
+        result["predictor"] = predictor_rows(shipped, sequences, args)
+        default = next(r for r in result["predictor"] if (r["config"], r["sampler"], r["steps"], r["samples"])
+                       == ("shipped", "ddim", DEFAULT_DDIM_STEPS, 1))
+        result["default_share_of_peak"] = round(default["gflop"] / (default["p50_ms"] / 1000)
+                                                / result["peak_gflops"], 5)
+    if not args.skip_node:
+        params = {"threads": args.threads, **({"sampling_steps": args.node_steps} if args.node_steps else {})}
+        if args.checkpoint:
+            params["checkpoint"] = str(Path(args.checkpoint).resolve())
+        if args.node_correction:
+            params["correction"] = "true"
+        try:
+            result["node"] = node_latency(bags[0], params)
+        except RuntimeError as exc:
+            fail(f"node run: {exc}")
+    write_text_atomic(out, json.dumps(result, indent=2))
+    if args.node_only:
+        print(json.dumps(result["node"], indent=2))
+        print(f"wrote {out}")
+        return
+    table = performance_table(result)
+    write_text_atomic(out.with_suffix(".md"), table)
+    plot_tradeoff(result, out.with_suffix(".png"))
+    print(table)
+    print(f"wrote {out}, {out.with_suffix('.md')}, {out.with_suffix('.png')}")
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    main()
