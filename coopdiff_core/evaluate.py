@@ -8,12 +8,12 @@ from dataclasses import replace
 import numpy as np
 from tqdm import tqdm
 
-from coopdiff_core.body import FreeBody, global_rotations
-from coopdiff_core.contacts import sampled_labels
 from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, make_window, window_starts
-from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.metrics import aggregate, window_metrics
 from coopdiff_core.predictor import History, Predictor
+from coopdiff_core.history import Frame
+from coopdiff_core.quality import (SPREAD_QUANTILE, Fallback, QualityMonitor, calibration, correlation,
+                                   truth_from_window)
 from coopdiff_core.sequence import Sequence
 
 
@@ -36,29 +36,29 @@ def history_of(seq: Sequence, start: int, cfg: WindowConfig) -> History:
 
 def ground_truth(seq: Sequence, start: int, cfg: WindowConfig) -> tuple[dict, np.ndarray]:
     """Canonical future of a window (with the window's canonical transform), and its object point sample."""
-    w = make_window(seq, start, cfg)
-    f = slice(cfg.past, None)
-    joints, local = w["joints"][f].astype(np.float64), sixd_to_matrix(w["rot6d"][f].astype(np.float64))
-    obj_rot, obj_trans = sixd_to_matrix(w["obj_rot6d"][f].astype(np.float64)), w["obj_trans"][f].astype(np.float64)
-    points = w["object_points"].astype(np.float64)
-    # labelled from the same object point sample as the predictions, so the true future scores 1
-    labels = sampled_labels(FreeBody(), joints, global_rotations(local), obj_rot, obj_trans, points) > 0.5
-    gt = {"joints": joints, "local_rotations": local, "object_rotation": obj_rot, "object_translation": obj_trans,
-          "contact_labels": labels,
-          "canon_rot": w["canon_rot"].astype(np.float64), "canon_origin": w["canon_origin"].astype(np.float64)}
-    return gt, points
+    return truth_from_window(make_window(seq, start, cfg), cfg)
 
 
 def score(predictions: list[dict], truths: list[tuple[dict, np.ndarray]]) -> tuple[dict, dict]:
     """Aggregate metrics and per-frame error curves (sample 0) of canonical predictions
-    (`Prediction.canonical`) against `ground_truth` of the same windows."""
+    (`Prediction.canonical`) against `ground_truth` of the same windows; with K > 1 also the
+    calibration of the samples (`quality.calibration`, quantile in the key)."""
     per_window = [window_metrics(pred, gt, points) for pred, (gt, points) in zip(predictions, truths)]
     h_curve = [1000 * np.linalg.norm(p["joints"][0] - gt["joints"], axis=-1).mean(-1)
                for p, (gt, _) in zip(predictions, truths)]
     t_curve = [1000 * np.linalg.norm(p["object_translation"][0] - gt["object_translation"], axis=-1)
                for p, (gt, _) in zip(predictions, truths)]
     curves = {"mpjpe_h_mm": np.mean(h_curve, 0).round(2).tolist(), "trans_mm": np.mean(t_curve, 0).round(2).tolist()}
-    return aggregate(per_window), curves
+    result = aggregate(per_window)
+    if len(predictions[0]["joints"]) > 1:
+        calib = [calibration(pred, gt) for pred, (gt, _) in zip(predictions, truths)]
+        q = round(100 * SPREAD_QUANTILE)
+        result[f"joint_coverage_q{q}"] = float(np.mean([c["joint_coverage"] for c in calib]))
+        result[f"object_coverage_q{q}"] = float(np.mean([c["object_coverage"] for c in calib]))
+        result[f"spread_q{q}_mm"] = float(np.mean([c["spread_mm"] for c in calib]))
+        result["spread_error_correlation"] = correlation([c["spread_mm"] for c in calib],
+                                                         [w["mpjpe_h_mm"][0] for w in per_window])
+    return result, curves
 
 
 def predict_windows(predictor: Predictor, windows: list[tuple[Sequence, int]], cfg: WindowConfig,
@@ -88,7 +88,10 @@ def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: W
             raise ValueError(f"method '{name}' predicts {predictor.cfg.past}+{predictor.cfg.future} frames, "
                              f"the evaluation uses {cfg.past}+{cfg.future}")
         predictor.set_seed(seed)  # each window is sampled with prediction_seed(seed, its last stamp)
-        canonical = predict_windows(predictor, windows, cfg, batch_size, progress, name)
+        if isinstance(predictor, Guarded):
+            canonical = guarded_predictions(predictor, windows, cfg, batch_size, progress)
+        else:
+            canonical = predict_windows(predictor, windows, cfg, batch_size, progress, name)
         results[name], curves[name] = score(canonical, truths)
     return {"methods": results, "windows": len(windows), "curves": curves}
 
@@ -107,3 +110,44 @@ def _evaluate_rollouts(predictors, sequences, cfg: WindowConfig, seed: int, hori
                      for seq, s in tqdm(windows, desc=f"{name} rollout", disable=not progress, leave=False)]
         results[name], curves[name] = score(canonical, truths)
     return {"methods": results, "windows": len(windows), "curves": curves, "horizon": horizon}
+
+
+class Guarded:
+    """`--methods guarded`: the node's fallback (quality.Fallback in `auto`) around a model,
+    run over each sequence in stream order with a prediction at every frame, as the node does."""
+
+    def __init__(self, model: Predictor, margin: float = 0.1, hold_s: float = 1.0, window_s: float = 10.0):
+        self.model, self.margin, self.hold_s, self.window_s = model, margin, hold_s, window_s
+        self.cv = Predictor.baseline("constant_velocity", model.cfg)  # one sample, as the node
+        self.cfg, self.name = model.cfg, f"guarded {model.name}"
+
+    def set_seed(self, seed: int) -> None:
+        self.model.set_seed(seed)
+
+
+def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], cfg: WindowConfig,
+                        batch_size: int = 16, progress: bool = False) -> list[dict]:
+    """Canonical predictions of `windows`: per window, the model's or constant velocity's,
+    as the fallback chose at the window's last history frame."""
+    chosen: dict[tuple[int, int], dict] = {}
+    sequences = list({id(seq): seq for seq, _ in windows}.values())
+    for seq in tqdm(sequences, desc=guarded.name, disable=not progress, leave=False):
+        step = frame_step(seq, cfg.fps)
+        stream = np.arange(0, len(seq.stamps), step)
+        ends = range(cfg.past - 1, len(stream))
+        histories = [history_of(seq, int(stream[e - cfg.past + 1]), cfg) for e in ends]
+        model, cv = [], []
+        for i in range(0, len(histories), batch_size):
+            model += guarded.model.predict_batch(histories[i:i + batch_size])
+            cv += guarded.cv.predict_batch(histories[i:i + batch_size])
+        monitor = QualityMonitor(cfg, guarded.window_s)
+        fallback = Fallback("auto", guarded.margin, guarded.hold_s)
+        for e, history, m, c in zip(ends, histories, model, cv):
+            # the node's order: publish by the state so far, then score what this frame completes
+            i = int(stream[e])
+            chosen[(id(seq), int(stream[e - cfg.past + 1]))] = (c if fallback.active else m).canonical
+            monitor.observe(Frame(float(seq.stamps[i]), seq.joints[i], seq.local_rotations[i],
+                                  seq.object_rotation[i], seq.object_translation[i]))
+            monitor.submit(history, m, c)
+            fallback.update(float(seq.stamps[i]), monitor.summary())
+    return [chosen[(id(seq), start)] for seq, start in windows]

@@ -25,12 +25,15 @@ LOWER_IS_BETTER = ("mpjpe_h_mm", "mpjpe_o_mm", "trans_mm", "rot_q1e3", "rot_deg"
 COUNTS = ("tp", "fp", "fn")
 
 
-def window_metrics(pred: dict, gt: dict, object_points: np.ndarray, body=None) -> dict[str, np.ndarray]:
+def window_metrics(pred: dict, gt: dict, object_points: np.ndarray, body=None,
+                   surface: bool = True) -> dict[str, np.ndarray]:
     """Metrics (K,) of K predicted futures against one ground-truth future.
 
     pred: joints (K,T,22,3), global_rotations (K,T,22,3,3) of the joints, object_rotation (K,T,3,3),
           object_translation (K,T,3), contact_labels (K,T,22);
-    gt:   the same keys without K (contact_labels as bool); object_points (P, 3) in the object frame."""
+    gt:   the same keys without K (contact_labels as bool); object_points (P, 3) in the object frame.
+    surface=False leaves out what needs the body surface (pene_permille, contact_dist_mm and the
+    contact counts), the costly part."""
     body = body or FreeBody()
     out = {}
     out["mpjpe_h_mm"] = 1000 * np.linalg.norm(pred["joints"] - gt["joints"], axis=-1).mean(axis=(1, 2))
@@ -44,6 +47,8 @@ def window_metrics(pred: dict, gt: dict, object_points: np.ndarray, body=None) -
     rel = np.einsum("ktji,tjl->ktil", pred["object_rotation"], gt["object_rotation"])  # R^T R_gt
     cos = np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1.0, 1.0)
     out["rot_deg"] = np.degrees(np.arccos(cos)).mean(1)
+    if not surface:
+        return out
 
     k, t = pred["joints"].shape[:2]
     glob = pred["global_rotations"]

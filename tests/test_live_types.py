@@ -11,7 +11,7 @@ import numpy as np
 import rclpy
 from rclpy.serialization import deserialize_message, serialize_message
 
-from coopdiff_msgs.msg import ContactSet, HOIPrediction, HumanPose
+from coopdiff_msgs.msg import ContactSet, HOIPrediction, HumanPose, PredictionQuality
 from coopdiff_ros import bagio, conversions as conv
 
 from .test_bags import handmade_sequence
@@ -37,7 +37,8 @@ def test_live_and_bag_types_share_one_wire_format():
 
 
 def test_every_msg_field_is_known_to_both():
-    for cls, name in ((HumanPose, "HumanPose"), (ContactSet, "ContactSet"), (HOIPrediction, "HOIPrediction")):
+    for cls, name in ((HumanPose, "HumanPose"), (ContactSet, "ContactSet"), (HOIPrediction, "HOIPrediction"),
+                      (PredictionQuality, "PredictionQuality")):
         live_fields = list(cls.get_fields_and_field_types())
         bag_fields = [f[0] for f in bagio.typestore().fielddefs[f"coopdiff_msgs/msg/{name}"][1]]
         assert live_fields == bag_fields, name

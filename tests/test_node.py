@@ -137,7 +137,7 @@ def test_replay_yields_one_prediction_per_history_frame(ros, bag, tmp_path):
         np.testing.assert_allclose(stamps, seq.stamps[9:], atol=1e-6)  # stamped with the last history frame
         # human stream stops: predictions stop, diagnostics say why
         count = len(planner.predictions)
-        assert planner.wait_for(lambda: "no human pose" in planner.last_status().message, 5.0)
+        assert planner.wait_for(lambda: "nothing on hoi/human/pose" in planner.last_status().message, 5.0)
         assert len(planner.predictions) == count
         values = {kv.key: kv.value for kv in planner.last_status().values}
         assert int(values["predictions"]) == expected and values["dropped"] == "0"
@@ -277,6 +277,55 @@ def test_correction_and_long_horizon_parameters(ros, bag, tmp_path):
         msg = planner.predictions[-1]
         assert msg.horizon == 40 and conv.prediction_arrays(msg)["joints"].shape == (1, 40, 22, 3)
         assert "coopdiff+correction (unanchored)" in node.text() and "-> 40 future" in node.text()
+        spinner.shutdown()
+        player.destroy_node()
+    finally:
+        planner.close()
+        node.stop()
+
+
+def test_the_quality_topic_agrees_with_offline_scores_and_the_fallback_switches(ros, bag, tmp_path):
+    """Zero velocity as the node's "model" on the handmade bag, where the box slides at constant
+    speed: the node scores each prediction once its future is seen (11 of the 36 histories have
+    their whole future in the bag), as the offline evaluation scores the same windows, and falls
+    back to constant velocity at the 10th score."""
+    from coopdiff_core.data.windows import WindowConfig
+    from coopdiff_core.evaluate import ground_truth, history_of
+    from coopdiff_core.metrics import window_metrics
+    from coopdiff_core.predictor import Predictor
+    from coopdiff_msgs.msg import PredictionQuality
+
+    node = NodeProcess(tmp_path, checkpoint="zero_velocity", fallback="auto", fallback_hold=0.0,
+                       quality_window=100.0)
+    planner = Planner()
+    quality: list[PredictionQuality] = []
+    planner.node.create_subscription(PredictionQuality, "/hoi/prediction/quality", quality.append, 10)
+    try:
+        wait_node_ready(planner, node)
+        player, spinner = play(read_bag(bag), rate=0.25)  # slow enough that no history is superseded
+        assert planner.wait_for(lambda: quality and quality[-1].scored == 11, 10.0), (
+            [q.scored for q in quality], node.text()[-2000:])
+        q = quality[-1]
+        cfg, seq = WindowConfig(), handmade_sequence(45)
+        zero, cv = Predictor.baseline("zero_velocity", cfg), Predictor.baseline("constant_velocity", cfg)
+        offline = {"model": [], "cv": []}
+        for start in range(11):
+            gt, points = ground_truth(seq, start, cfg)
+            history = history_of(seq, start, cfg)
+            offline["model"].append(window_metrics(zero.predict(history).canonical, gt, points))
+            offline["cv"].append(window_metrics(cv.predict(history).canonical, gt, points))
+        for side in ("model", "cv"):
+            for key in ("mpjpe_h_mm", "trans_mm", "rot_q1e3"):
+                expected = np.mean([m[key][0] for m in offline[side]])
+                assert getattr(q, f"{side}_{key}") == pytest.approx(expected, rel=1e-4, abs=1e-3), (side, key)
+        assert q.cv_trans_mm < 1.0 < 50 < q.model_trans_mm
+        assert q.fallback == "auto" and q.fallback_active and q.fallback_switches == 1
+        assert q.method == "constant_velocity" and q.model == "zero_velocity"
+        methods = [m.method for m in sorted(planner.predictions, key=lambda m: conv.stamp_seconds(m.header.stamp))]
+        assert methods[-1] == "constant_velocity" and methods[0] == "zero_velocity", methods
+        assert planner.wait_for(lambda: "publishing constant velocity" in planner.last_status().message, 3.0)
+        assert "fallback on" in node.text()
+        player.stop.set()
         spinner.shutdown()
         player.destroy_node()
     finally:

@@ -15,6 +15,8 @@ ANTICIPATOR = Path(sys.executable).parent / "anticipator"
     ("template_file:=/nonexistent.obj", "cannot read object mesh"),
     ("num_samples:=0", "num_samples out of range"),
     ("device:=cuda:0", "no CUDA device"),
+    ("num_samples:=abc", "num_samples"),
+    ("fallback:=sometimes", "fallback must be one of"),
 ])
 def test_bad_parameter_gives_one_line_and_exit_2(param, message, tmp_path):
     if param.startswith("device") and __import__("torch").cuda.is_available():

@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/HumanPose.msg"
   "msg/ContactSet.msg"
   "msg/HOIPrediction.msg"
+  "msg/PredictionQuality.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

@@ -10,6 +10,8 @@ builtin_interfaces/Duration frame_period
 uint32 horizon                         # T_f, future frames per sample
 uint32 num_samples                     # K
 string object_id
+string method                          # what predicted these futures: the model (e.g. coopdiff), or
+                                       # constant_velocity while the node's fallback is active
 
 # Human: J joints named in joint_names (SMPL-H body tree, pelvis first).
 string[] joint_names

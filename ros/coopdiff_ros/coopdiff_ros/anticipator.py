@@ -4,7 +4,8 @@ Subscribes  hoi/human/pose (HumanPose, sensor-data QoS), hoi/object/pose
             (PoseStamped), hoi/object/mesh (shape_msgs/Mesh, transient-local)
             and hoi/object/id (std_msgs/String, transient-local).
 Publishes   hoi/prediction (HOIPrediction), hoi/prediction/markers
-            (MarkerArray) and diagnostics (DiagnosticArray, 1 Hz).
+            (MarkerArray), hoi/prediction/quality (PredictionQuality, 1 Hz)
+            and diagnostics (DiagnosticArray, 1 Hz).
 All names are relative: they resolve in the node's namespace (`__ns`).
 The parameters in RUNTIME_PARAMETERS may be set while the node runs; the
 others are read-only.
@@ -12,6 +13,9 @@ All model work is the core `Predictor`'s; this node only moves data. Inference
 runs on a worker thread holding ONE pending history: when prediction is slower
 than the input, the newest history replaces the waiting one (counted as
 dropped), so nothing queues without bound and callbacks return at once.
+The worker also scores each published prediction once its future has been
+seen (coopdiff_core.quality) and, with `fallback` auto, publishes constant
+velocity instead of the model while the model is the worse of the two.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import InvalidParameterValueException
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -39,7 +43,8 @@ from coopdiff_core.history import HistoryBuffer
 from coopdiff_core.model.checkpoint import CheckpointError
 from coopdiff_core.objects import load_template
 from coopdiff_core.predictor import BASELINES, DEFAULT_DDIM_STEPS, BaselineMethod, Predictor
-from coopdiff_msgs.msg import HOIPrediction, HumanPose
+from coopdiff_core.quality import FALLBACK_MODES, SCORED, SPREAD_QUANTILE, Fallback, QualityMonitor
+from coopdiff_msgs.msg import HOIPrediction, HumanPose, PredictionQuality
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.markers import prediction_markers
 from coopdiff_ros.qos import LATCHED, SENSOR
@@ -47,7 +52,17 @@ from coopdiff_ros.qos import LATCHED, SENSOR
 STALE_INPUT_S = 1.0   # no human pose for this long (wall clock) -> diagnostics warn
 THROTTLE_S = 5.0      # at most one log line per cause this often
 # parameters that may change while the node runs; the rest are read-only
-RUNTIME_PARAMETERS = ("num_samples", "sampling_steps", "rate", "correction", "horizon", "seed", "frame_id")
+RUNTIME_PARAMETERS = ("num_samples", "sampling_steps", "rate", "correction", "horizon", "seed", "frame_id",
+                      "fallback", "fallback_margin", "fallback_hold", "quality_window", "max_future",
+                      "max_human_speed", "max_object_speed", "max_mesh_vertices")
+
+
+def fallback_mode(value) -> str:
+    """The `fallback` parameter's mode; False is `off` (YAML's reading of a bare off)."""
+    mode = "off" if value is False else value
+    if mode not in FALLBACK_MODES:
+        raise ValueError(f"parameter fallback must be one of {', '.join(FALLBACK_MODES)}, got '{value}'")
+    return mode
 
 
 class Anticipator(Node):
@@ -64,30 +79,46 @@ class Anticipator(Node):
                                                        p["anchor_object"])
         self.params = p
         cfg = self.predictor.cfg
+        # deterministic, so one sample: it is scored beside the model and published under fallback
+        self.cv = Predictor.baseline("constant_velocity", cfg)
+        self.monitor = QualityMonitor(cfg, p["quality_window"])
+        self.fallback = Fallback(p["fallback"], p["fallback_margin"], p["fallback_hold"])
+        self.quality: dict | None = None  # the monitor's latest summary, written by the worker
+        self._seen_resets = 0
         self.horizon = p["horizon"] or cfg.future
         self.buffer = HistoryBuffer(cfg.past, cfg.fps, p["stamp_tolerance"], p["max_gap"])
         self.object_id = "object"
         self.id_received = False
-        self.mesh_msg = None
+        self.mesh_raw = None  # the latest usable mesh, serialised
         if p["template_file"]:
             template, _ = load_template(p["template_file"])
             self.buffer.set_template(template)
             self.object_id = template.name
-        self.counts = {"predictions": 0, "dropped": 0, "rejected": 0}
+        self.counts = {"predictions": 0, "dropped": 0, "rejected": 0, "mixed_frames": 0, "jumps": 0}
+        self.recent_rejections: deque = deque(maxlen=200)  # (wall time, message type, why)
         self._last_logged: dict[tuple, float] = {}
         self.latencies = deque(maxlen=200)
-        self.last_human_wall = None
+        self.last_human_wall = None      # last accepted pose (wall clock)
+        self.last_human_arrival = None   # last pose received, usable or not
         self.last_human_stamp = None
+        self.last_human = None           # (pelvis, stamp) of the last accepted pose
+        self.human_frame = None
         self.last_object_wall = None
+        self.last_object_arrival = None
+        self.last_object = None          # (translation, stamp)
+        self.arrivals = {"HumanPose": deque(maxlen=300), "PoseStamped": deque(maxlen=300)}  # wall times
+        self.last_prediction_wall = None
+        self.first_submit_wall = None
         self.frame_id = p["frame_id"]
         self.input_frame = "world"
 
         self.pub_prediction = self.create_publisher(HOIPrediction, "hoi/prediction", 10)
         self.pub_markers = self.create_publisher(MarkerArray, "hoi/prediction/markers", 10)
+        self.pub_quality = self.create_publisher(PredictionQuality, "hoi/prediction/quality", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.create_subscription(HumanPose, "hoi/human/pose", self.on_human, SENSOR)
         self.create_subscription(PoseStamped, "hoi/object/pose", self.on_object, SENSOR)
-        self.create_subscription(Mesh, "hoi/object/mesh", self.on_mesh, LATCHED)
+        self.create_subscription(Mesh, "hoi/object/mesh", self.on_mesh, LATCHED, raw=True)
         self.create_subscription(String, "hoi/object/id", self.on_object_id, LATCHED)
         # diagnostics tick on the wall clock: they must report even while sim time stands still
         self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -142,11 +173,30 @@ class Anticipator(Node):
             "max_gap": (0.2, desc("a longer input gap (s) restarts the history", **floats(0.01, 10.0))),
             "frame_id": ("", desc("frame_id of the outputs; empty: the input's")),
             "template_file": ("", desc("object mesh file, used until hoi/object/mesh arrives")),
+            "max_future": (1.0, desc("s; with the wall clock, an input stamped further ahead of the node's clock "
+                                     "is dropped", **floats(0.0, 3600.0))),
+            "max_human_speed": (10.0, desc("m/s; a faster move of the pelvis between two poses restarts the history",
+                                           **floats(0.1, 1e6))),
+            "max_object_speed": (20.0, desc("m/s; a faster move of the object between two poses restarts the "
+                                            "history", **floats(0.1, 1e6))),
+            "max_mesh_vertices": (200_000, desc("a larger object mesh is refused (counted, logged)",
+                                                **ints(3, 100_000_000))),
+            "fallback": ("auto", desc("publish constant velocity instead of the model: off, auto (while the model "
+                                      "scores worse, see fallback_margin) or always")),
+            "fallback_margin": (0.1, desc("auto: fall back once the model's running body or object error exceeds "
+                                          "constant velocity's by this fraction", **floats(0.0, 10.0))),
+            "fallback_hold": (1.0, desc("auto: seconds (stream time) a condition must hold before a switch",
+                                        **floats(0.0, 60.0))),
+            "quality_window": (10.0, desc("seconds (stream time) of scored predictions in the running means",
+                                          **floats(0.5, 600.0))),
         }
         values = {}
+        # YAML reads a bare `off` as false (`-p fallback:=off`): the parameter takes either
+        specs["fallback"][1].dynamic_typing = True
         for name, (default, descriptor) in specs.items():
             descriptor.read_only = name not in RUNTIME_PARAMETERS
             values[name] = self.declare_parameter(name, default, descriptor).value
+        values["fallback"] = fallback_mode(values["fallback"])
         if values["sampler"] not in ("ddim", "ddpm"):
             raise ValueError(f"parameter sampler must be 'ddim' or 'ddpm', got '{values['sampler']}'")
         return values
@@ -155,6 +205,11 @@ class Anticipator(Node):
         """Apply run-time parameter changes (rclpy has already refused read-only ones and
         out-of-range values); all of a request or none of it."""
         changes = {p.name: p.value for p in params}
+        if "fallback" in changes:
+            try:
+                changes["fallback"] = fallback_mode(changes["fallback"])
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
         if isinstance(self.predictor.method, BaselineMethod):
             if changes.get("correction"):
                 return SetParametersResult(successful=False, reason=f"correction: '{self.predictor.name}' "
@@ -178,7 +233,11 @@ class Anticipator(Node):
                     self.frame_id = value
                 elif name == "rate":
                     self._set_rate(value)
+                elif name == "quality_window":
+                    self.monitor.window_s = value
             self.params.update(changes)
+            if {"fallback", "fallback_margin", "fallback_hold"} & set(changes):
+                self.fallback.set(self.params["fallback"], self.params["fallback_margin"], self.params["fallback_hold"])
         self.get_logger().info("parameters set: " + ", ".join(f"{k}={v}" for k, v in changes.items()))
         return SetParametersResult(successful=True)
 
@@ -190,51 +249,119 @@ class Anticipator(Node):
             self.rate_timer = self.create_timer(1.0 / rate, self.submit_latest)
 
     # ------------------------------------------------------------------ input
-    def _reject(self, what: str, why: str) -> None:
+    def _reject(self, what: str, why: str, counter: str = "rejected") -> None:
         """Count and log a dropped message; each kind of problem is throttled on its own."""
-        self.counts["rejected"] += 1
+        self.counts[counter] += 1
+        self.recent_rejections.append((time.monotonic(), what, why))
         cause = (what, "".join(c for c in why if not c.isdigit()))
         now = time.monotonic()
         if now - self._last_logged.get(cause, -np.inf) >= THROTTLE_S:
             self._last_logged[cause] = now
             self.get_logger().warning(f"dropped {what}: {why}")
 
+    def _stamp_problem(self, stamp: float, last: float | None) -> str | None:
+        """Why a stream's stamp cannot be used, or None; a stamp far behind the last restarts the history."""
+        if not self._sim_time():
+            ahead = stamp - self._now()
+            if ahead > self.params["max_future"]:
+                return f"stamp {stamp:.3f} s is {ahead:.1f} s ahead of the node's clock (max_future)"
+        if last is not None and stamp <= last:
+            if last - stamp <= self.params["max_gap"]:
+                return f"stamp {stamp:.3f} s is not after {last:.3f} s"
+            self.buffer.reset("time jumped back")
+            self.get_logger().info(f"time jumped back to {stamp:.3f} s: history restarted")
+        return None
+
+    def _jumped(self, what: str, position: np.ndarray, stamp: float, last: tuple | None, speed: float) -> bool:
+        """A move faster than `speed` m/s since the stream's last message restarts the history."""
+        if last is None or stamp <= last[1]:
+            return False
+        moved = float(np.linalg.norm(position - last[0]))
+        if moved <= speed * (stamp - last[1]):
+            return False
+        self.counts["jumps"] += 1
+        self.buffer.reset(f"{what} jumped {moved:.2f} m")
+        self.get_logger().warning(f"{what} jumped {moved:.2f} m in {stamp - last[1]:.3f} s (faster than {speed:g} m/s):"
+                                  " history restarted", throttle_duration_sec=THROTTLE_S)
+        return True
+
+    def _rejected_lately(self, what: str) -> str:
+        """'rejected 30 of the last 30 HumanPose messages: <the commonest reason>' over STALE_INPUT_S."""
+        since = time.monotonic() - STALE_INPUT_S
+        arrived = sum(1 for t in self.arrivals[what] if t >= since)
+        reasons = [why for t, w, why in self.recent_rejections if w == what and t >= since]
+        if not reasons:
+            return f"none of the last {arrived} {what} messages was usable"
+        kinds = ["".join(c for c in why if not c.isdigit()) for why in reasons]
+        commonest = reasons[kinds.index(max(set(kinds), key=kinds.count))]
+        return f"rejected {len(reasons)} of the last {arrived} {what} messages: {commonest}"
+
     def on_human(self, msg: HumanPose) -> None:
-        self.last_human_wall = time.monotonic()
+        self.last_human_arrival = time.monotonic()
+        self.arrivals["HumanPose"].append(self.last_human_arrival)
         try:
             arrays = conv.human_pose_arrays(msg)
         except ValueError as exc:
             return self._reject("HumanPose", str(exc))
         stamp = conv.stamp_seconds(msg.header.stamp)
-        if self.last_human_stamp is not None and stamp <= self.last_human_stamp:
-            if self.last_human_stamp - stamp <= self.params["max_gap"]:
-                return self._reject("HumanPose", f"stamp {stamp:.3f} s is not after {self.last_human_stamp:.3f} s")
-            self.buffer.reset("time jumped back")
-            self.get_logger().info(f"time jumped back to {stamp:.3f} s: history restarted")
+        problem = self._stamp_problem(stamp, self.last_human_stamp)
+        if problem:
+            return self._reject("HumanPose", problem)
+        frame = msg.header.frame_id or "world"
+        if self.human_frame is not None and frame != self.human_frame:  # the whole scene moved frames
+            self.buffer.reset(f"human frame changed to '{frame}'")
+            self.last_object = None
+        self.human_frame = frame
+        self._jumped("human", arrays["joints"][0], stamp, self.last_human, self.params["max_human_speed"])
+        self.last_human_wall = time.monotonic()
         self.last_human_stamp = stamp
-        self.input_frame = msg.header.frame_id or self.input_frame
+        self.last_human = (arrays["joints"][0], stamp)
+        self.input_frame = frame
         if self.buffer.add_human(stamp, arrays["joints"], arrays["local_rotations"]):
             self._on_new_frame()
         elif self.last_object_wall is None:
             self.get_logger().info("waiting for hoi/object/pose", throttle_duration_sec=THROTTLE_S)
 
     def on_object(self, msg: PoseStamped) -> None:
-        self.last_object_wall = time.monotonic()
+        self.last_object_arrival = time.monotonic()
+        self.arrivals["PoseStamped"].append(self.last_object_arrival)
         try:
             rot, trans = conv.pose_arrays(msg.pose)
             if not np.all(np.isfinite(trans)):
                 raise ValueError("position is not finite")
         except ValueError as exc:
             return self._reject("PoseStamped", str(exc))
-        if self.buffer.add_object(conv.stamp_seconds(msg.header.stamp), rot, trans):
+        stamp = conv.stamp_seconds(msg.header.stamp)
+        frame = msg.header.frame_id or "world"
+        problem = (f"its frame '{frame}' is not the human pose's '{self.human_frame}'"
+                   if self.human_frame is not None and frame != self.human_frame else None)
+        if problem is None and self.last_human_stamp is not None \
+                and stamp - self.last_human_stamp > self.params["max_gap"]:
+            # far ahead of the person: it would hold back every pairing until the humans caught up
+            problem = (f"stamp {stamp:.3f} s is {stamp - self.last_human_stamp:.1f} s ahead of the human poses "
+                       f"(max_gap {self.params['max_gap']:g} s)")
+        problem = problem or self._stamp_problem(stamp, self.last_object[1] if self.last_object else None)
+        if problem:
+            return self._reject("PoseStamped", problem, "mixed_frames" if "frame" in problem else "rejected")
+        self._jumped("object", trans, stamp, self.last_object, self.params["max_object_speed"])
+        self.last_object_wall = time.monotonic()
+        self.last_object = (trans, stamp)
+        if self.buffer.add_object(stamp, rot, trans):
             self._on_new_frame()
 
-    def on_mesh(self, msg: Mesh) -> None:
+    def on_mesh(self, raw: bytes) -> None:
+        """Raw, so that a huge mesh is refused from its size before it is decoded (numpy, not
+        per-point message objects: a large mesh costs milliseconds, not seconds of the executor)."""
         try:
-            self.buffer.set_template(conv.template_from_mesh(self.object_id, msg))
+            _, vertices = conv.mesh_counts_from_cdr(raw)
+            if vertices > self.params["max_mesh_vertices"]:
+                raise ValueError(f"{vertices} vertices, more than max_mesh_vertices "
+                                 f"({self.params['max_mesh_vertices']})")
+            template = conv.template_from_mesh_cdr(self.object_id, raw)
         except ValueError as exc:
             return self._reject("Mesh", str(exc))
-        self.mesh_msg = msg
+        self.buffer.set_template(template)
+        self.mesh_raw = raw
         if self.buffer.ready():  # poses that came before the mesh complete a history now
             self._on_new_frame()
 
@@ -247,8 +374,11 @@ class Anticipator(Node):
             return
         if first_id:  # the mesh came first under a placeholder name: it is the same object
             self.buffer.template.name = msg.data
-        elif self.mesh_msg is not None:  # another object: restarts the history
-            self.buffer.set_template(conv.template_from_mesh(self.object_id, self.mesh_msg))
+        elif self.mesh_raw is not None:  # another object: restarts the history
+            self.buffer.set_template(conv.template_from_mesh_cdr(self.object_id, self.mesh_raw))
+
+    def _sim_time(self) -> bool:
+        return bool(self.get_parameter("use_sim_time").value)
 
     def _on_new_frame(self) -> None:
         if self.params["rate"] == 0:
@@ -267,11 +397,12 @@ class Anticipator(Node):
             return
         history = self.buffer.history()
         self._last_submitted = self.buffer.last_stamp
+        self.first_submit_wall = self.first_submit_wall or time.monotonic()
         frame_id = self.frame_id or self.input_frame
         with self._wake:
             if self._pending is not None:
                 self.counts["dropped"] += 1
-            self._pending = (history, frame_id, self.object_id, self.buffer.template)
+            self._pending = (history, frame_id, self.object_id, self.buffer.template, self.buffer.resets)
             self._wake.notify()
 
     def _work(self) -> None:
@@ -281,22 +412,54 @@ class Anticipator(Node):
                     self._wake.wait()
                 if not self._running:
                     return
-                history, frame_id, object_id, template = self._pending
+                history, frame_id, object_id, template, resets = self._pending
                 self._pending = None
-            started = time.perf_counter()
+            stamp = float(history.stamps[-1])
             try:
                 with self._predict_lock:
-                    pred = (self.predictor.rollout(history, self.horizon)
-                            if self.horizon != self.predictor.cfg.future else self.predictor.predict(history))
+                    started = time.perf_counter()
+                    pred = self._predict(self.predictor, history)
+                    self.latencies.append(1000 * (time.perf_counter() - started))
+                    cv = self._predict(self.cv, history)
             except Exception as exc:  # a bad history must not kill the worker
                 self.get_logger().error(f"prediction failed: {exc}", throttle_duration_sec=THROTTLE_S)
                 continue
-            self.latencies.append(1000 * (time.perf_counter() - started))
-            stamp = float(history.stamps[-1])
-            self.pub_prediction.publish(conv.prediction_msg(conv.live_types, stamp, frame_id, object_id, pred))
+            # the fallback state as of the previous history: scoring comes after publishing, off the latency
+            published, method = (cv, "constant_velocity") if self.fallback.active else (pred, self.predictor.name)
+            self.pub_prediction.publish(conv.prediction_msg(conv.live_types, stamp, frame_id, object_id, published,
+                                                            method))
             if self.pub_markers.get_subscription_count():  # markers cost time: only when someone looks
-                self.pub_markers.publish(prediction_markers(conv.live_types, stamp, frame_id, pred, template))
+                self.pub_markers.publish(prediction_markers(conv.live_types, stamp, frame_id, published, template))
             self.counts["predictions"] += 1
+            self.last_prediction_wall = time.monotonic()
+            try:
+                with self._predict_lock:
+                    self._assess(history, resets, pred, cv)
+            except Exception as exc:  # scoring must not stop the predictions either
+                self.get_logger().error(f"scoring failed: {exc}", throttle_duration_sec=THROTTLE_S)
+
+    def _predict(self, predictor: Predictor, history):
+        return (predictor.rollout(history, self.horizon) if self.horizon != predictor.cfg.future
+                else predictor.predict(history))
+
+    def _assess(self, history, resets: int, pred, cv) -> None:
+        """Score the predictions this history's frames complete, update the fallback for the next
+        prediction, and keep this one's (the model's own horizon only) until its future is seen."""
+        if resets != self._seen_resets:  # the history restarted: pending futures will not come
+            self._seen_resets = resets
+            self.monitor.reset()
+        was_active = self.fallback.active
+        self.monitor.observe_history(history)
+        if self.horizon == self.predictor.cfg.future:
+            self.monitor.submit(history, pred, cv)
+        summary = self.monitor.summary()
+        use_cv = self.fallback.update(float(history.stamps[-1]), summary)
+        if use_cv != was_active:
+            self.get_logger().warning(
+                f"fallback {'on: publishing constant velocity' if use_cv else 'off: publishing the model'} "
+                f"(running body error {summary['model_mpjpe_h_mm']:.0f} mm against {summary['cv_mpjpe_h_mm']:.0f} "
+                f"for constant velocity, object {summary['model_trans_mm']:.0f} against {summary['cv_trans_mm']:.0f})")
+        self.quality = summary
 
     def destroy_node(self):
         with self._wake:
@@ -308,28 +471,63 @@ class Anticipator(Node):
     # ------------------------------------------------------------------ diagnostics
     def status(self) -> tuple[int, str]:
         now = time.monotonic()
-        if self.last_human_wall is None:
-            return DiagnosticStatus.WARN, "waiting for hoi/human/pose"
-        if now - self.last_human_wall > STALE_INPUT_S:
-            return DiagnosticStatus.WARN, f"no human pose for {now - self.last_human_wall:.1f} s: predictions stopped"
-        if self.buffer.template is None:
-            return DiagnosticStatus.WARN, "waiting for the object mesh"
-        if self.last_object_wall is None:
-            return DiagnosticStatus.WARN, "waiting for hoi/object/pose"
-        if now - self.last_object_wall > STALE_INPUT_S:
-            return DiagnosticStatus.WARN, f"no object pose for {now - self.last_object_wall:.1f} s: predictions stopped"
+        for what, topic, arrival, accepted in (("HumanPose", "hoi/human/pose", self.last_human_arrival,
+                                                self.last_human_wall),
+                                               ("PoseStamped", "hoi/object/pose", self.last_object_arrival,
+                                                self.last_object_wall)):
+            if arrival is None:
+                return DiagnosticStatus.WARN, f"waiting for {topic}"
+            if now - arrival > STALE_INPUT_S:
+                return DiagnosticStatus.WARN, f"nothing on {topic} for {now - arrival:.1f} s: predictions stopped"
+            if accepted is None or now - accepted > STALE_INPUT_S:
+                since = f"for {now - accepted:.1f} s" if accepted is not None else "yet"
+                return DiagnosticStatus.WARN, f"no usable {what} {since}: {self._rejected_lately(what)}"
+            if what == "HumanPose" and self.buffer.template is None:
+                return DiagnosticStatus.WARN, "waiting for the object mesh"
         if not self.buffer.ready():
             return DiagnosticStatus.OK, f"filling history ({len(self.buffer.frames)}/{self.buffer.past})"
+        last = self.last_prediction_wall or self.first_submit_wall
+        if last is not None and now - last > STALE_INPUT_S:
+            waited = f"for {now - last:.1f} s" if self.last_prediction_wall else "yet"
+            return DiagnosticStatus.WARN, (f"no prediction {waited} while input arrives "
+                                           f"(last history restart: {self.buffer.last_reset_reason})")
+        if self.fallback.active and self.fallback.mode == "auto":
+            return DiagnosticStatus.WARN, "the model scores worse than constant velocity: publishing constant velocity"
         return DiagnosticStatus.OK, "predicting"
 
+    def publish_quality(self) -> None:
+        q = self.quality
+        if q is None:
+            return
+        window_ns = int(round(self.monitor.window_s * 1e9))
+        stamp = q["stamp"] if q["stamp"] == q["stamp"] else self._now()
+        fields = {f"{side}_{k}": q[f"{side}_{k}"] for side in ("model", "model_best", "cv") for k in SCORED}
+        msg = PredictionQuality(
+            header=conv.header_msg(conv.live_types, stamp, self.frame_id or self.input_frame),
+            window=conv.live_types("builtin_interfaces/msg/Duration")(sec=window_ns // 1_000_000_000,
+                                                                       nanosec=window_ns % 1_000_000_000),
+            method="constant_velocity" if self.fallback.active else self.predictor.name,
+            model=self.predictor.name, fallback=self.fallback.mode, fallback_active=self.fallback.active,
+            fallback_switches=self.fallback.switches, scored=q["scored"], unscored=q["unscored"],
+            num_samples=self.predictor.num_samples, spread_quantile=SPREAD_QUANTILE,
+            joint_coverage=q["joint_coverage"], object_coverage=q["object_coverage"], spread_mm=q["spread_mm"],
+            spread_error_correlation=q["spread_error_correlation"], **fields)
+        self.pub_quality.publish(msg)
+
     def publish_diagnostics(self) -> None:
+        self.publish_quality()
         level, message = self.status()
         lat = np.array(self.latencies)
         p50, p95 = (f"{np.percentile(lat, q):.2f}" for q in (50, 95)) if len(lat) else ("-", "-")
         values = {"inference_latency_ms_p50": p50, "inference_latency_ms_p95": p95,
                   "buffer_fill": f"{self.buffer.fill:.2f}", "history_resets": str(self.buffer.resets),
                   "last_reset_reason": self.buffer.last_reset_reason, "method": self.predictor.name,
+                  "fallback": self.fallback.mode, "fallback_active": str(self.fallback.active),
+                  "fallback_switches": str(self.fallback.switches),
                   **{k: str(v) for k, v in self.counts.items()}}
+        if self.quality is not None:  # the running scores, as on hoi/prediction/quality
+            values.update({k: f"{v:.1f}" if isinstance(v, float) else str(v) for k, v in self.quality.items()
+                           if k != "stamp"})
         status = DiagnosticStatus(level=level, name="coopdiff_ros: anticipator", message=message,
                                   hardware_id=self.get_fully_qualified_name(),
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])
@@ -346,7 +544,8 @@ def main(args=None) -> None:
     try:
         try:
             node = Anticipator()
-        except (ValueError, CheckpointError, InvalidParameterValueException, OSError) as exc:
+        except (ValueError, CheckpointError, InvalidParameterValueException, InvalidParameterTypeException,
+                OSError) as exc:
             # bad start-up parameters: one line and exit code 2, as the other tools do
             print(f"error: anticipator: {' '.join(str(exc).split())}", file=sys.stderr)
             raise SystemExit(2) from None

@@ -28,7 +28,7 @@ from coopdiff_ros import conversions as conv
 from coopdiff_ros.rosbag2_writer import Rosbag2Writer, qos_profile
 
 MSG_DIR = Path(__file__).resolve().parent / "msg"
-CUSTOM_TYPES = ("HumanPose", "ContactSet", "HOIPrediction")
+CUSTOM_TYPES = ("HumanPose", "ContactSet", "HOIPrediction", "PredictionQuality")
 
 HUMAN_TOPIC = "/hoi/human/pose"
 OBJECT_TOPIC = "/hoi/object/pose"

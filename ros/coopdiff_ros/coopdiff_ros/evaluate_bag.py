@@ -137,6 +137,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--steps", type=int, default=DEFAULT_DDIM_STEPS, help="DDIM steps")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--rate", type=float, default=0.25, help="replay speed factor")
+    p.add_argument("--fallback", default="off", choices=["off", "auto", "always"],
+                   help="the node's fallback to constant velocity (default off: score the model itself)")
     p.add_argument("--json", help="also write the scores here")
     p.add_argument("--overwrite", action="store_true")
     args = p.parse_args(argv)
@@ -144,7 +146,7 @@ def main(argv: list[str] | None = None) -> None:
     if record.exists() and not args.overwrite:
         fail(f"{record}: already exists (use --overwrite to replace it)")
     params = {"checkpoint": args.checkpoint, "num_samples": args.samples, "sampler": args.sampler,
-              "sampling_steps": args.steps, "seed": args.seed}
+              "sampling_steps": args.steps, "seed": args.seed, "fallback": args.fallback}
     try:
         count, cfg = run(bag, record, params, args.rate, args.overwrite)
         result = score_recording(bag, record, cfg)

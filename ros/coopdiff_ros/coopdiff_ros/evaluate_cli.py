@@ -4,7 +4,9 @@
         --json out/eval.json --samples 8
 
 A method is a baseline name (zero_velocity, constant_velocity), `embedded`
-(the shipped checkpoint), or NAME=CHECKPOINT. Writes the JSON, the same table
+(the shipped checkpoint), NAME=CHECKPOINT, or `guarded` / `guarded=CHECKPOINT`:
+the node's fallback to constant velocity (`fallback:=auto`) around the embedded
+model (or that checkpoint), run over each sequence in stream order. Writes the JSON, the same table
 as markdown (OUT with .md) and a plot of error against future frame (.png).
 """
 
@@ -18,7 +20,7 @@ from pathlib import Path
 import torch
 
 from coopdiff_core.data.windows import WindowConfig, WindowError, long_enough
-from coopdiff_core.evaluate import evaluate
+from coopdiff_core.evaluate import Guarded, evaluate
 from coopdiff_core.files import write_text_atomic
 from coopdiff_core.model.checkpoint import CheckpointError
 from coopdiff_core.predictor import BASELINES, DEFAULT_DDIM_STEPS, Predictor
@@ -29,12 +31,18 @@ from coopdiff_ros.datasets import load_sequences
 
 
 def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, seed: int, device: str,
-                     correction: str = "off", anchor: str = "on"):
-    """Predictors by name; with correction "both", each learned method also as NAME+correction."""
+                     correction: str = "off", anchor: str = "on", guard: dict | None = None):
+    """Predictors by name; with correction "both", each learned method also as NAME+correction.
+    `guard`: the fallback settings of `guarded` methods (Guarded's keyword arguments)."""
     predictors, anchored = {}, anchor == "on"
     for spec in specs:
         if spec in BASELINES:
             predictors[spec] = Predictor.baseline(spec, num_samples=samples)
+            continue
+        if spec == "guarded" or spec.startswith("guarded="):
+            model = Predictor.from_checkpoint(spec.partition("=")[2] or None, samples, sampler, steps, seed, device,
+                                              anchor_object=anchored)
+            predictors[spec] = Guarded(model, **(guard or {}))
             continue
         name, _, path = spec.partition("=")
         if spec == "embedded":
@@ -74,14 +82,19 @@ def main(argv: list[str] | None = None) -> None:
                    help="anchored in-painting of the object during sampling (CoopDiff.sample; default on)")
     p.add_argument("--horizon", type=int,
                    help="frames to predict; longer than the model's future: autoregressive rollout")
+    p.add_argument("--fallback-margin", type=float, default=0.1,
+                   help="guarded: how much worse than constant velocity (a fraction) before falling back")
+    p.add_argument("--fallback-hold", type=float, default=1.0, help="guarded: seconds a condition must hold")
+    p.add_argument("--quality-window", type=float, default=10.0, help="guarded: seconds of running scores")
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     out = Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
+        guard = {"margin": args.fallback_margin, "hold_s": args.fallback_hold, "window_s": args.quality_window}
         predictors = build_predictors(args.methods, args.samples, args.sampler, args.steps, args.seed, args.device,
-                                      args.correction, args.anchor)
+                                      args.correction, args.anchor, guard)
         seqs = load_sequences(args.bags, None if args.split == "all" else args.split,
                               frames=tuple(args.frames) if args.frames else None)
         cfg = next(iter(predictors.values())).cfg if predictors else WindowConfig()

@@ -1,0 +1,227 @@
+"""Self-assessment: score predictions once their future has been seen, and fall back to
+constant velocity while the model is worse for long.
+
+The node (live) and `coopdiff-evaluate --methods guarded` (offline, windows in
+stream order) use these same classes, so the offline fallback is exactly the
+node's. A prediction is scored with `metrics.window_metrics` in the canonical
+frame of its history, against a truth made by the same code as the offline
+evaluation's (`truth_from_window`), so live and offline scores agree.
+
+Calibration of K samples: per future frame and joint, the samples' spread
+radius is the `SPREAD_QUANTILE` quantile of the samples' distances from their
+mean; a true joint (object centroid) is covered when it lies within that
+radius (plus 1 mm) of the mean. The correlation between the mean radius and sample 0's
+error, over predictions, says whether a wide spread warns of a large error.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from coopdiff_core.body import FreeBody, global_rotations
+from coopdiff_core.contacts import sampled_labels
+from coopdiff_core.data.windows import WindowConfig, object_point_sample, window_arrays
+from coopdiff_core.geometry import sixd_to_matrix
+from coopdiff_core.history import Frame
+from coopdiff_core.metrics import window_metrics
+from coopdiff_core.predictor import History, Prediction
+
+SCORED = ("mpjpe_h_mm", "trans_mm", "rot_q1e3", "contact_dist_mm")
+SPREAD_QUANTILE = 0.9
+# a true point this close outside the spread still counts as covered: below any capture's precision,
+# and it keeps float32 messages (the live path) and float64 arrays (offline) from disagreeing
+COVERAGE_TOLERANCE_M = 0.001
+FALLBACK_MODES = ("off", "auto", "always")
+
+
+def truth_from_window(w: dict, cfg: WindowConfig) -> tuple[dict, np.ndarray]:
+    """The canonical future of a window (`window_arrays` of past + future frames) and its object points."""
+    f = slice(cfg.past, None)
+    joints, local = w["joints"][f].astype(np.float64), sixd_to_matrix(w["rot6d"][f].astype(np.float64))
+    obj_rot, obj_trans = sixd_to_matrix(w["obj_rot6d"][f].astype(np.float64)), w["obj_trans"][f].astype(np.float64)
+    points = w["object_points"].astype(np.float64)
+    # labelled from the same object point sample as the predictions, so the true future scores 1
+    labels = sampled_labels(FreeBody(), joints, global_rotations(local), obj_rot, obj_trans, points) > 0.5
+    gt = {"joints": joints, "local_rotations": local, "object_rotation": obj_rot, "object_translation": obj_trans,
+          "contact_labels": labels,
+          "canon_rot": w["canon_rot"].astype(np.float64), "canon_origin": w["canon_origin"].astype(np.float64)}
+    return gt, points
+
+
+def calibration(pred: dict, gt: dict, quantile: float = SPREAD_QUANTILE) -> dict[str, float]:
+    """Coverage of the truth by the K samples' spread (module docstring), for one prediction."""
+    def covered(samples, truth):  # samples (K, T, ..., 3), truth (T, ..., 3)
+        center = samples.mean(0)
+        radius = np.quantile(np.linalg.norm(samples - center, axis=-1), quantile, axis=0)
+        return np.linalg.norm(truth - center, axis=-1) <= radius + COVERAGE_TOLERANCE_M, radius
+
+    joints_in, radius = covered(pred["joints"], gt["joints"])
+    object_in, _ = covered(pred["object_translation"], gt["object_translation"])
+    return {"joint_coverage": float(joints_in.mean()), "object_coverage": float(object_in.mean()),
+            "spread_mm": float(1000 * radius.mean())}
+
+
+def correlation(x, y) -> float:
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if len(x) < 3 or x.std() == 0 or y.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(x, y)[0, 1])
+
+
+@dataclass
+class Score:
+    stamp: float                  # the scored prediction's (its history's last frame)
+    model: dict[str, float]       # SCORED, sample 0
+    model_best: dict[str, float]  # SCORED, best of K (contact_dist_mm: NaN, not computed live)
+    cv: dict[str, float]          # SCORED, constant velocity
+    calibration: dict[str, float] | None  # K > 1 only
+
+
+class QualityMonitor:
+    """Pending predictions wait for their future frames; `observe` scores those it completes."""
+
+    def __init__(self, cfg: WindowConfig, window_s: float = 10.0, body=None):
+        self.cfg, self.window_s = cfg, window_s
+        self.period = 1.0 / cfg.fps
+        self.body = body or FreeBody()
+        self.frames: deque[Frame] = deque(maxlen=cfg.past + cfg.future + 5)
+        self.pending: dict[float, tuple[History, Prediction, Prediction]] = {}
+        self.scores: deque[Score] = deque()
+        self.unscored = 0  # predictions whose future was not seen whole (a gap or a restart)
+        self._points: dict[tuple, np.ndarray] = {}
+
+    def reset(self) -> None:
+        """The stream restarted: pending futures will never be seen."""
+        self.unscored += len(self.pending)
+        self.pending.clear()
+        self.frames.clear()
+
+    def submit(self, history: History, model: Prediction, cv: Prediction) -> None:
+        self.pending[float(history.stamps[-1])] = (history, model, cv)
+
+    def observe(self, frame: Frame) -> list[Score]:
+        """A newly observed frame (stamps increasing); the scores of the predictions it completes."""
+        if self.frames and frame.stamp <= self.frames[-1].stamp:
+            return []
+        self.frames.append(frame)
+        done = []
+        for stamp in sorted(self.pending):
+            last_target = stamp + self.cfg.future * self.period
+            if frame.stamp < last_target - self.period / 4:
+                break
+            history, model, cv = self.pending.pop(stamp)
+            future = self._future(stamp)
+            if future is None:
+                self.unscored += 1
+                continue
+            done.append(self._score(history, future, model, cv))
+        self.scores.extend(done)
+        if done:
+            while self.scores and self.scores[0].stamp < done[-1].stamp - self.window_s:
+                self.scores.popleft()
+        return done
+
+    def observe_history(self, history: History) -> list[Score]:
+        """Every frame of a history not seen yet (the node sees the stream through its histories)."""
+        done = []
+        for i, stamp in enumerate(history.stamps):
+            done += self.observe(Frame(float(stamp), history.joints[i], history.local_rotations[i],
+                                       history.object_rotation[i], history.object_translation[i]))
+        return done
+
+    def _future(self, stamp: float) -> list[Frame] | None:
+        """The observed frames at the prediction's future times (within a quarter period), or None."""
+        stamps = np.array([f.stamp for f in self.frames])
+        out = []
+        for k in range(1, self.cfg.future + 1):
+            i = int(np.argmin(np.abs(stamps - (stamp + k * self.period))))
+            if abs(stamps[i] - (stamp + k * self.period)) > self.period / 4:
+                return None
+            out.append(self.frames[i])
+        return out
+
+    def _score(self, history: History, future: list[Frame], model: Prediction, cv: Prediction) -> Score:
+        template = history.template
+        key = (template.name, template.digest)
+        if key not in self._points:
+            self._points[key] = object_point_sample(template, self.cfg.object_points)
+        stack = lambda name: np.concatenate([getattr(history, name), [getattr(f, name) for f in future]])  # noqa: E731
+        length = len(history.joints) + len(future)
+        w = window_arrays(stack("joints"), stack("local_rotations"), stack("object_rotation"),
+                          stack("object_translation"), np.full((length, 1), -1), template.vertices,
+                          self._points[key], self.cfg)
+        gt, points = truth_from_window(w, self.cfg)
+        # the body-surface metrics (contact distance) for sample 0 only: over K samples they cost too much live
+        first = {k: v[:1] for k, v in model.canonical.items()}
+        m = window_metrics(first, gt, points, self.body)
+        c = window_metrics({k: v[:1] for k, v in cv.canonical.items()}, gt, points, self.body)
+        best = window_metrics(model.canonical, gt, points, self.body, surface=False)
+        calib = calibration(model.canonical, gt) if len(model.joints) > 1 else None
+        return Score(float(history.stamps[-1]), {k: float(m[k][0]) for k in SCORED},
+                     {k: float(best[k].min()) if k in best else float("nan") for k in SCORED},
+                     {k: float(c[k][0]) for k in SCORED}, calib)
+
+    def summary(self) -> dict:
+        """Running means over the window: model (sample 0 and best of K) and constant velocity."""
+        out = {"scored": len(self.scores), "unscored": self.unscored,
+               "stamp": self.scores[-1].stamp if self.scores else float("nan")}
+        for side in ("model", "model_best", "cv"):
+            for k in SCORED:
+                values = np.array([getattr(s, side)[k] for s in self.scores], float)
+                out[f"{side}_{k}"] = float(np.nanmean(values)) if np.isfinite(values).any() else float("nan")
+        calibrated = [s for s in self.scores if s.calibration is not None]
+        for k in ("joint_coverage", "object_coverage", "spread_mm"):
+            out[k] = float(np.mean([s.calibration[k] for s in calibrated])) if calibrated else float("nan")
+        out["spread_error_correlation"] = correlation([s.calibration["spread_mm"] for s in calibrated],
+                                                      [s.model["mpjpe_h_mm"] for s in calibrated])
+        return out
+
+
+class Fallback:
+    """Constant velocity instead of the model while the model is worse.
+
+    auto: switch to constant velocity once the model's running mpjpe_h_mm or trans_mm has
+    exceeded constant velocity's by more than `margin` (a fraction) for `hold_s` of stream
+    time, with at least `min_scored` predictions in the window; switch back once the model
+    has been no worse than constant velocity on both for `hold_s` (the gap between the two
+    thresholds is the hysteresis). always: constant velocity throughout; off: the model."""
+
+    def __init__(self, mode: str = "off", margin: float = 0.1, hold_s: float = 1.0, min_scored: int = 10):
+        self.set(mode, margin, hold_s)
+        self.min_scored = min_scored
+        self.active = mode == "always"
+        self.switches = 0
+        self._since: float | None = None  # when the condition for switching began to hold
+
+    def set(self, mode: str, margin: float, hold_s: float) -> None:
+        if mode not in FALLBACK_MODES:
+            raise ValueError(f"fallback must be one of {', '.join(FALLBACK_MODES)}, got '{mode}'")
+        if margin < 0 or hold_s < 0:
+            raise ValueError(f"fallback margin and hold must be >= 0, got {margin} and {hold_s}")
+        self.mode, self.margin, self.hold_s = mode, margin, hold_s
+        if mode != "auto":
+            self.active, self._since = mode == "always", None
+
+    def update(self, stamp: float, summary: dict) -> bool:
+        """The state after the scores up to `stamp`; True: publish constant velocity."""
+        if self.mode != "auto":
+            return self.active
+        if summary["scored"] < self.min_scored:
+            self._since = None
+            return self.active
+        ratios = [summary[f"model_{k}"] / summary[f"cv_{k}"] for k in ("mpjpe_h_mm", "trans_mm")
+                  if summary[f"cv_{k}"] > 0]
+        worse = any(r > 1 + self.margin for r in ratios)
+        recovered = all(r <= 1.0 for r in ratios)
+        wants_switch = recovered if self.active else worse
+        if not wants_switch:
+            self._since = None
+        elif self._since is None:
+            self._since = stamp
+        if wants_switch and stamp - self._since >= self.hold_s:
+            self.active, self._since = not self.active, None
+            self.switches += 1
+        return self.active

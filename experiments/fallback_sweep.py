@@ -1,0 +1,101 @@
+"""Choose the fallback's settings (margin, hold, quality window) on the validation split.
+
+For each sequence the model and constant velocity predict at every frame once; the scores
+the node would see (quality.QualityMonitor) and the evaluation windows' metrics are computed
+once; then each setting replays only the fallback's decisions (quality.Fallback), as
+`coopdiff-evaluate --methods guarded` does. Prints, per setting, the guarded method's
+mpjpe_h_mm and trans_mm against the better of the model and constant velocity.
+
+    .venv/bin/python experiments/fallback_sweep.py out/real/bags/* --split val
+    .venv/bin/python experiments/fallback_sweep.py out/real/behave --split all
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, window_starts
+from coopdiff_core.evaluate import ground_truth, history_of
+from coopdiff_core.metrics import window_metrics
+from coopdiff_core.predictor import Predictor
+from coopdiff_core.history import Frame
+from coopdiff_core.quality import Fallback, QualityMonitor
+from coopdiff_ros.datasets import load_sequences
+
+KEYS = ("mpjpe_h_mm", "trans_mm")
+
+
+def sequence_timeline(seq, model: Predictor, cv: Predictor, cfg: WindowConfig, windows_s: list[float]):
+    """Per stream frame: its stamp and, per quality window, the monitor's summary after it;
+    per evaluation window: (stream index of its last history frame, model metrics, cv metrics)."""
+    step = frame_step(seq, cfg.fps)
+    stream = np.arange(0, len(seq.stamps), step)
+    ends = list(range(cfg.past - 1, len(stream)))
+    histories = [history_of(seq, int(stream[e - cfg.past + 1]), cfg) for e in ends]
+    preds = []
+    for i in range(0, len(histories), 16):
+        preds += list(zip(model.predict_batch(histories[i:i + 16]), cv.predict_batch(histories[i:i + 16])))
+    summaries = {}
+    for window_s in windows_s:
+        monitor, out = QualityMonitor(cfg, window_s), []
+        for e, history, (m, c) in zip(ends, histories, preds):
+            i = int(stream[e])
+            monitor.observe(Frame(float(seq.stamps[i]), seq.joints[i], seq.local_rotations[i],
+                                  seq.object_rotation[i], seq.object_translation[i]))
+            monitor.submit(history, m, c)
+            out.append((float(seq.stamps[i]), monitor.summary()))
+        summaries[window_s] = out
+    windows = []
+    for start in window_starts(seq, cfg, test=True):
+        k = ends.index(int(start) // step + cfg.past - 1)
+        gt, points = ground_truth(seq, int(start), cfg)
+        m, c = preds[k]
+        windows.append((k, window_metrics(m.canonical, gt, points, surface=False),
+                        window_metrics(c.canonical, gt, points, surface=False)))
+    return summaries, windows
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("bags", nargs="+")
+    p.add_argument("--split", default="val")
+    p.add_argument("--checkpoint", default=None, help="default: the embedded model")
+    p.add_argument("--margins", nargs="+", type=float, default=[0.0, 0.1, 0.2, 0.3])
+    p.add_argument("--holds", nargs="+", type=float, default=[0.5, 1.0, 2.0])
+    p.add_argument("--windows", nargs="+", type=float, default=[3.0, 10.0])
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    cfg = WindowConfig()
+    model, cv = Predictor.from_checkpoint(args.checkpoint), Predictor.baseline("constant_velocity", cfg)
+    seqs, _ = long_enough(load_sequences(args.bags, None if args.split == "all" else args.split, progress=False), cfg)
+    timelines = [sequence_timeline(s, model, cv, cfg, args.windows) for s in tqdm(seqs, desc="sequences")]
+    model_mean = {k: np.mean([m[k][0] for _, w in timelines for _, m, _ in w]) for k in KEYS}
+    cv_mean = {k: np.mean([c[k][0] for _, w in timelines for _, _, c in w]) for k in KEYS}
+    n = sum(len(w) for _, w in timelines)
+    print(f"{len(seqs)} sequences, {n} windows; model {model_mean}, constant velocity {cv_mean}")
+    print("| margin | hold s | window s | mpjpe_h_mm | vs better | trans_mm | vs better | windows on cv |")
+    print("|---|---|---|---|---|---|---|---|")
+    better = {k: min(model_mean[k], cv_mean[k]) for k in KEYS}
+    for margin, hold, window_s in itertools.product(args.margins, args.holds, args.windows):
+        picked, on_cv = {k: [] for k in KEYS}, 0
+        for summaries, windows in timelines:
+            fallback, states = Fallback("auto", margin, hold), []
+            for stamp, summary in summaries[window_s]:
+                states.append(fallback.active)  # published before this frame's scores, as the node does
+                fallback.update(stamp, summary)
+            for k_end, m, c in windows:
+                use_cv = states[k_end]
+                on_cv += use_cv
+                for k in KEYS:
+                    picked[k].append((c if use_cv else m)[k][0])
+        row = [f"{np.mean(picked[k]):.1f} | {100 * (np.mean(picked[k]) / better[k] - 1):+.1f}%" for k in KEYS]
+        print(f"| {margin:g} | {hold:g} | {window_s:g} | {row[0]} | {row[1]} | {on_cv}/{n} |")
+
+
+if __name__ == "__main__":
+    main()

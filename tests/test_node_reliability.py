@@ -1,0 +1,135 @@
+"""The node under bad input it must survive, over real Fast DDS: each bad message is dropped or
+restarts the history, is counted in diagnostics, and predictions go on (the issue's defect list)."""
+
+from __future__ import annotations
+
+import struct
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from coopdiff_ros import conversions as conv
+from coopdiff_ros.bagio import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC
+from coopdiff_ros.qos import LATCHED, STREAM
+
+from .test_bags import handmade_sequence
+from .test_node import NodeProcess, Planner, wait_node_ready
+
+
+@pytest.fixture
+def ros():
+    rclpy.init()
+    yield
+    rclpy.shutdown()
+
+
+def huge_mesh_cdr(vertices: int) -> bytes:
+    """A serialised shape_msgs/Mesh of one triangle and `vertices` points, made with numpy."""
+    head = b"\x00\x01\x00\x00" + struct.pack("<I", 1) + struct.pack("<3I", 0, 1, 2) + struct.pack("<I", vertices)
+    pad = b"\x00" * (-(len(head) - 4) % 8)
+    return head + pad + np.random.default_rng(0).normal(size=(vertices, 3)).astype("<f8").tobytes()
+
+
+class Stream:
+    """Publishes the handmade sequence at 30 Hz, frame by frame, with a hook to spoil a frame."""
+
+    def __init__(self, node):
+        t = conv.live_types
+        self.t, self.seq = t, handmade_sequence(300)
+        self.human = node.create_publisher(t("coopdiff_msgs/msg/HumanPose"), HUMAN_TOPIC, STREAM)
+        self.obj = node.create_publisher(t("geometry_msgs/msg/PoseStamped"), OBJECT_TOPIC, STREAM)
+        self.mesh = node.create_publisher(t("shape_msgs/msg/Mesh"), MESH_TOPIC, LATCHED)
+        self.ident = node.create_publisher(t("std_msgs/msg/String"), OBJECT_ID_TOPIC, LATCHED)
+        self.mesh.publish(conv.mesh_msg(t, self.seq.template))
+        self.ident.publish(t("std_msgs/msg/String")(data=self.seq.template.name))
+        self.i = 0
+
+    def human_msg(self, i, stamp=None, joints=None, frame="map"):
+        s = self.seq
+        return conv.human_pose_msg(self.t, s.stamps[i] if stamp is None else stamp, frame, s.body_model,
+                                   s.local_rotations[i], s.pelvis[i], s.joints[i] if joints is None else joints,
+                                   s.betas)
+
+    def object_msg(self, i, stamp=None, frame="map", translation=None):
+        s = self.seq
+        return conv.object_pose_msg(self.t, s.stamps[i] if stamp is None else stamp, frame, s.object_rotation[i],
+                                    s.object_translation[i] if translation is None else translation)
+
+    def frames(self, n, human=None, obj=None):
+        """n good frames at 30 Hz; human(i) / obj(i) may return a replacement message (or None: skip)."""
+        for _ in range(n):
+            i = self.i % len(self.seq.stamps)
+            self.human.publish(human(i) if human else self.human_msg(i))
+            o = obj(i) if obj else self.object_msg(i)
+            if o is not None:
+                self.obj.publish(o)
+            self.i += 1
+            time.sleep(1 / 30)
+
+
+def values(planner):
+    return {kv.key: kv.value for kv in planner.last_status().values}
+
+
+def test_bad_input_is_counted_and_predictions_go_on(ros, tmp_path):
+    node = NodeProcess(tmp_path, checkpoint="constant_velocity", fallback="off")
+    planner = Planner()
+    stream = Stream(planner.node)
+    try:
+        wait_node_ready(planner, node)
+        stream.frames(20)
+        assert planner.wait_for(lambda: len(planner.predictions) > 5, 5.0), node.text()[-2000:]
+
+        # every human pose NaN for 2 s: diagnostics say so (not "predicting")
+        bad = np.full((22, 3), np.nan)
+        stream.frames(60, human=lambda i: stream.human_msg(i, joints=bad))
+        status = planner.last_status()
+        assert status.level == DiagnosticStatus.WARN and "rejected" in status.message and "NaN" in status.message, status.message
+
+        # an object pose in another frame: dropped, counted, named
+        stream.frames(15)
+        stream.frames(3, obj=lambda i: stream.object_msg(i, frame="odom"))
+        stream.frames(15)
+        assert planner.wait_for(lambda: int(values(planner)["mixed_frames"]) == 3, 3.0), values(planner)
+        assert "'odom' is not the human pose's 'map'" in node.text()
+
+        # one object pose stamped 1000 s later: dropped, and pairing is not held back
+        count = len(planner.predictions)
+        stream.frames(1, obj=lambda i: stream.object_msg(i, stamp=stream.seq.stamps[i] + 1000))
+        stream.frames(30)
+        assert planner.wait_for(lambda: len(planner.predictions) >= count + 25, 3.0), (
+            len(planner.predictions) - count, node.text()[-1500:])
+        assert "ahead of the human poses" in node.text()
+
+        # a stamp 1000 s ahead of the node's (wall) clock: dropped as too far in the future
+        stream.frames(1, human=lambda i: stream.human_msg(i, stamp=time.time() + 1000))
+        stream.frames(5)
+        assert "ahead of the node's clock" in node.text()
+
+        # the person jumps 1e6 m for one frame: the history restarts on both sides, counted
+        before = int(values(planner)["history_resets"])
+        far = stream.seq.joints + np.array([1e6, 0, 0])
+        stream.frames(1, human=lambda i: stream.human_msg(i, joints=far[i]), obj=lambda i: None)
+        stream.frames(30)
+        assert planner.wait_for(lambda: int(values(planner)["jumps"]) >= 2, 3.0), values(planner)
+        assert int(values(planner)["history_resets"]) >= before + 2
+        last = planner.predictions[-1]
+        assert np.abs(conv.prediction_arrays(last)["joints"]).max() < 100, "a prediction mixed both sides"
+
+        # a 2,000,000-vertex mesh: refused from its size, without stopping the predictions
+        count, started = len(planner.predictions), time.monotonic()
+        stream.mesh.publish(huge_mesh_cdr(2_000_000))
+        stream.frames(30)
+        assert len(planner.predictions) >= count + 25, len(planner.predictions) - count
+        assert "more than max_mesh_vertices" in node.text()
+        stamps = sorted(conv.stamp_seconds(m.header.stamp) for m in planner.predictions[count:])
+        assert max(np.diff(stamps)) < 0.1, "a prediction frame was lost while the mesh came in"
+        assert time.monotonic() - started < 5.0
+        assert node.proc.poll() is None
+        assert planner.wait_for(lambda: planner.last_status().message == "predicting", 3.0), planner.last_status()
+    finally:
+        planner.close()
+        node.stop()
