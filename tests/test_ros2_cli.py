@@ -129,7 +129,7 @@ class Launched:
 def test_ros2_launch_replays_a_bag_in_a_namespace_and_parameters_change_at_run_time(workspace, tmp_path):
     _, env = workspace
     launched = Launched(env, tmp_path, "launch", "coopdiff_ros", "anticipator.launch.py", f"bag:={TEST_BAG}",
-                        "bag_loop:=true", "namespace:=robot1", "num_samples:=2")
+                        "bag_loop:=true", "namespace:=robot1", "num_samples:=2", "fallback:=off")
     try:
         launched.wait_for("predicting with 'coopdiff'")
         echo = ros2(env, "topic", "echo", "/robot1/hoi/prediction", "coopdiff_msgs/msg/HOIPrediction", "--once",

@@ -115,4 +115,4 @@ def read_clip(path: str | Path, objects_dir: str | Path, template: tuple | None 
     if np.any(np.abs(norms - 1) > 1e-2):
         raise ClipFormatError(f"{path}: object quaternion is not unit (norm {norms.min():.3f}..{norms.max():.3f})")
     trans = data[:, 318:321] + np.einsum("tij,j->ti", rot, centre)
-    return measured_sequence(path.stem, FPS, bodies[:, JOINT_INDEX], rot, trans, template)
+    return measured_sequence(path, FPS, bodies[:, JOINT_INDEX], rot, trans, template)

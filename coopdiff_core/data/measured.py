@@ -9,6 +9,8 @@ SMPL-H body joints and call `measured_sequence`.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from coopdiff_core.body import FreeBody, global_rotations
@@ -24,16 +26,27 @@ class ClipFormatError(ValueError):
     """A clip file is missing, unreadable or not of the expected layout; the message names it."""
 
 
-def measured_sequence(name: str, fps: float, joints: np.ndarray, object_rotation: np.ndarray,
+# Positions beyond this are not a capture of a person in a room; float32 messages keep 6 cm there.
+MAX_COORDINATE_M = 1e4
+
+
+def measured_sequence(source: str | Path, fps: float, joints: np.ndarray, object_rotation: np.ndarray,
                       object_translation: np.ndarray, template: ObjectTemplate, frame_id: str = "world") -> Sequence:
-    """Assemble a Sequence from (T, 22, 3) measured joints and (T, 3, 3) / (T, 3) object poses."""
+    """Assemble a Sequence named after the clip file `source` from (T, 22, 3) measured joints and
+    (T, 3, 3) / (T, 3) object poses; values a Sequence cannot hold raise ClipFormatError naming `source`."""
     joints = np.asarray(joints, dtype=np.float64)
-    local = fit_rotations(joints)
-    glob = global_rotations(local)
     object_rotation = np.asarray(object_rotation, dtype=np.float64)
     object_translation = np.asarray(object_translation, dtype=np.float64)
-    regions = extract_contacts(FreeBody(), joints, glob, template.posed(object_rotation, object_translation))
-    return Sequence(name=name, stamps=np.arange(len(joints)) / fps, local_rotations=local, pelvis=joints[:, 0].copy(),
-                    joints=joints, object_rotation=object_rotation, object_translation=object_translation,
-                    template=template, contact_regions=regions, body_model=MEASURED_BODY,
-                    contact_threshold=CONTACT_THRESHOLD_M, frame_id=frame_id)
+    for what, values in (("joint positions", joints), ("object positions", object_translation)):
+        if not np.all(np.abs(values) < MAX_COORDINATE_M):  # also false for NaN
+            raise ClipFormatError(f"{source}: {what} are not finite or beyond {MAX_COORDINATE_M:g} m")
+    local = fit_rotations(joints)
+    glob = global_rotations(local)
+    try:
+        regions = extract_contacts(FreeBody(), joints, glob, template.posed(object_rotation, object_translation))
+        return Sequence(name=Path(source).stem, stamps=np.arange(len(joints)) / fps, local_rotations=local,
+                        pelvis=joints[:, 0].copy(), joints=joints, object_rotation=object_rotation,
+                        object_translation=object_translation, template=template, contact_regions=regions,
+                        body_model=MEASURED_BODY, contact_threshold=CONTACT_THRESHOLD_M, frame_id=frame_id)
+    except ValueError as exc:
+        raise ClipFormatError(f"{source}: {exc}") from exc

@@ -83,7 +83,7 @@ def _ballplay_sequence(path: Path, data: np.ndarray) -> Sequence:
     t = len(data)
     bodies = data[:, 165:324].reshape(t, 53, 3)
     rot = axis_angle_to_matrix(-data[:, 327:330])
-    return measured_sequence(path.stem, FPS, bodies[:, _indices(BALLPLAY_JOINTS)], rot, data[:, 324:327],
+    return measured_sequence(path, FPS, bodies[:, _indices(BALLPLAY_JOINTS)], rot, data[:, 324:327],
                              ball_template())
 
 
@@ -115,4 +115,4 @@ def _parahome_sequence(path: Path, data: np.ndarray, objects_dir: Path) -> Seque
     rot = axis_angle_to_matrix(pose[:, 3:6])
     trans = pose[:, :3] + np.einsum("tij,j->ti", rot, centre)
     joints = data[:, 189:402].reshape(t, 71, 3)[:, _indices(PARAHOME_JOINTS)]
-    return measured_sequence(path.stem, FPS, joints, rot, trans, template)
+    return measured_sequence(path, FPS, joints, rot, trans, template)

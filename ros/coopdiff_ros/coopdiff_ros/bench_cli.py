@@ -2,6 +2,7 @@
 
     coopdiff-bench --json out/bench.json              # the full run of docs/performance.md
     coopdiff-bench --json out/bench.json --quick      # a few rows, a few repeats (a smoke run)
+    coopdiff-bench --json out/soak.json --soak 600 --busy-core   # 10 minutes at 30 Hz, one core kept busy
 
 Rows: the shipped model and the paper-size config (untrained weights: timing
 only), each with DDIM 5/10/20/50 steps and 1000-step DDPM, K = 1 and K = 8.
@@ -11,6 +12,13 @@ that per-frame cost is reported separately). Accuracy (shipped model only) is
 scored on the same windows and seeds for every row. Then the node runs in its
 own process while a test bag is replayed at 30 Hz; latency is input publish
 to prediction receipt, both on this process's clock.
+
+--soak SECONDS streams a bag's sequence into the node at 30 Hz for that long,
+forwards then backwards and again (stamps and positions stay continuous, so
+nothing restarts the history but the node itself), and reports the node's
+resident memory over time, the share of frames predicted, latency
+percentiles and the node's rejected / dropped / reset counts. --busy-core
+keeps one core busy with another process meanwhile.
 """
 
 from __future__ import annotations
@@ -178,6 +186,87 @@ def node_latency(bag: Path, parameters: dict) -> dict:
             "parameters": parameters}
 
 
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError(f"no VmRSS for process {pid}")
+
+
+def soak(bag: Path, seconds: float, parameters: dict, busy_core: bool) -> dict:
+    """Stream `bag` at 30 Hz for `seconds` into the node in its own process (module docstring)."""
+    from coopdiff_ros import conversions as conv
+    from coopdiff_ros.bagio import MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, read_sequence_bag
+    from coopdiff_ros.qos import LATCHED, STREAM
+
+    seq = read_sequence_bag(bag)
+    order = np.concatenate([np.arange(len(seq.stamps)), np.arange(len(seq.stamps) - 2, 0, -1)])  # ping-pong
+    args = [a for name, value in parameters.items() for a in ("-p", f"{name}:={value}")]
+    node = subprocess.Popen([sys.executable, "-m", "coopdiff_ros.anticipator", "--ros-args", *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if busy_core else None
+    rclpy.init()
+    t = conv.live_types
+    try:
+        probe = Probe()
+        pub_human = probe.create_publisher(t("coopdiff_msgs/msg/HumanPose"), HUMAN_TOPIC, STREAM)
+        pub_object = probe.create_publisher(t("geometry_msgs/msg/PoseStamped"), OBJECT_TOPIC, STREAM)
+        pub_mesh = probe.create_publisher(t("shape_msgs/msg/Mesh"), MESH_TOPIC, LATCHED)
+        pub_id = probe.create_publisher(t("std_msgs/msg/String"), OBJECT_ID_TOPIC, LATCHED)
+        spinner = Spinner(probe)
+        deadline = time.monotonic() + 60.0
+        while (pub_human.get_subscription_count() == 0 or probe.count_publishers(PREDICTION_TOPIC) == 0) \
+                and time.monotonic() < deadline:
+            time.sleep(0.05)
+        pub_mesh.publish(conv.mesh_msg(t, seq.template))
+        pub_id.publish(t("std_msgs/msg/String")(data=seq.template.name))
+        time.sleep(1.0)
+        sent, memory, period = {}, [], 1.0 / 30
+        start = time.monotonic()
+        frames = int(seconds * 30)
+        for n in tqdm(range(frames), desc="soak", unit="frame", mininterval=5.0):
+            i = int(order[n % len(order)])
+            stamp = 100.0 + n * period
+            pub_human.publish(conv.human_pose_msg(t, stamp, seq.frame_id, seq.body_model, seq.local_rotations[i],
+                                                  seq.pelvis[i], seq.joints[i], seq.betas))
+            pub_object.publish(conv.object_pose_msg(t, stamp, seq.frame_id, seq.object_rotation[i],
+                                                    seq.object_translation[i]))
+            sent[int(round(stamp * 1e9))] = time.monotonic()
+            if n % 300 == 0:  # every 10 s
+                memory.append((round(time.monotonic() - start, 1), round(rss_mb(node.pid), 1)))
+            delay = start + (n + 1) * period - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        time.sleep(2.0)
+        memory.append((round(time.monotonic() - start, 1), round(rss_mb(node.pid), 1)))
+        time.sleep(1.5)  # one more diagnostics message
+        spinner.shutdown()
+        arrived, diagnostics = dict(probe.arrived), dict(probe.diagnostics)
+    finally:
+        node.terminate()
+        node.wait(timeout=20)
+        if busy is not None:
+            busy.kill()
+            busy.wait()
+        if rclpy.ok():
+            rclpy.shutdown()
+    matched = sorted(s for s in arrived if s in sent)
+    if not matched:
+        raise RuntimeError("the node published no prediction during the soak")
+    lat = np.array([1000 * (arrived[s] - sent[s]) for s in matched])
+    after_first_minute = [m for at, m in memory if at >= 60.0]
+    growth = (after_first_minute[-1] / after_first_minute[0] - 1) if len(after_first_minute) > 1 else None
+    return {"bag": str(bag), "seconds": seconds, "busy_core": busy_core, "frames": len(sent),
+            "predictions": len(matched), "predicted_fraction": round(len(matched) / (len(sent) - 9), 4),
+            "p50_ms": round(float(np.percentile(lat, 50)), 2), "p95_ms": round(float(np.percentile(lat, 95)), 2),
+            "p99_ms": round(float(np.percentile(lat, 99)), 2), "max_ms": round(float(lat.max()), 2),
+            "rss_mb": memory, "rss_growth_after_first_minute": None if growth is None else round(growth, 4),
+            # the node's own counts, from its last diagnostics
+            **{f"node_{k}": _number(diagnostics.get(k)) for k in ("predictions", "rejected", "dropped",
+                                                                  "history_resets", "jumps", "mixed_frames")},
+            "parameters": parameters}
+
+
 def _number(text: str | None) -> float | None:
     try:
         return float(text)
@@ -200,6 +289,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--skip-node", action="store_true")
     p.add_argument("--node-only", action="store_true", help="only the node's end-to-end run")
     p.add_argument("--quick", action="store_true", help="few rows and repeats: checks the script, not the machine")
+    p.add_argument("--soak", type=float, metavar="SECONDS", help="only a soak run of this length (module docstring)")
+    p.add_argument("--busy-core", action="store_true", help="with --soak: keep one core busy meanwhile")
     args = p.parse_args(argv)
     if args.quick:
         args.repeats, args.slow_repeats = 3, 1
@@ -217,6 +308,20 @@ def main(argv: list[str] | None = None) -> None:
         shipped = Predictor.from_checkpoint(args.checkpoint)
     except (BagError, ValueError) as exc:
         fail(str(exc))
+    # the model itself: the node's fallback to constant velocity would time something else
+    node_params = {"threads": args.threads, "fallback": "off",
+                   **({"sampling_steps": args.node_steps} if args.node_steps else {}),
+                   **({"checkpoint": str(Path(args.checkpoint).resolve())} if args.checkpoint else {}),
+                   **({"correction": "true"} if args.node_correction else {})}
+    if args.soak:
+        try:
+            result = {"machine": machine_info(), "soak": soak(bags[0], args.soak, node_params, args.busy_core)}
+        except RuntimeError as exc:
+            fail(f"soak: {exc}")
+        write_text_atomic(out, json.dumps(result, indent=2))
+        print(json.dumps({k: v for k, v in result["soak"].items() if k != "rss_mb"}, indent=2))
+        print(f"wrote {out}")
+        return
     result = {"machine": machine_info(), "peak_gflops": round(peak_matmul_gflops(), 2),
               "windows": len(evaluation_windows(sequences, shipped.cfg)),
               "contact_ms_per_frame": contact_ms_per_frame(sequences)}
@@ -227,13 +332,8 @@ def main(argv: list[str] | None = None) -> None:
         result["default_share_of_peak"] = round(default["gflop"] / (default["p50_ms"] / 1000)
                                                 / result["peak_gflops"], 5)
     if not args.skip_node:
-        params = {"threads": args.threads, **({"sampling_steps": args.node_steps} if args.node_steps else {})}
-        if args.checkpoint:
-            params["checkpoint"] = str(Path(args.checkpoint).resolve())
-        if args.node_correction:
-            params["correction"] = "true"
         try:
-            result["node"] = node_latency(bags[0], params)
+            result["node"] = node_latency(bags[0], node_params)
         except RuntimeError as exc:
             fail(f"node run: {exc}")
     write_text_atomic(out, json.dumps(result, indent=2))
