@@ -89,3 +89,24 @@ def test_human_pose_across_processes(tmp_path):
         rclpy.shutdown()
         proc.kill()
         proc.wait()
+
+
+def test_predictions_keep_millimetres_far_from_the_world_origin():
+    """At 1e6 m a float32 keeps 6 cm; HOIPrediction's float64 origin keeps the offsets small."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from coopdiff_core.evaluate import history_of
+    from coopdiff_core.predictor import Predictor
+
+    seq = handmade_sequence(40)
+    far = np.array([1e6, -2e6, 3e5])
+    seq.joints, seq.pelvis, seq.object_translation = seq.joints + far, seq.pelvis + far, seq.object_translation + far
+    predictor = Predictor.baseline("constant_velocity", num_samples=2)
+    pred = predictor.predict(history_of(seq, 0, predictor.cfg))
+    msg = deserialize_message(serialize_message(conv.prediction_msg(conv.live_types, 1.0, "map", "box", pred)),
+                              HOIPrediction)
+    back = conv.prediction_arrays(msg)
+    assert np.abs(back["joints"] - pred.joints).max() < 1e-3
+    assert np.abs(back["contact_points"] - pred.contact_points).max() < 1e-3
+    assert np.abs(back["object_translation"] - pred.object_translation).max() < 1e-6
+    assert np.abs(pred.joints - far).max() < 5.0  # the person is there, not at the origin

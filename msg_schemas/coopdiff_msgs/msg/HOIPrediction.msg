@@ -13,9 +13,13 @@ string object_id
 string method                          # what predicted these futures: the model (e.g. coopdiff), or
                                        # constant_velocity while the node's fallback is active
 
+# Positions in the float32 arrays are offsets from `origin` (float64), so they
+# keep millimetres at any world coordinates: position = origin + offset.
+geometry_msgs/Point origin
+
 # Human: J joints named in joint_names (SMPL-H body tree, pelvis first).
 string[] joint_names
-float32[] joint_positions              # [K][horizon][J][xyz], metres
+float32[] joint_positions              # [K][horizon][J][xyz], metres from origin
 float32[] joint_rotations              # [K][horizon][J][xyzw], global rotation of each joint, unit quaternion
 
 # Object: pose of the object template (as published on /hoi/object/mesh,
@@ -24,4 +28,4 @@ geometry_msgs/Pose[] object_poses      # [K][horizon]
 
 # Contact: one region per joint (same order as joint_names).
 float32[] contact_probability          # [K][horizon][J], 0..1
-float32[] contact_points               # [K][horizon][J][xyz], predicted contact point of each region, metres
+float32[] contact_points               # [K][horizon][J][xyz], predicted contact point of each region, metres from origin

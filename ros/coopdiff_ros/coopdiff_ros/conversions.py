@@ -202,30 +202,33 @@ def prediction_msg(types: TypeLookup, seconds: float, frame_id: str, object_id: 
     `method`: the name of what predicted it."""
     k, t = pred.joints.shape[:2]
     period_ns = int(round(pred.frame_period * 1e9))
+    origin = np.asarray(pred.joints[0, 0, 0], dtype=np.float64)  # float32 offsets from here keep millimetres
     poses = pose_msgs(types, pred.object_rotation.reshape(k * t, 3, 3), pred.object_translation.reshape(k * t, 3))
     quats = matrix_to_quaternion(pred.global_rotations)
     return types("coopdiff_msgs/msg/HOIPrediction")(
         header=header_msg(types, seconds, frame_id),
         frame_period=types("builtin_interfaces/msg/Duration")(sec=period_ns // 1_000_000_000,
                                                               nanosec=period_ns % 1_000_000_000),
-        horizon=t, num_samples=k, object_id=object_id, method=method, joint_names=list(JOINT_NAMES),
-        joint_positions=np.asarray(pred.joints, dtype=np.float32).ravel(),
+        horizon=t, num_samples=k, object_id=object_id, method=method,
+        origin=point_msgs(types, origin[None])[0], joint_names=list(JOINT_NAMES),
+        joint_positions=np.asarray(pred.joints - origin, dtype=np.float32).ravel(),
         joint_rotations=np.asarray(quats, dtype=np.float32).ravel(),
         object_poses=poses,
         contact_probability=np.asarray(pred.contact_labels, dtype=np.float32).ravel(),
-        contact_points=np.asarray(pred.contact_points, dtype=np.float32).ravel())
+        contact_points=np.asarray(pred.contact_points - origin, dtype=np.float32).ravel())
 
 
 def prediction_arrays(msg) -> dict[str, np.ndarray]:
     """HOIPrediction -> arrays shaped (K, T, ...), for planners and scoring."""
     k, t, j = msg.num_samples, msg.horizon, len(msg.joint_names)
     rot_t = [pose_arrays(p) for p in msg.object_poses]
+    origin = points_array([msg.origin])[0]
     return {
-        "joints": np.asarray(msg.joint_positions, dtype=np.float64).reshape(k, t, j, 3),
+        "joints": np.asarray(msg.joint_positions, dtype=np.float64).reshape(k, t, j, 3) + origin,
         "joint_rotations": np.asarray(msg.joint_rotations, dtype=np.float64).reshape(k, t, j, 4),
         "object_rotation": np.stack([r for r, _ in rot_t]).reshape(k, t, 3, 3),
         "object_translation": np.stack([p for _, p in rot_t]).reshape(k, t, 3),
         "contact_probability": np.asarray(msg.contact_probability, dtype=np.float64).reshape(k, t, j),
-        "contact_points": np.asarray(msg.contact_points, dtype=np.float64).reshape(k, t, j, 3),
+        "contact_points": np.asarray(msg.contact_points, dtype=np.float64).reshape(k, t, j, 3) + origin,
         "frame_period": msg.frame_period.sec + msg.frame_period.nanosec * 1e-9,
     }
