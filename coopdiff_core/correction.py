@@ -11,11 +11,8 @@ The correction, per sample, in the window's canonical frame:
      variants without contacts) is near the predicted body surface;
   2. attach: on the future frames where that region is in contact, the
      object is translated so its anchor point lies on the nearest body
-     surface ("pull", the default). "offset" first holds the object's offset
-     from the part's joint at its last observed value (the object moves with
-     the predicted part); it measured worse, because the predicted part is
-     often wrong (docs/results.md). Holding the relative rotation too was
-     also tried: rot_q1e3 about 4x worse;
+     surface (pull). Following the predicted part first, and holding the
+     relative rotation too, were tried and measured worse (docs/experiments.md);
   3. push out: each future frame's object is translated out of the body
      surface along the outward normal at its deepest point, a few times.
 Only `strength` of the move (pull and push together) is applied: a small move
@@ -48,7 +45,6 @@ class CorrectionConfig:
     margin_m: float = 0.0002    # pushed-out objects and pulled-on anchors end this far outside the surface
     iterations: int = 10
     max_push_m: float = 0.05    # a wedged object is pushed at most this much beyond its depth
-    attach: str = "pull"        # "pull": pull on only; "offset": follow the part, then pull on; "none"
     strength: float = 0.3       # share of the computed move that is applied (chosen on validation)
 
 
@@ -106,10 +102,8 @@ class InteractionCorrection:
         if inside <= self.cfg.skip_pene and (gap is None or gap < self.cfg.skip_gap_m):
             return
         original = trans.copy(), rot.copy()
-        if part is not None and self.cfg.attach != "none":
-            last, idx = past - 1, past + frames
-            if self.cfg.attach == "offset":
-                trans[idx] = joints[idx, part] + (trans[last] - joints[last, part])
+        if part is not None:
+            idx = past + frames
             trans[idx] = self._pulled_on(trans[idx], rot[idx], anchors[part], a[frames], b[frames], r,
                                          self.cfg.margin_m)
         self._push_out(trans[f], rot[f], points, a, b, r)

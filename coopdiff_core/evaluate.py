@@ -12,8 +12,8 @@ from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, ma
 from coopdiff_core.metrics import aggregate, window_metrics
 from coopdiff_core.predictor import History, Predictor
 from coopdiff_core.history import Frame
-from coopdiff_core.quality import (SPREAD_QUANTILE, Fallback, QualityMonitor, calibration, correlation,
-                                   truth_from_window)
+from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S, SPREAD_QUANTILE, Fallback,
+                                   QualityMonitor, calibration, correlation, truth_from_window)
 from coopdiff_core.sequence import Sequence
 
 
@@ -116,7 +116,8 @@ class Guarded:
     """`--methods guarded`: the node's fallback (quality.Fallback in `auto`) around a model,
     run over each sequence in stream order with a prediction at every frame, as the node does."""
 
-    def __init__(self, model: Predictor, margin: float = 0.1, hold_s: float = 1.0, window_s: float = 10.0):
+    def __init__(self, model: Predictor, margin: float = DEFAULT_MARGIN, hold_s: float = DEFAULT_HOLD_S,
+                 window_s: float = DEFAULT_WINDOW_S):
         self.model, self.margin, self.hold_s, self.window_s = model, margin, hold_s, window_s
         self.cv = Predictor.baseline("constant_velocity", model.cfg)  # one sample, as the node
         self.cfg, self.name = model.cfg, f"guarded {model.name}"

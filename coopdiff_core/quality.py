@@ -35,6 +35,9 @@ SPREAD_QUANTILE = 0.9
 # and it keeps float32 messages (the live path) and float64 arrays (offline) from disagreeing
 COVERAGE_TOLERANCE_M = 0.001
 FALLBACK_MODES = ("off", "auto", "always")
+# The fallback's defaults (node and `guarded`), chosen on the validation split (docs/results.md,
+# experiments/fallback_sweep.py)
+DEFAULT_MARGIN, DEFAULT_HOLD_S, DEFAULT_WINDOW_S = 0.1, 3.0, 10.0
 
 
 def truth_from_window(w: dict, cfg: WindowConfig) -> tuple[dict, np.ndarray]:
@@ -83,7 +86,7 @@ class Score:
 class QualityMonitor:
     """Pending predictions wait for their future frames; `observe` scores those it completes."""
 
-    def __init__(self, cfg: WindowConfig, window_s: float = 10.0, body=None):
+    def __init__(self, cfg: WindowConfig, window_s: float = DEFAULT_WINDOW_S, body=None):
         self.cfg, self.window_s = cfg, window_s
         self.period = 1.0 / cfg.fps
         self.body = body or FreeBody()
@@ -189,7 +192,8 @@ class Fallback:
     has been no worse than constant velocity on both for `hold_s` (the gap between the two
     thresholds is the hysteresis). always: constant velocity throughout; off: the model."""
 
-    def __init__(self, mode: str = "off", margin: float = 0.1, hold_s: float = 1.0, min_scored: int = 10):
+    def __init__(self, mode: str = "off", margin: float = DEFAULT_MARGIN, hold_s: float = DEFAULT_HOLD_S,
+                 min_scored: int = 10):
         self.set(mode, margin, hold_s)
         self.min_scored = min_scored
         self.active = mode == "always"

@@ -91,7 +91,7 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
 
     `init`: a checkpoint of the same network to start from (fine-tuning, e.g.
     `stages=[3]` for more joint training); `model_cfg` may change its loss
-    (LOSS_FIELDS) and switch on GROWN_FIELDS. A resumable run ignores it."""
+    (LOSS_FIELDS). A resumable run ignores it."""
     out_dir = Path(out_dir)
     rank, world = _distributed()
     if cfg.threads:
@@ -114,7 +114,7 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
             state["optimizer"] = saved["optimizer"]
         torch.set_rng_state(saved["rng"].cpu())
     elif init is not None:
-        model.load_grown(load_checkpoint(init, expect_network=model_cfg, device=device, grown=True)[0].state_dict())
+        model.load_state_dict(load_checkpoint(init, expect_network=model_cfg, device=device)[0].state_dict())
     if rank == 0:
         out_dir.mkdir(parents=True, exist_ok=True)
     log = open(out_dir / "log.jsonl", "a") if rank == 0 else None

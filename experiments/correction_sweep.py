@@ -4,7 +4,8 @@
 
 The validation split is made by `coopdiff-synth out/synth/val --sequences 10 --seed 2`.
 Prints a markdown table (mean over sampling seeds) of a model (default: the
-embedded one) with each setting, changes relative to no correction; docs/results.md quotes it.
+embedded one) with each setting, changes relative to no correction; docs/results.md quotes it
+(the arms of the attach options that were not adopted are at commit d51d12b).
 """
 
 from __future__ import annotations
@@ -24,12 +25,9 @@ FULL = CorrectionConfig(strength=1.0)
 SETTINGS = {
     "no correction": None,
     "pull on, push out, full strength": FULL,
-    "push out only, full strength": replace(FULL, attach="none"),
-    "offset (follow the part), pull, push, full strength": replace(FULL, attach="offset"),
     "pull, push, full strength, gap 0.02 m": replace(FULL, attach_gap_m=0.02),
     "pull, push, strength 0.5": replace(FULL, strength=0.5),
     "pull, push, strength 0.3 (default)": CorrectionConfig(),
-    "push only, strength 0.5": replace(FULL, attach="none", strength=0.5),
 }
 COLUMNS = ("mpjpe_h_mm", "trans_mm", "pene_permille", "contact_dist_mm")
 

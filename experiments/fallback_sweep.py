@@ -68,6 +68,7 @@ def main() -> None:
     p.add_argument("--margins", nargs="+", type=float, default=[0.0, 0.1, 0.2, 0.3])
     p.add_argument("--holds", nargs="+", type=float, default=[0.5, 1.0, 2.0])
     p.add_argument("--windows", nargs="+", type=float, default=[3.0, 10.0])
+    p.add_argument("--min-scored", nargs="+", type=int, default=[10], help="scores needed before a decision")
     args = p.parse_args()
     torch.set_num_threads(1)
     cfg = WindowConfig()
@@ -78,13 +79,14 @@ def main() -> None:
     cv_mean = {k: np.mean([c[k][0] for _, w in timelines for _, _, c in w]) for k in KEYS}
     n = sum(len(w) for _, w in timelines)
     print(f"{len(seqs)} sequences, {n} windows; model {model_mean}, constant velocity {cv_mean}")
-    print("| margin | hold s | window s | mpjpe_h_mm | vs better | trans_mm | vs better | windows on cv |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| margin | hold s | window s | min scored | mpjpe_h_mm | vs better | trans_mm | vs better | windows on cv |")
+    print("|---|---|---|---|---|---|---|---|---|")
     better = {k: min(model_mean[k], cv_mean[k]) for k in KEYS}
-    for margin, hold, window_s in itertools.product(args.margins, args.holds, args.windows):
+    for margin, hold, window_s, min_scored in itertools.product(args.margins, args.holds, args.windows,
+                                                                args.min_scored):
         picked, on_cv = {k: [] for k in KEYS}, 0
         for summaries, windows in timelines:
-            fallback, states = Fallback("auto", margin, hold), []
+            fallback, states = Fallback("auto", margin, hold, min_scored), []
             for stamp, summary in summaries[window_s]:
                 states.append(fallback.active)  # published before this frame's scores, as the node does
                 fallback.update(stamp, summary)
@@ -94,7 +96,7 @@ def main() -> None:
                 for k in KEYS:
                     picked[k].append((c if use_cv else m)[k][0])
         row = [f"{np.mean(picked[k]):.1f} | {100 * (np.mean(picked[k]) / better[k] - 1):+.1f}%" for k in KEYS]
-        print(f"| {margin:g} | {hold:g} | {window_s:g} | {row[0]} | {row[1]} | {on_cv}/{n} |")
+        print(f"| {margin:g} | {hold:g} | {window_s:g} | {min_scored} | {row[0]} | {row[1]} | {on_cv}/{n} |")
 
 
 if __name__ == "__main__":

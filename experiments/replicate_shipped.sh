@@ -6,7 +6,7 @@
 # before they were run".
 #   bash experiments/replicate_shipped.sh            # seeds 2 (first 20,000 steps) and 3 (last 8,000)
 #   SEED=4 FT_SEED=5 RUNS=runs/rep4 bash experiments/replicate_shipped.sh
-#   VARIANTS=coopdiff MODEL_CONFIG='{"empty_contacts": "joint"}' RUNS=runs/ej0 SEED=0 FT_SEED=1 bash experiments/replicate_shipped.sh
+#   VARIANTS=coopdiff MODEL_CONFIG='{"contact_weight": 1.0}' RUNS=runs/cw1 SEED=0 FT_SEED=1 bash experiments/replicate_shipped.sh
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
 cd "$REPO_ROOT"

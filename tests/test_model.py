@@ -7,7 +7,6 @@ import torch
 from torch.utils.data import DataLoader
 
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
-from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from coopdiff_core.model.coopdiff import VARIANTS, CoopDiff, ModelConfig
@@ -77,35 +76,6 @@ def test_zero_initialised_him_leaves_stage_one_outputs_unchanged(batch):
     torch.testing.assert_close(model.him.blocks[0].ff[0].weight, model.object_decoder.blocks[0].ff[0].weight)
 
 
-def test_human_sees_object_starts_as_the_model_it_grew_from_then_reads_the_object(batch):
-    torch.manual_seed(0)
-    old = CoopDiff(ModelConfig(**TINY, empty_contacts="joint")).eval()
-    cfg = ModelConfig(**TINY, empty_contacts="joint", human_sees_object=True)
-    grown = CoopDiff(cfg).eval()
-    grown.load_grown(old.state_dict())
-    x_t = torch.randn(4, 35, cfg.state_dim)
-    t = torch.tensor([10, 200, 600, 999])
-    hs = cfg.human_stream_dim
-    torch.testing.assert_close(grown(x_t, t, grown.encode(batch)), old(x_t, t, old.encode(batch)))
-    # once its input layer is trained, the human branch's output moves with the object stream alone
-    loss = grown.losses(batch)["human"]
-    loss.backward()
-    assert grown.human_object_in.weight.grad.abs().sum() > 0
-    with torch.no_grad():
-        grown.human_object_in.weight.normal_()
-    other = x_t.clone()
-    other[..., hs:] += 1.0
-    cond = grown.encode(batch)
-    assert not torch.allclose(grown(x_t, t, cond)[..., :hs], grown(other, t, cond)[..., :hs])
-    assert ModelConfig.from_dict({}).human_sees_object is False  # checkpoints from before the field
-    # a fine-tune may switch it on, not off, and it is still another network
-    assert cfg.network_differences(old.cfg, grown=True) == {}
-    assert "human_sees_object" in old.cfg.network_differences(cfg, grown=True)
-    assert "human_sees_object" in cfg.network_differences(old.cfg)
-    with pytest.raises(ValueError, match="do not fit"):
-        grown.load_grown({**old.state_dict(), "stray.weight": torch.zeros(1)})
-
-
 def test_consistency_loss_is_zero_exactly_for_consistent_contacts(batch):
     model = CoopDiff(ModelConfig(**TINY))
     x0 = model.pack(batch)
@@ -119,84 +89,18 @@ def test_consistency_loss_is_zero_exactly_for_consistent_contacts(batch):
     assert model.consistency(shifted, no_mask).item() == 0.0
 
 
-def test_empty_contacts_joint_puts_each_untouched_regions_joint_in_its_place(batch):
-    mask = batch["contact_mask"].bool()
-    assert mask.any() and (~mask).any()
-    centroid = CoopDiff(ModelConfig(**TINY)).pack(batch)
-    model = CoopDiff(ModelConfig(**TINY, empty_contacts="joint"))
-    joint = model.pack(batch)
-    b, t = joint.shape[:2]
-    c_old = centroid[..., feat.HUMAN_DIM:model.cfg.human_stream_dim].reshape(b, t, 22, 3)
-    c_new = joint[..., feat.HUMAN_DIM:model.cfg.human_stream_dim].reshape(b, t, 22, 3)
-    m = mask[:, None, :, None].expand_as(c_new)
-    torch.testing.assert_close(c_new[m], c_old[m])  # touched regions keep their object-carried point
-    torch.testing.assert_close(c_new[~m], batch["joints"][~m])  # the others hold their joint
-    # the old form: an untouched region's zero anchor is carried to the object's centroid
-    centroids = batch["obj_trans"][:, :, None, :].expand_as(c_old)
-    torch.testing.assert_close(c_old[~m], centroids[~m])
-    # the consistency loss is masked, so the fill does not enter it
-    assert model.consistency(joint, batch).item() == pytest.approx(0.0, abs=1e-9)
-    assert model.losses(batch)["total"].isfinite()
-    assert model.sample(batch, num_samples=2, steps=2).shape == (4, 2, 35, model.cfg.state_dim)
-    assert ModelConfig.from_dict({}).empty_contacts == "centroid"  # checkpoints from before the field
-    assert "empty_contacts" in ModelConfig().network_differences(ModelConfig(empty_contacts="joint"))
-    with pytest.raises(ValueError, match="empty_contacts"):
-        ModelConfig(empty_contacts="zero")
-
-
-def test_empty_contacts_nearest_carries_the_object_point_nearest_each_untouched_joint(batch):
-    mask = batch["contact_mask"].bool()
-    model = CoopDiff(ModelConfig(**TINY, empty_contacts="nearest"))
-    x0 = model.pack(batch)
-    b, t = x0.shape[:2]
-    p = model.cfg.past
-    c = x0[..., feat.HUMAN_DIM:model.cfg.human_stream_dim].reshape(b, t, 22, 3)
-    centroid = CoopDiff(ModelConfig(**TINY)).pack(batch)[..., feat.HUMAN_DIM:model.cfg.human_stream_dim]
-    m = mask[:, None, :, None].expand_as(c)
-    torch.testing.assert_close(c[m], centroid.reshape(b, t, 22, 3)[m])  # touched regions keep their point
-    rot = sixd_to_matrix(batch["obj_rot6d"])
-    posed = torch.einsum("btij,bpj->btpi", rot, batch["object_points"]) + batch["obj_trans"][:, :, None]
-    gap = torch.cdist(batch["joints"][:, p - 1], posed[:, p - 1])  # (B, 22, P)
-    filled = torch.linalg.norm(c[:, p - 1] - batch["joints"][:, p - 1], dim=-1)
-    torch.testing.assert_close(filled[~mask], gap.min(-1).values[~mask])  # the nearest point at the last seen frame
-    local = torch.einsum("btji,btnj->btni", rot, c - batch["obj_trans"][:, :, None])  # back in the object frame
-    for frame in (0, t - 1):  # carried rigidly: the same object-frame point on every frame
-        torch.testing.assert_close(local[:, frame][~mask], local[:, p - 1][~mask], atol=1e-5, rtol=0)
-    assert model.consistency(x0, batch).item() == pytest.approx(0.0, abs=1e-9)
-    assert model.sample(batch, num_samples=2, steps=2).isfinite().all()
-    with pytest.raises(ValueError, match="observed frames"):
-        feat.contacts(batch, "nearest")
-
-
-@pytest.mark.parametrize("grad", ["both", "object"])
-def test_consistency_grad_object_holds_the_human_contacts_fixed(batch, grad):
-    model = CoopDiff(ModelConfig(**TINY, consistency_grad=grad))
-    x = model.pack(batch).clone().requires_grad_(True)
-    shifted = x + torch.full_like(x, 0.1)  # inconsistent contacts and object pose
-    model.consistency(shifted, batch).backward()
-    hs = model.cfg.human_stream_dim
-    contacts_grad = x.grad[..., feat.HUMAN_DIM:hs].abs().sum().item()
-    assert (contacts_grad == 0.0) == (grad == "object")
-    assert x.grad[..., hs:].abs().sum() > 0  # the object side always moves
-    assert ModelConfig.from_dict({}).consistency_grad == "both"  # checkpoints from before the field
-    with pytest.raises(ValueError, match="consistency_grad"):
-        ModelConfig(consistency_grad="human")
-
-
-@pytest.mark.parametrize("grad", ["both", "object"])
-def test_him_grad_object_keeps_the_object_loss_out_of_the_human_branch(batch, grad):
-    torch.manual_seed(0)
-    model = CoopDiff(ModelConfig(**TINY, him_grad=grad))
-    model.trainable_for_stage(3)
-    for fc in [*model.him_in, *model.him_out]:  # as after stage 2: zero-initialised layers pass no gradient
-        torch.nn.init.normal_(fc.weight, std=0.1)
-    model.losses(batch, torch.Generator().manual_seed(0))["object"].backward()
-    human_grad = sum(p.grad.abs().sum().item() for p in model.human_decoder.parameters() if p.grad is not None)
-    assert (human_grad == 0.0) == (grad == "object")
-    assert sum(p.grad.abs().sum().item() for p in model.him.parameters() if p.grad is not None) > 0
-    assert ModelConfig.from_dict({}).him_grad == "both"  # checkpoints from before the field
-    with pytest.raises(ValueError, match="him_grad"):
-        ModelConfig(him_grad="human")
+def test_retired_options_read_only_with_the_value_kept():
+    """Options tried and not adopted are gone from ModelConfig; a checkpoint's config that names one
+    loads when it holds the behaviour kept and is refused otherwise."""
+    old = {"variant": "coopdiff", "reference": "none", "consistency_weighting": "signal", "past_input": "noisy",
+           "consistency_grad": "both", "him_grad": "both", "empty_contacts": "centroid", "human_sees_object": False}
+    assert ModelConfig.from_dict(old) == ModelConfig()
+    for name, other in (("reference", "velocity"), ("empty_contacts", "joint"), ("human_sees_object", True),
+                        ("consistency_weighting", "uniform")):
+        with pytest.raises(ValueError, match=f"sets {name}, an option tried and not adopted"):
+            ModelConfig.from_dict({**old, name: other})
+    with pytest.raises(TypeError):
+        ModelConfig(reference="none")
 
 
 def test_contact_weight_scales_the_contacts_share_of_the_human_loss(batch):
@@ -249,21 +153,6 @@ def test_anchoring_moves_the_object_future_by_the_estimates_error_on_the_last_pa
     torch.testing.assert_close(off[:, p:, hs:] - on[:, p:, hs:], error[:, None].expand(-1, model.cfg.future, -1))
     assert torch.equal(on[..., :hs], off[..., :hs])  # the human stream is left alone
     assert torch.equal(on[:, :p], off[:, :p])
-
-
-@pytest.mark.parametrize("past_input", ["noisy", "clean"])
-def test_clean_past_input_hides_the_noise_on_the_past(batch, past_input):
-    model = CoopDiff(ModelConfig(**{**TINY, "past_input": past_input})).eval()
-    past = model.pack(batch)[:, : model.cfg.past]
-    x_t = torch.randn(past.shape[0], model.cfg.frames, model.cfg.state_dim, generator=torch.Generator().manual_seed(0))
-    other = x_t.clone()
-    other[:, : model.cfg.past] += 1.0  # different noise on the past frames only
-    cond, t = model.encode(batch), torch.full((past.shape[0],), 500)
-    a, b = (model(model.with_known_past(x, past), t, cond) for x in (x_t, other))
-    assert torch.equal(a, b) == (past_input == "clean")
-    assert ModelConfig.from_dict({}).past_input == "noisy"  # checkpoints from before the field
-    with pytest.raises(ValueError, match="past_input"):
-        ModelConfig(past_input="dirty")
 
 
 def test_schedule():

@@ -5,7 +5,6 @@ never another exception and never a non-finite output."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st

@@ -70,22 +70,15 @@ def test_init_starts_from_a_checkpoint_of_the_same_network(bags, tmp_path, capsy
     again = load_checkpoint(tmp_path / "again" / "model.safetensors")[0].state_dict()
     assert all(torch.equal(start[k], again[k]) for k in start)
     # a fine-tune may change the loss, not the network
-    loss_only = json.dumps({**json.loads(TINY), "him_grad": "object", "lambda_consistency": 0.5})
+    loss_only = json.dumps({**json.loads(TINY), "lambda_object": 2.0, "lambda_consistency": 0.5})
     train_main([str(bags), "--model-config", loss_only, "--steps", "1", "1", "1", "--batch-size", "4",
                 "--out", str(tmp_path / "new_loss"), "--init", str(first), "--stages", "3"])
-    assert load_checkpoint(tmp_path / "new_loss" / "model.safetensors")[0].cfg.him_grad == "object"
+    assert load_checkpoint(tmp_path / "new_loss" / "model.safetensors")[0].cfg.lambda_object == 2.0
     with pytest.raises(SystemExit) as exc:  # another network
         train_main([str(bags), "--model-config", json.dumps({**json.loads(TINY), "width": 16}), "--steps", "1", "1",
                     "1", "--batch-size", "4", "--out", str(tmp_path / "other"), "--init", str(first), "--stages", "3"])
     err = capsys.readouterr().err
     assert exc.value.code == 2 and "another config" in err and "width" in err and "lambda" not in err
-    # ...except a zero-initialised addition switched on: lr 0 keeps every loaded weight and its zeros
-    grown = json.dumps({**json.loads(TINY), "human_sees_object": True})
-    train_main(base[:2] + [grown] + base[3:] + ["--out", str(tmp_path / "grown"), "--init", str(first),
-                                                "--stages", "3", "--lr", "0"])
-    model = load_checkpoint(tmp_path / "grown" / "model.safetensors")[0]
-    assert model.cfg.human_sees_object and not model.human_object_in.weight.any()
-    assert all(torch.equal(start[k], model.state_dict()[k]) for k in start)
 
 
 def test_no_train_sequences(tmp_path, capsys):

@@ -29,15 +29,12 @@ def test_window_shapes_and_canonical_frame():
 
 
 def test_contact_anchors_follow_the_object():
-    seq = handmade_sequence(40)
-    w = make_window(seq, 5, WindowConfig(anchor_frames="window"))
-    assert w["contact_mask"][JOINT["right_wrist"]], "the box reaches the right hand in this window"
-    assert w["contact_mask"].sum() == w["contact_labels"].any(0).sum()
-    # by default anchors come from the history only
-    past_only = make_window(seq, 5, WindowConfig())
-    np.testing.assert_array_equal(past_only["contact_mask"], past_only["contact_labels"][:10].any(0))
-    assert past_only["contact_mask"].sum() < w["contact_mask"].sum()
-    assert np.all(past_only["contact_anchors"][~past_only["contact_mask"]] == 0)
+    seq = handmade_sequence(70)  # the box reaches the right hand at frame 27
+    w = make_window(seq, 20, WindowConfig())
+    # the anchors come from the history only: the regions touched in its 10 frames
+    np.testing.assert_array_equal(w["contact_mask"], w["contact_labels"][:10].any(0))
+    assert w["contact_mask"][JOINT["right_wrist"]], "the box reaches the right hand in this history"
+    assert w["contact_mask"].sum() <= w["contact_labels"].any(0).sum()
     rot = sixd_to_matrix(w["obj_rot6d"].astype(np.float64))
     expected = np.einsum("tab,jsb->tjsa", rot, w["contact_anchors"]) + w["obj_trans"][:, None, None]
     np.testing.assert_allclose(w["contact_points"], expected, atol=1e-5)
@@ -47,8 +44,17 @@ def test_contact_anchors_follow_the_object():
     # empty regions carry zeros
     assert np.all(w["contact_anchors"][~w["contact_mask"]] == 0)
     # the same window gives the same subset every time
-    again = make_window(seq, 5, WindowConfig(anchor_frames="window"))
+    again = make_window(seq, 20, WindowConfig())
     np.testing.assert_array_equal(again["contact_anchors"], w["contact_anchors"])
+    # a history before the contact: no anchor, though the future touches
+    early = make_window(seq, 0, WindowConfig())
+    assert not early["contact_mask"][j] and early["contact_labels"][:, j].any()
+
+
+def test_a_checkpoint_window_config_with_the_retired_anchor_option():
+    assert WindowConfig.from_dict({"past": 10, "anchor_frames": "past"}) == WindowConfig()
+    with pytest.raises(ValueError, match="anchor_frames, an option tried and not adopted"):
+        WindowConfig.from_dict({"anchor_frames": "window"})
 
 
 def test_strides_and_dataset():

@@ -7,10 +7,10 @@ of the window's first frame, yaw-only rotation turning the body's facing to
   - a fixed subset c_i of S object points per region, chosen once per window
     among the template vertices that touch region i, tracked over all frames
     as C_t = R_t c_i + L_t. The paper samples c_i over the whole window, which
-    needs the future; a live predictor only knows the history, so by default
-    (`anchor_frames="past"`) c_i comes from the history frames, in training
-    and at inference alike. Regions without history contact have M_i = 0 and
-    c_i = 0 (their C is the object's centroid path).
+    needs the future; a live predictor only knows the history, so c_i comes
+    from the history frames, in training and at inference alike. Regions
+    without history contact have M_i = 0 and c_i = 0 (their C is the object's
+    centroid path).
 Train windows overlap (stride 1 by default); test windows do not.
 """
 
@@ -37,11 +37,20 @@ class WindowConfig:
     points_per_region: int = 1      # S, size of each fixed contact subset c_i
     object_points: int = 128        # template points fed to the shape encoder and metrics
     train_stride: int = 1
-    anchor_frames: str = "past"     # "past" (what a live predictor knows) or "window" (the paper)
 
     @property
     def length(self) -> int:
         return self.past + self.future
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "WindowConfig":
+        """From a checkpoint's metadata; `anchor_frames` (its "window" option was not adopted and is
+        removed) is accepted only as "past", the behaviour kept."""
+        data = dict(data)
+        if data.pop("anchor_frames", "past") != "past":
+            raise ValueError("window config sets anchor_frames, an option tried and not adopted and since "
+                             "removed (docs/experiments.md); only 'past' is supported")
+        return cls(**data)
 
 
 class WindowError(ValueError):
@@ -118,7 +127,7 @@ def window_arrays(joints, local_rotations, object_rotation, object_translation, 
     labels = np.zeros((t, NUM_JOINTS), dtype=bool)
     rows, cols = np.nonzero(regions >= 0)
     labels[rows, regions[rows, cols]] = True
-    anchor_regions = regions[: cfg.past] if cfg.anchor_frames == "past" else regions
+    anchor_regions = regions[: cfg.past]
     rng = np.random.default_rng(seed)
     s = cfg.points_per_region
     anchors = np.zeros((NUM_JOINTS, s, 3))

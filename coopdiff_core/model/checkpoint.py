@@ -57,24 +57,23 @@ def read_metadata(path: str | Path) -> dict:
 
 
 def load_checkpoint(path: str | Path, expect_network: ModelConfig | None = None,
-                    device: str | torch.device = "cpu", grown: bool = False) -> tuple[CoopDiff, WindowConfig, dict]:
+                    device: str | torch.device = "cpu") -> tuple[CoopDiff, WindowConfig, dict]:
     """(model in eval mode, window config, training info).
 
     `expect_network`: refuse a checkpoint whose config builds another network
-    (its loss fields, ModelConfig.network_differences, may differ; with
-    `grown`, so may GROWN_FIELDS that `expect_network` switches on)."""
+    (its loss fields, ModelConfig.network_differences, may differ)."""
     path = Path(path)
     if torch.device(device).type == "cuda" and not torch.cuda.is_available():
         raise ValueError(f"device '{device}': this torch build sees no CUDA device")
     meta = read_metadata(path)
     try:
         cfg = ModelConfig.from_dict(json.loads(meta["model_config"]))
-        window_cfg = WindowConfig(**json.loads(meta["window_config"]))
+        window_cfg = WindowConfig.from_dict(json.loads(meta["window_config"]))
         info = json.loads(meta.get("info", "{}"))
         use_him = json.loads(meta.get("use_him", "false"))
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{path}: malformed checkpoint metadata ({exc})") from exc
-    diff = expect_network.network_differences(cfg, grown) if expect_network is not None else {}
+    diff = expect_network.network_differences(cfg) if expect_network is not None else {}
     if diff:
         raise CheckpointError(f"{path}: checkpoint was trained with another config (expected, found): {diff}")
     try:

@@ -16,58 +16,20 @@ variant uses two branches that share only the contact anchors:
 Losses: L_all = lambda_H L_human + lambda_O L_object + lambda_C L_consistency,
 with L_consistency = mean over regions with M_i = 1 of |C_H^i - (R_hat c_i + L_hat)|^2.
 
-Choices the paper leaves open, all config fields (see ModelConfig):
-  reference   : the state the network denoises: "none" (default) is
-                InterDiff's absolute canonical state; "last" / "velocity" are
-                offsets from the last observed frame / from its
-                constant-velocity extrapolation, so "no change" is the zero
-                output. Measured worse on our data (docs/results.md).
-  consistency_weighting : L_consistency weighted per sample by alpha_bar_t, so
-                it acts on near-clean estimates; at high noise the x0
-                estimate is a blurred mean whose contacts need not agree.
-  consistency_grad : which branch L_consistency trains: "both" (default), or
-                "object", where the human branch's contacts are a fixed target
-                (detached) and only the object side moves to meet them.
-  him_grad    : what the object loss trains through HIM: "both" (default), the
-                human decoder's features as well, or "object", where they enter
-                HIM detached, so the human branch learns from L_human (and
-                L_consistency) alone and is not bent toward the object's needs.
-  contact_weight : the contact columns' weight inside L_human (1: every column
-                of [h, C] alike, as one MSE). The contacts are points carried by
-                the object, so they ask the human branch to predict the object's
-                motion as well; 0.25 in the shipped model's last 8,000 steps.
-  empty_contacts : what stands in C for a region without contact (M_i = 0),
-                where the paper's c_i is undefined: "centroid" (the form before
-                2026-12-13: its zero anchor, carried by the object, is the
-                object's centroid, so the human branch predicted the object's
-                path once per empty region), "joint" (the region's own joint,
-                which the human branch predicts anyway) or "nearest" (the
-                object point nearest the region's joint at the last observed
-                frame, carried by the object: the object near each body part).
-                Masked out of L_consistency in every form. "joint" cut the
-                human error by 20-31% and lost contact distance and recall
-                (docs/results.md, "A change written down before it was
-                trained"); the shipped model is "centroid", so that stays the
-                default.
-  human_sees_object : the human decoder also reads the noisy object stream
-                (through a zero-initialised FC layer added to its input
-                embedding); it still predicts only [h, C]. The paper's human
-                branch sees the object's future only through the contact
-                columns; with the joint fill those carry the object for
-                touched regions alone (0.84 of 22 in a test window), and the
-                predicted body ends up further from the predicted object
-                (docs/results.md, "A third change written down before it was
-                trained"). Switched on for the last 8,000 steps it brought
-                the body back to the object (contact distance and recall
-                better than the joint fill alone) and raised penetration;
-                not shipped, so off by default. Zero-initialised, so a
-                fine-tune may switch it on (GROWN_FIELDS) from a checkpoint
-                without it.
-  past_input  : what the decoders see of the past frames: "noisy" (default)
-                noises them with the future, so at high noise only the
-                condition encoder tells where the motion left off; "clean"
-                puts the known past into the noisy input at every step, so
-                self-attention can continue from the last observed frame.
+Choices the paper leaves open (each alternative that was tried and not adopted
+is listed, with its run, in docs/experiments.md, "Options tried and not adopted"):
+  the network denoises the absolute canonical state (InterDiff's), and the
+  decoders see the past frames noised like the future;
+  L_consistency is weighted per sample by alpha_bar_t, so it acts on near-clean
+  estimates (at high noise the x0 estimate is a blurred mean whose contacts
+  need not agree), and trains both branches;
+  for a region without contact (M_i = 0), where the paper's c_i is undefined,
+  the contact columns hold the anchor at the object frame's origin, carried by
+  the object (its centroid); masked out of L_consistency;
+  contact_weight: the contact columns' weight inside L_human (1: every column
+  of [h, C] alike, as one MSE). The contacts are points carried by the object,
+  so they ask the human branch to predict the object's motion as well; 0.25
+  in the shipped model's last 8,000 steps.
 """
 
 from __future__ import annotations
@@ -104,19 +66,15 @@ VARIANTS = {
 }
 
 
-REFERENCES = ("none", "last", "velocity")
-# Checkpoints written before these fields existed denoised the absolute state
-# with uniformly weighted consistency and the past noised like the future.
-LEGACY_DEFAULTS = {"reference": "none", "consistency_weighting": "uniform", "past_input": "noisy",
-                   "consistency_grad": "both", "him_grad": "both",
-                   "contact_weight": 1.0, "empty_contacts": "centroid", "human_sees_object": False}
+# Options tried and not adopted (docs/experiments.md), removed from the code, and the value each
+# had in the behaviour kept: a checkpoint that names one is readable only with that value.
+RETIRED_FIELDS = {"reference": "none", "consistency_weighting": "signal", "past_input": "noisy",
+                  "consistency_grad": "both", "him_grad": "both", "empty_contacts": "centroid",
+                  "human_sees_object": False}
+# Checkpoints written before contact_weight existed weighted every column alike.
+LEGACY_DEFAULTS = {"contact_weight": 1.0}
 # Fields that change only the training loss, not the network: a fine-tune (`--init`) may change them.
-LOSS_FIELDS = ("lambda_human", "lambda_object", "lambda_consistency", "consistency_weighting",
-               "consistency_grad", "him_grad", "contact_weight", "dropout")
-# Network fields a fine-tune may switch from False to True, and the zero-initialised module each
-# adds: the loaded model computes what it did before the first step.
-GROWN_FIELDS = {"human_sees_object": "human_object_in"}
-PAST_INPUTS = ("noisy", "clean")
+LOSS_FIELDS = ("lambda_human", "lambda_object", "lambda_consistency", "contact_weight", "dropout")
 
 
 @dataclass
@@ -138,30 +96,11 @@ class ModelConfig:
     lambda_human: float = 1.0
     lambda_object: float = 1.0
     lambda_consistency: float = 0.1         # chosen on the validation split (docs/results.md); 1.0 costs accuracy
-    reference: str = "none"                 # "none" | "last" | "velocity" (see the module docstring)
-    consistency_weighting: str = "signal"   # "uniform" | "signal" (alpha_bar_t)
-    past_input: str = "noisy"               # "noisy" | "clean" (see the module docstring)
-    consistency_grad: str = "both"          # "both" | "object" (see the module docstring)
-    him_grad: str = "both"                  # "both" | "object" (see the module docstring)
     contact_weight: float = 1.0             # the contacts' weight in L_human (see the module docstring)
-    empty_contacts: str = "centroid"        # "centroid" | "joint" | "nearest" (see the module docstring)
-    human_sees_object: bool = False         # the human decoder reads the noisy object stream (module docstring)
 
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"unknown variant '{self.variant}', expected one of {sorted(VARIANTS)}")
-        if self.reference not in REFERENCES:
-            raise ValueError(f"unknown reference '{self.reference}', expected one of {REFERENCES}")
-        if self.past_input not in PAST_INPUTS:
-            raise ValueError(f"unknown past_input '{self.past_input}', expected one of {PAST_INPUTS}")
-        if self.consistency_weighting not in ("uniform", "signal"):
-            raise ValueError(f"unknown consistency_weighting '{self.consistency_weighting}' (uniform or signal)")
-        if self.consistency_grad not in ("both", "object"):
-            raise ValueError(f"unknown consistency_grad '{self.consistency_grad}' (both or object)")
-        if self.him_grad not in ("both", "object"):
-            raise ValueError(f"unknown him_grad '{self.him_grad}' (both or object)")
-        if self.empty_contacts not in feat.EMPTY_CONTACTS:
-            raise ValueError(f"unknown empty_contacts '{self.empty_contacts}', expected one of {feat.EMPTY_CONTACTS}")
         if not self.contact_weight >= 0:
             raise ValueError(f"contact_weight must be >= 0, got {self.contact_weight}")
         if self.width % self.heads:
@@ -179,6 +118,11 @@ class ModelConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "ModelConfig":
+        data = dict(data)
+        for name, kept in RETIRED_FIELDS.items():
+            if name in data and data.pop(name) != kept:
+                raise ValueError(f"model config sets {name}, an option tried and not adopted and since removed "
+                                 f"(docs/experiments.md); only {kept!r} is supported")
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
@@ -188,12 +132,10 @@ class ModelConfig:
     def to_dict(self) -> dict:
         return asdict(self)
 
-    def network_differences(self, other: "ModelConfig", grown: bool = False) -> dict:
-        """{field: (self's, other's)} of the fields that shape the network (all but LOSS_FIELDS).
-        `grown`: leave out GROWN_FIELDS that self switches on and `other` has off."""
+    def network_differences(self, other: "ModelConfig") -> dict:
+        """{field: (self's, other's)} of the fields that shape the network (all but LOSS_FIELDS)."""
         return {k: (v, getattr(other, k)) for k, v in self.to_dict().items()
-                if k not in LOSS_FIELDS and getattr(other, k) != v
-                and not (grown and k in GROWN_FIELDS and v and not getattr(other, k))}
+                if k not in LOSS_FIELDS and getattr(other, k) != v}
 
     @property
     def flags(self) -> dict:
@@ -276,7 +218,6 @@ class CoopDiff(nn.Module):
         self.human_tokens = ContactTokens(contact_hist_dim, **tok) if self.human_tok else None
         self.object_tokens = ContactTokens(contact_hist_dim, **tok) if self.object_tok else None
         self.human_decoder = StreamDecoder(cfg, cfg.human_stream_dim, second_cross=self.human_tok)
-        self.human_object_in = zero_linear(feat.OBJECT_DIM, w) if cfg.human_sees_object else None
         self.object_decoder = StreamDecoder(cfg, feat.OBJECT_DIM, second_cross=self.object_tok)
         if f["him"]:
             self.him = StreamDecoder(cfg, feat.OBJECT_DIM, second_cross=self.object_tok)
@@ -297,26 +238,9 @@ class CoopDiff(nn.Module):
         """Clean state x0 (B, T, state_dim) of a batch of windows."""
         parts = [feat.human(batch)]
         if self.cfg.flags["contacts"]:
-            parts.append(feat.contacts(batch, self.cfg.empty_contacts, self.cfg.past))
+            parts.append(feat.contacts(batch))
         parts.append(feat.object_(batch))
         return torch.cat(parts, dim=-1)
-
-    def reference_path(self, past_state: torch.Tensor) -> torch.Tensor:
-        """The path (B, frames, state_dim) the network's state is relative to, from the past frames only."""
-        p, b, d = self.cfg.past, past_state.shape[0], past_state.shape[-1]
-        last = past_state[:, p - 1: p]
-        if self.cfg.reference == "none":
-            return past_state.new_zeros(b, self.cfg.frames, d)
-        if self.cfg.reference == "last":
-            return last.expand(b, self.cfg.frames, d)
-        k = torch.arange(self.cfg.frames, device=past_state.device, dtype=past_state.dtype) - (p - 1)
-        return last + k[None, :, None] * (last - past_state[:, p - 2: p - 1])
-
-    def with_known_past(self, x_t: torch.Tensor, past: torch.Tensor) -> torch.Tensor:
-        """The decoders' input: with past_input "clean", the known past replaces its noisy frames."""
-        if self.cfg.past_input == "noisy":
-            return x_t
-        return torch.cat([past, x_t[:, self.cfg.past:]], dim=1)
 
     def split(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         """State -> human (..,198), contacts (.., 22*S*3) or None, object (.., 9)."""
@@ -332,7 +256,7 @@ class CoopDiff(nn.Module):
         shape = self.shape(batch["object_points"])
         if not self.cfg.flags["decoupled"]:
             return Condition(memory=self.encoder(hist, shape))
-        contact_hist = torch.cat([feat.contacts(batch, self.cfg.empty_contacts, p), feat.labels(batch)], dim=-1)[:, :p]
+        contact_hist = torch.cat([feat.contacts(batch), feat.labels(batch)], dim=-1)[:, :p]
         human_in = torch.cat([hist, contact_hist], -1) if self.human_raw else hist
         object_in = torch.cat([hist, contact_hist], -1) if self.object_raw else hist
         return Condition(
@@ -355,8 +279,6 @@ class CoopDiff(nn.Module):
         human_x = x_t[..., : self.cfg.human_stream_dim]
         hd = self.human_decoder
         y = hd.embed(human_x, t)
-        if self.human_object_in is not None:
-            y = y + self.human_object_in(parts["object"])
         human_feats = []
         for block in hd.blocks:
             y = block(y, cond["human"], cond["human_tokens"], cond.cache)
@@ -371,21 +293,11 @@ class CoopDiff(nn.Module):
         for i, block in enumerate(od.blocks):
             z = block(z, cond["object"], cond["object_tokens"], cond.cache)
             if use_him:
-                h_i = human_feats[i].detach() if self.cfg.him_grad == "object" else human_feats[i]
-                g = self.him.blocks[i](g + self.him_in[i](h_i), cond["object"], cond["object_tokens"],
+                g = self.him.blocks[i](g + self.him_in[i](human_feats[i]), cond["object"], cond["object_tokens"],
                                        cond.cache)
                 z = z + self.him_out[i](g)
         object_out = od.head(od.norm(z))
         return torch.cat([human_out, object_out], dim=-1)
-
-    def load_grown(self, state: dict) -> None:
-        """Load the weights of a model without this one's GROWN_FIELDS; what they add keeps its zeros."""
-        modules = tuple(f"{m}." for f, m in GROWN_FIELDS.items() if getattr(self.cfg, f))
-        grown = {k for k in self.state_dict() if k.startswith(modules)}
-        missing, unexpected = self.load_state_dict(state, strict=False)
-        if unexpected or set(missing) - grown:
-            raise ValueError(f"weights do not fit: missing {sorted(set(missing) - grown)[:5]}, "
-                             f"unexpected {sorted(unexpected)[:5]}")
 
     def init_him_from_object_branch(self) -> None:
         """Stage 2 starts HIM as a copy of the trained object decoder (ControlNet)."""
@@ -394,19 +306,16 @@ class CoopDiff(nn.Module):
 
     # ------------------------------------------------------------------ losses
     def losses(self, batch: dict, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
-        state = self.pack(batch)
-        ref = self.reference_path(state[:, : self.cfg.past])
-        x0 = state - ref
+        x0 = self.pack(batch)
         b = x0.shape[0]
         t = torch.randint(0, self.schedule.steps, (b,), generator=generator, device=x0.device)
         noise = torch.randn(x0.shape, generator=generator, device=x0.device)
-        x_t = self.with_known_past(self.schedule.q_sample(x0, t, noise), x0[:, : self.cfg.past])
-        pred = self(x_t, t, self.encode(batch))
-        return self.loss_terms(pred, x0, batch, ref, t)
+        pred = self(self.schedule.q_sample(x0, t, noise), t, self.encode(batch))
+        return self.loss_terms(pred, x0, batch, t)
 
-    def loss_terms(self, pred: torch.Tensor, x0: torch.Tensor, batch: dict, ref: torch.Tensor | None = None,
+    def loss_terms(self, pred: torch.Tensor, x0: torch.Tensor, batch: dict,
                    t: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
-        """Losses of the x0 estimate `pred` against `x0`, both relative to `ref` (None: absolute)."""
+        """Losses of the x0 estimate `pred` against `x0`; `t` (B,) weights L_consistency by alpha_bar_t."""
         cfg = self.cfg
         hs = cfg.human_stream_dim
         if cfg.flags["contacts"] and cfg.contact_weight != 1.0:  # at weight 1: the plain MSE below
@@ -419,10 +328,8 @@ class CoopDiff(nn.Module):
         out = {"human": human, "object": obj}
         total = cfg.lambda_human * human + cfg.lambda_object * obj
         if cfg.flags["consistency"]:
-            weight = None
-            if cfg.consistency_weighting == "signal" and t is not None:
-                weight = self.schedule.alphas_cumprod.to(pred.device, pred.dtype)[t]
-            out["consistency"] = self.consistency(pred if ref is None else pred + ref, batch, weight)
+            weight = None if t is None else self.schedule.alphas_cumprod.to(pred.device, pred.dtype)[t]
+            out["consistency"] = self.consistency(pred, batch, weight)
             total = total + cfg.lambda_consistency * out["consistency"]
         out["total"] = total
         return out
@@ -439,8 +346,6 @@ class CoopDiff(nn.Module):
         b, t = x.shape[:2]
         s = self.cfg.points_per_region
         c_h = self.split(x)["contacts"].reshape(b, t, NUM_JOINTS, s, 3)
-        if self.cfg.consistency_grad == "object":
-            c_h = c_h.detach()
         c_o = self.object_contacts(x, batch["contact_anchors"])
         err = ((c_h - c_o) ** 2).sum(-1).mean(dim=(1, 3))  # (B, 22)
         mask = batch["contact_mask"].float()
@@ -467,8 +372,7 @@ class CoopDiff(nn.Module):
         cond.cache = {}
         p = self.cfg.past
         past_state = self.pack(batch)[:, :p]
-        ref = self.reference_path(past_state).repeat_interleave(num_samples, dim=0)
-        past = past_state.repeat_interleave(num_samples, dim=0) - ref[:, :p]
+        past = past_state.repeat_interleave(num_samples, dim=0)
         visited = (self.schedule.ddim_timesteps(steps) if sampler == "ddim"
                    else list(range(self.schedule.steps - 1, -1, -1)))
         corrected = correction_steps(visited, correction.cfg) if correction is not None else set()
@@ -477,14 +381,14 @@ class CoopDiff(nn.Module):
                  for k in ("contact_anchors", "contact_mask", "object_points")} if corrected else {}
 
         def denoise(x_t, t):
-            est = self(self.with_known_past(x_t, past), t, cond)
+            est = self(x_t, t, cond)
             future = est[:, p:]
             if anchor_object:  # shift the object's future by the estimate's error on the last known frame
                 future = future - (est[:, p - 1: p] - past[:, p - 1: p]) * object_cols
             x0 = torch.cat([past, future], dim=1)  # in-painting
             step = int(t[0])
             if step in corrected:
-                x0 = torch.cat([past, (self._correct(x0 + ref, correction, scene, step) - ref)[:, p:]], dim=1)
+                x0 = torch.cat([past, self._correct(x0, correction, scene, step)[:, p:]], dim=1)
             return x0
 
         b = batch["joints"].shape[0]
@@ -504,7 +408,7 @@ class CoopDiff(nn.Module):
             x = self.schedule.ddpm_sample(denoise, shape, noise=noise, device=device)
         else:
             raise ValueError(f"unknown sampler '{sampler}' (ddim or ddpm)")
-        x = torch.cat([past_state.repeat_interleave(num_samples, dim=0), (x + ref)[:, p:]], dim=1)  # past bit-exact
+        x = torch.cat([past, x[:, p:]], dim=1)  # past bit-exact
         return x.reshape(b, num_samples, *x.shape[1:])
 
     def _correct(self, x: torch.Tensor, correction: InteractionCorrection, scene: dict, step: int) -> torch.Tensor:

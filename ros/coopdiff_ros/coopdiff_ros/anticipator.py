@@ -43,7 +43,8 @@ from coopdiff_core.history import HistoryBuffer
 from coopdiff_core.model.checkpoint import CheckpointError
 from coopdiff_core.objects import load_template
 from coopdiff_core.predictor import BASELINES, DEFAULT_DDIM_STEPS, BaselineMethod, Predictor
-from coopdiff_core.quality import FALLBACK_MODES, SCORED, SPREAD_QUANTILE, Fallback, QualityMonitor
+from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S, FALLBACK_MODES, SCORED,
+                                   SPREAD_QUANTILE, Fallback, QualityMonitor)
 from coopdiff_msgs.msg import HOIPrediction, HumanPose, PredictionQuality
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.markers import prediction_markers
@@ -183,11 +184,11 @@ class Anticipator(Node):
                                                 **ints(3, 100_000_000))),
             "fallback": ("auto", desc("publish constant velocity instead of the model: off, auto (while the model "
                                       "scores worse, see fallback_margin) or always")),
-            "fallback_margin": (0.1, desc("auto: fall back once the model's running body or object error exceeds "
+            "fallback_margin": (DEFAULT_MARGIN, desc("auto: fall back once the model's running body or object error exceeds "
                                           "constant velocity's by this fraction", **floats(0.0, 10.0))),
-            "fallback_hold": (1.0, desc("auto: seconds (stream time) a condition must hold before a switch",
+            "fallback_hold": (DEFAULT_HOLD_S, desc("auto: seconds (stream time) a condition must hold before a switch",
                                         **floats(0.0, 60.0))),
-            "quality_window": (10.0, desc("seconds (stream time) of scored predictions in the running means",
+            "quality_window": (DEFAULT_WINDOW_S, desc("seconds (stream time) of scored predictions in the running means",
                                           **floats(0.5, 600.0))),
         }
         values = {}

@@ -24,6 +24,7 @@ from coopdiff_core.evaluate import Guarded, evaluate
 from coopdiff_core.files import write_text_atomic
 from coopdiff_core.model.checkpoint import CheckpointError
 from coopdiff_core.predictor import BASELINES, DEFAULT_DDIM_STEPS, Predictor
+from coopdiff_core.quality import DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S
 from coopdiff_core.report import markdown_table, plot_curves
 from coopdiff_ros.bagio import BagError
 from coopdiff_ros.cli import fail
@@ -82,10 +83,10 @@ def main(argv: list[str] | None = None) -> None:
                    help="anchored in-painting of the object during sampling (CoopDiff.sample; default on)")
     p.add_argument("--horizon", type=int,
                    help="frames to predict; longer than the model's future: autoregressive rollout")
-    p.add_argument("--fallback-margin", type=float, default=0.1,
+    p.add_argument("--fallback-margin", type=float, default=DEFAULT_MARGIN,
                    help="guarded: how much worse than constant velocity (a fraction) before falling back")
-    p.add_argument("--fallback-hold", type=float, default=1.0, help="guarded: seconds a condition must hold")
-    p.add_argument("--quality-window", type=float, default=10.0, help="guarded: seconds of running scores")
+    p.add_argument("--fallback-hold", type=float, default=DEFAULT_HOLD_S, help="guarded: seconds a condition must hold")
+    p.add_argument("--quality-window", type=float, default=DEFAULT_WINDOW_S, help="guarded: seconds of running scores")
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)

@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--frames", nargs=2, type=float, metavar=("FROM", "TO"),
                    help="use only this fraction of every sequence, e.g. 0 0.7 (a within-sequence split)")
     p.add_argument("--init", help="start from this checkpoint's weights (same network; --model-config may change "
-                        "the loss fields and switch on human_sees_object), e.g. with --stages 3")
+                        "the loss fields), e.g. with --stages 3")
     args = p.parse_args(argv)
     try:
         overrides = json.loads(args.model_config) if args.model_config else {}

@@ -1,0 +1,25 @@
+"""The shipped checkpoint's samples, pinned: a refactor of the model, the sampler or the
+Predictor must leave them unchanged. tests/fixtures/shipped_samples.npz holds what the code of
+commit d51d12b produced (DDIM 5, K = 2, seed 0, the first two test windows of a bundled bag)."""
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from coopdiff_core.evaluate import evaluation_windows, history_of
+from coopdiff_core.predictor import Predictor
+from coopdiff_ros.bagio import read_sequence_bag
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_the_shipped_model_samples_as_it_did():
+    torch.set_num_threads(1)
+    expected = np.load(REPO / "tests" / "fixtures" / "shipped_samples.npz")
+    seq = read_sequence_bag(REPO / "bags" / "synthetic" / "test" / "synth_s1_0002_cylinder_push")
+    predictor = Predictor.from_checkpoint(num_samples=2)
+    histories = [history_of(seq, s, predictor.cfg) for _, s in evaluation_windows([seq], predictor.cfg)[:2]]
+    for i, pred in enumerate(predictor.predict_batch(histories)):
+        for key in ("joints", "object_translation", "object_rotation"):
+            np.testing.assert_allclose(getattr(pred, key), expected[f"{key}_{i}"], atol=2e-5, err_msg=key)
