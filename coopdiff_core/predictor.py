@@ -162,6 +162,24 @@ class Predictor:
                    device)
 
     @classmethod
+    def from_spec(cls, spec: str, num_samples: int = 1, sampler: str = "ddim", steps: int = DEFAULT_DDIM_STEPS,
+                  seed: int = 0, device: str = "cpu", correction: bool | CorrectionConfig = False,
+                  anchor_object: bool = True) -> tuple[str, "Predictor"]:
+        """(name, predictor) of a method as the tools name it: a baseline (zero_velocity,
+        constant_velocity), `embedded` (the shipped checkpoint) or NAME=CHECKPOINT."""
+        if spec in BASELINES:
+            return spec, cls.baseline(spec, num_samples=num_samples)
+        name, _, path = spec.partition("=")
+        if spec == "embedded":
+            name, path = "coopdiff (embedded)", None
+        elif not path:
+            raise ValueError(f"method '{spec}': expected a baseline ({', '.join(BASELINES)}), 'embedded' or "
+                             "NAME=CHECKPOINT")
+        if correction:
+            name += "+correction"
+        return name, cls.from_checkpoint(path, num_samples, sampler, steps, seed, device, correction, anchor_object)
+
+    @classmethod
     def baseline(cls, name: str, window_cfg: WindowConfig = WindowConfig(), num_samples: int = 1) -> "Predictor":
         return cls(BaselineMethod(name, window_cfg.past, window_cfg.future), window_cfg, num_samples)
 

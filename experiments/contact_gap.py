@@ -19,8 +19,8 @@ import torch
 
 from coopdiff_core.body import FreeBody, global_rotations
 from coopdiff_core.evaluate import evaluation_windows, ground_truth, predict_windows
+from coopdiff_core.predictor import Predictor
 from coopdiff_ros.datasets import load_sequences
-from coopdiff_ros.evaluate_cli import build_predictors
 
 THRESHOLD_MM = 20.0
 
@@ -40,7 +40,7 @@ def main() -> None:
     torch.set_num_threads(1)
     body = FreeBody()
     seqs = load_sequences([args.bags], None if args.split == "all" else args.split)
-    predictors = build_predictors(args.methods, 1, "ddim", 10, 0, "cpu")
+    predictors = dict(Predictor.from_spec(spec, steps=10) for spec in args.methods)
     cfg = next(iter(predictors.values())).cfg
     windows = evaluation_windows(seqs, cfg)
     truths = [ground_truth(s, start, cfg) for s, start in windows]

@@ -20,9 +20,8 @@ import torch
 
 from coopdiff_core.evaluate import evaluation_windows, ground_truth, predict_windows
 from coopdiff_core.metrics import window_metrics
-from coopdiff_core.predictor import BaselineMethod
+from coopdiff_core.predictor import BaselineMethod, Predictor
 from coopdiff_ros.datasets import load_sequences
-from coopdiff_ros.evaluate_cli import build_predictors
 
 GROUPS = {"object": -2, "action": -1}  # position in the name split at "_"
 
@@ -43,7 +42,8 @@ def main() -> None:
     seqs = load_sequences([args.bags], None if args.split == "all" else args.split)
     methods = {}
     for anchor in (["on", "off"] if args.anchor == "both" else [args.anchor]):
-        for name, predictor in build_predictors(args.methods, 1, "ddim", 10, 0, "cpu", anchor=anchor).items():
+        for name, predictor in (Predictor.from_spec(spec, steps=10, anchor_object=anchor == "on")
+                                for spec in args.methods):
             learned = not isinstance(predictor.method, BaselineMethod)
             if args.anchor == "both" and learned:
                 name = f"{name} ({'anchored' if anchor == 'on' else 'without anchoring'})"

@@ -174,10 +174,10 @@ def test_tiny_model_overfits_one_window(batch):
     one = {k: v[:1] for k, v in batch.items()}
     cfg = ModelConfig(**{**TINY, "dropout": 0.0, "variant": "ccc"})
     model = CoopDiff(cfg)
-    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    opt = torch.optim.Adam(model.parameters(), lr=6e-3)
     gen = torch.Generator().manual_seed(0)
     first = None
-    for step in range(300):
+    for step in range(120):
         loss = model.losses(one, generator=gen)["total"]
         first = first if first is not None else loss.item()
         opt.zero_grad()

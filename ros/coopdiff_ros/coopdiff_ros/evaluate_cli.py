@@ -32,30 +32,21 @@ from coopdiff_ros.datasets import load_sequences
 
 
 def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, seed: int, device: str,
-                     correction: str = "off", anchor: str = "on", guard: dict | None = None):
-    """Predictors by name; with correction "both", each learned method also as NAME+correction.
-    `guard`: the fallback settings of `guarded` methods (Guarded's keyword arguments)."""
+                     correction: str = "off", anchor: str = "on", guard: dict | None = None) -> dict:
+    """Methods by name (`Predictor.from_spec`); with correction "both", each learned method also as
+    NAME+correction; `guarded` / `guarded=CHECKPOINT` with the fallback settings `guard`."""
     predictors, anchored = {}, anchor == "on"
     for spec in specs:
-        if spec in BASELINES:
-            predictors[spec] = Predictor.baseline(spec, num_samples=samples)
-            continue
         if spec == "guarded" or spec.startswith("guarded="):
-            model = Predictor.from_checkpoint(spec.partition("=")[2] or None, samples, sampler, steps, seed, device,
-                                              anchor_object=anchored)
+            model_spec = f"model={spec.partition('=')[2]}" if "=" in spec else "embedded"
+            _, model = Predictor.from_spec(model_spec, samples, sampler, steps, seed, device, anchor_object=anchored)
             predictors[spec] = Guarded(model, **(guard or {}))
             continue
-        name, _, path = spec.partition("=")
-        if spec == "embedded":
-            name, path = "coopdiff (embedded)", None
-        elif not path:
-            fail(f"method '{spec}': expected a baseline ({', '.join(BASELINES)}), 'embedded' or NAME=CHECKPOINT")
-        if correction in ("off", "both"):
-            predictors[name] = Predictor.from_checkpoint(path, samples, sampler, steps, seed, device,
-                                                         anchor_object=anchored)
-        if correction in ("on", "both"):
-            predictors[f"{name}+correction"] = Predictor.from_checkpoint(path, samples, sampler, steps, seed, device,
-                                                                          correction=True, anchor_object=anchored)
+        learned = spec not in BASELINES
+        for corrected in ((False, True) if correction == "both" else (correction == "on",)):
+            name, predictor = Predictor.from_spec(spec, samples, sampler, steps, seed, device,
+                                                  corrected and learned, anchored)
+            predictors[name] = predictor
     return predictors
 
 

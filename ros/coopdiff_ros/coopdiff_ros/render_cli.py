@@ -18,11 +18,10 @@ from pathlib import Path
 from coopdiff_core.data.windows import WindowError, window_starts
 from coopdiff_core.evaluate import history_of
 from coopdiff_core.model.checkpoint import CheckpointError
-from coopdiff_core.predictor import DEFAULT_DDIM_STEPS
+from coopdiff_core.predictor import DEFAULT_DDIM_STEPS, Predictor
 from coopdiff_core.render import FORMATS, render_window, window_frames
 from coopdiff_ros.bagio import BagError, read_sequence_bag
 from coopdiff_ros.cli import fail, writable_dir
-from coopdiff_ros.evaluate_cli import build_predictors
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -44,8 +43,7 @@ def main(argv: list[str] | None = None) -> None:
         fail(f"--samples and --steps must be at least 1, got {args.samples} and {args.steps}")
     writable_dir(out.parent)
     try:
-        name, predictor = next(iter(build_predictors([args.method], args.samples, "ddim", args.steps, args.seed,
-                                                     "cpu").items()))
+        name, predictor = Predictor.from_spec(args.method, args.samples, "ddim", args.steps, args.seed)
         seq = read_sequence_bag(args.bag)
         cfg = predictor.cfg
         start = int(window_starts(seq, cfg, test=True)[0]) if args.start is None else args.start
