@@ -76,8 +76,8 @@ def prediction_seed(seed: int, stamp: float) -> int:
 
 class DiffusionMethod:
     def __init__(self, model, sampler: str = "ddim", steps: int = DEFAULT_DDIM_STEPS,
-                 correction: bool | CorrectionConfig = False, anchor_object: bool = True):
-        self.model, self.sampler, self.anchor_object = model, sampler, anchor_object
+                 correction: bool | CorrectionConfig = False, anchor: bool = True):
+        self.model, self.sampler, self.anchor = model, sampler, anchor
         self.set_steps(steps)
         self.set_correction(correction)
 
@@ -91,11 +91,11 @@ class DiffusionMethod:
             correction = CorrectionConfig()
         self.correction = InteractionCorrection(correction) if correction else None
         self.name = (self.model.cfg.variant + ("+correction" if correction else "")
-                     + ("" if self.anchor_object else " (unanchored)"))
+                     + ("" if self.anchor else " (unanchored)"))
 
     def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
         x = self.model.sample(batch, num_samples, self.sampler, self.steps, generator,
-                              self.correction, self.anchor_object)[:, :, self.model.cfg.past:]
+                              self.correction, self.anchor)[:, :, self.model.cfg.past:]
         parts = self.model.split(x)
         joints, rot6d = feat.split_human(parts["human"])
         trans, obj6d = feat.split_object(parts["object"])
@@ -153,18 +153,18 @@ class Predictor:
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, num_samples: int = 1, sampler: str = "ddim",
                         steps: int = DEFAULT_DDIM_STEPS, seed: int = 0, device: str = "cpu",
-                        correction: bool | CorrectionConfig = False, anchor_object: bool = True) -> "Predictor":
+                        correction: bool | CorrectionConfig = False, anchor: bool = True) -> "Predictor":
         """A checkpoint's model (default: the embedded one shipped in the package);
         `correction` turns on the interaction correction during sampling (True: default settings);
-        `anchor_object` (CoopDiff.sample) is on unless turned off."""
+        `anchor` (CoopDiff.sample) is on unless turned off."""
         model, window_cfg, _ = load_checkpoint(path or EMBEDDED_CHECKPOINT, device=device)
-        return cls(DiffusionMethod(model, sampler, steps, correction, anchor_object), window_cfg, num_samples, seed,
+        return cls(DiffusionMethod(model, sampler, steps, correction, anchor), window_cfg, num_samples, seed,
                    device)
 
     @classmethod
     def from_spec(cls, spec: str, num_samples: int = 1, sampler: str = "ddim", steps: int = DEFAULT_DDIM_STEPS,
                   seed: int = 0, device: str = "cpu", correction: bool | CorrectionConfig = False,
-                  anchor_object: bool = True) -> tuple[str, "Predictor"]:
+                  anchor: bool = True) -> tuple[str, "Predictor"]:
         """(name, predictor) of a method as the tools name it: a baseline (zero_velocity,
         constant_velocity), `embedded` (the shipped checkpoint) or NAME=CHECKPOINT."""
         if spec in BASELINES:
@@ -177,7 +177,7 @@ class Predictor:
                              "NAME=CHECKPOINT")
         if correction:
             name += "+correction"
-        return name, cls.from_checkpoint(path, num_samples, sampler, steps, seed, device, correction, anchor_object)
+        return name, cls.from_checkpoint(path, num_samples, sampler, steps, seed, device, correction, anchor)
 
     @classmethod
     def baseline(cls, name: str, window_cfg: WindowConfig = WindowConfig(), num_samples: int = 1) -> "Predictor":

@@ -47,7 +47,7 @@ def main() -> None:
         scores = []
         for seed in args.seeds:
             predictor = Predictor.from_checkpoint(args.checkpoint, steps=args.steps, seed=seed, correction=cfg or False,
-                                                   anchor_object=args.anchor == "on")
+                                                   anchor=args.anchor == "on")
             result = evaluate({name: predictor}, sequences, predictor.cfg, seed=seed, progress=False)
             scores.append([result["methods"][name][c] for c in COLUMNS])
         rows[name] = np.mean(scores, axis=0)

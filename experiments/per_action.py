@@ -42,7 +42,7 @@ def main() -> None:
     seqs = load_sequences([args.bags], None if args.split == "all" else args.split)
     methods = {}
     for anchor in (["on", "off"] if args.anchor == "both" else [args.anchor]):
-        for name, predictor in (Predictor.from_spec(spec, steps=10, anchor_object=anchor == "on")
+        for name, predictor in (Predictor.from_spec(spec, steps=10, anchor=anchor == "on")
                                 for spec in args.methods):
             learned = not isinstance(predictor.method, BaselineMethod)
             if args.anchor == "both" and learned:

@@ -140,19 +140,24 @@ def test_inpainting_keeps_the_past_exact(batch, sampler):
 
 
 @pytest.mark.parametrize("variant", ["baseline", "coopdiff"])
-def test_anchoring_moves_the_object_future_by_the_estimates_error_on_the_last_past_frame(batch, variant):
+def test_anchoring_moves_the_body_joints_and_object_by_the_estimates_error_on_the_last_past_frame(batch, variant):
     model = CoopDiff(ModelConfig(variant=variant, **TINY)).eval()
-    p, hs = model.cfg.past, model.cfg.human_stream_dim
+    p, hs, j = model.cfg.past, model.cfg.human_stream_dim, 3 * 22
     # one DDIM step returns the x0 estimate at t = 999 itself: the shift is visible exactly
-    on, off = (model.sample(batch, steps=1, generator=torch.Generator().manual_seed(3), anchor_object=a)[:, 0]
+    on, off = (model.sample(batch, steps=1, generator=torch.Generator().manual_seed(3), anchor=a)[:, 0]
                for a in (True, False))
     noise = torch.randn(on.shape, generator=torch.Generator().manual_seed(3))
     est = model(noise, torch.full((on.shape[0],), 999), model.encode(batch))
-    error = est[:, p - 1, hs:] - model.pack(batch)[:, p - 1, hs:]
+    error = est[:, p - 1] - model.pack(batch)[:, p - 1]
     assert error.abs().min() > 1e-4  # an untrained network is off, so the test can fail
-    torch.testing.assert_close(off[:, p:, hs:] - on[:, p:, hs:], error[:, None].expand(-1, model.cfg.future, -1))
-    assert torch.equal(on[..., :hs], off[..., :hs])  # the human stream is left alone
+    for cols in (slice(0, j), slice(hs, None)):  # the joint positions and the object stream move
+        torch.testing.assert_close(off[:, p:, cols] - on[:, p:, cols],
+                                   error[:, None, cols].expand(-1, model.cfg.future, -1))
+    assert torch.equal(on[..., j:hs], off[..., j:hs])  # joint rotations (and contacts) are left alone
     assert torch.equal(on[:, :p], off[:, :p])
+    # the first predicted frame continues from the last seen one instead of jumping
+    seen = model.pack(batch)[:, p - 1, :j]
+    assert (on[:, p, :j] - seen).abs().mean() < (off[:, p, :j] - seen).abs().mean()
 
 
 def test_schedule():

@@ -268,7 +268,7 @@ def test_markers_rate_parameter_and_sim_time(ros, bag, tmp_path):
 
 def test_correction_and_long_horizon_parameters(ros, bag, tmp_path):
     """The embedded model with correction on, anchoring off and a 40-frame horizon (a rollout past its 25)."""
-    node = NodeProcess(tmp_path, correction="true", anchor_object="false", horizon=40, sampling_steps=2)
+    node = NodeProcess(tmp_path, correction="true", anchor="false", horizon=40, sampling_steps=2)
     planner = Planner()
     try:
         wait_node_ready(planner, node)

@@ -1,6 +1,8 @@
 """The shipped checkpoint's samples, pinned: a refactor of the model, the sampler or the
-Predictor must leave them unchanged. tests/fixtures/shipped_samples.npz holds what the code of
-commit d51d12b produced (DDIM 5, K = 2, seed 0, the first two test windows of a bundled bag)."""
+Predictor must leave them unchanged. tests/fixtures/shipped_samples.npz holds what the code
+produced once anchored in-painting took in the body's joints (DDIM 5, K = 2, seed 0, the first
+two test windows of a bundled bag); the pruning of the unadopted options before it left the
+samples of commit d51d12b unchanged. A deliberate change of the samples remakes the file."""
 
 from pathlib import Path
 

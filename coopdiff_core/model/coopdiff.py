@@ -227,9 +227,11 @@ class CoopDiff(nn.Module):
         self.use_him = False  # stage 1 trains without HIM
 
     @property
-    def object_columns(self) -> torch.Tensor:
-        """(state_dim,) 1 on the object stream's columns, 0 on the human stream's."""
+    def anchored_columns(self) -> torch.Tensor:
+        """(state_dim,) 1 on the columns anchored in-painting shifts (the body's joint positions and
+        the object stream), 0 on the others (joint rotations, contact points)."""
         cols = torch.zeros(self.cfg.state_dim)
+        cols[: 3 * NUM_JOINTS] = 1.0
         cols[self.cfg.human_stream_dim:] = 1.0
         return cols
 
@@ -357,13 +359,14 @@ class CoopDiff(nn.Module):
     @torch.inference_mode()
     def sample(self, batch: dict, num_samples: int = 1, sampler: str = "ddim", steps: int = 10,
                generator: torch.Generator | list[torch.Generator] | None = None,
-               correction: InteractionCorrection | None = None, anchor_object: bool = True) -> torch.Tensor:
+               correction: InteractionCorrection | None = None, anchor: bool = True) -> torch.Tensor:
         """K futures per history: (B, K, T, state_dim), the past frames in-painted exactly.
 
-        `anchor_object`: at every step, the object's future in the x0 estimate is
-        moved by the estimate's error on the last past frame (known there), so
-        the object continues from where it was seen instead of from where the
-        network thinks it was; see "Anchored in-painting" in docs/results.md.
+        `anchor`: at every step, the future body joint positions and object pose in
+        the x0 estimate are moved by the estimate's error on the last past frame
+        (known there), so the body and the object continue from where they were
+        seen instead of from where the network thinks they were; see "Anchored
+        in-painting" in docs/results.md.
 
         `generator` may be one generator for the batch, or one per history, which
         makes each history's samples independent of what else is in the batch.
@@ -376,15 +379,15 @@ class CoopDiff(nn.Module):
         visited = (self.schedule.ddim_timesteps(steps) if sampler == "ddim"
                    else list(range(self.schedule.steps - 1, -1, -1)))
         corrected = correction_steps(visited, correction.cfg) if correction is not None else set()
-        object_cols = self.object_columns.to(past)
+        anchored_cols = self.anchored_columns.to(past)
         scene = {k: batch[k].repeat_interleave(num_samples, dim=0).double().cpu().numpy()
                  for k in ("contact_anchors", "contact_mask", "object_points")} if corrected else {}
 
         def denoise(x_t, t):
             est = self(x_t, t, cond)
             future = est[:, p:]
-            if anchor_object:  # shift the object's future by the estimate's error on the last known frame
-                future = future - (est[:, p - 1: p] - past[:, p - 1: p]) * object_cols
+            if anchor:  # shift the future by the estimate's error on the last known frame
+                future = future - (est[:, p - 1: p] - past[:, p - 1: p]) * anchored_cols
             x0 = torch.cat([past, future], dim=1)  # in-painting
             step = int(t[0])
             if step in corrected:

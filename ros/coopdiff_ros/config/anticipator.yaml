@@ -7,7 +7,7 @@
     sampler: ddim             # ddim or ddpm
     device: cpu
     threads: 1                # torch CPU threads; 0: torch's default
-    anchor_object: true
+    anchor: true
     template_file: ""         # object mesh used until hoi/object/mesh arrives
     stamp_tolerance: 0.010    # s, to pair a human and an object pose
     max_gap: 0.2              # s, a longer input gap restarts the history

@@ -77,7 +77,7 @@ class Anticipator(Node):
         else:
             self.predictor = Predictor.from_checkpoint(p["checkpoint"] or None, p["num_samples"], p["sampler"],
                                                        p["sampling_steps"], p["seed"], p["device"], p["correction"],
-                                                       p["anchor_object"])
+                                                       p["anchor"])
         self.params = p
         cfg = self.predictor.cfg
         # deterministic, so one sample: it is scored beside the model and published under fallback
@@ -161,8 +161,8 @@ class Anticipator(Node):
                                 "OpenMP stalls when the CPU is shared", **ints(0, 256))),
             "correction": (False, desc("interaction correction during sampling (pull onto the contacted "
                                        "part, push out of the body); learned methods only")),
-            "anchor_object": (True, desc("anchored in-painting: the object's predicted future continues from its "
-                                         "last observed pose (learned methods only)")),
+            "anchor": (True, desc("anchored in-painting: the predicted body joints and object continue from "
+                                  "their last observed positions (learned methods only)")),
             "horizon": (0, desc("future frames per prediction; 0: the model's own (25); longer: "
                                 "autoregressive rollout", **ints(0, 3000))),
             "seed": (0, desc("sampler seed; the same history gives the same samples",

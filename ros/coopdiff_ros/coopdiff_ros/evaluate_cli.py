@@ -39,7 +39,7 @@ def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, s
     for spec in specs:
         if spec == "guarded" or spec.startswith("guarded="):
             model_spec = f"model={spec.partition('=')[2]}" if "=" in spec else "embedded"
-            _, model = Predictor.from_spec(model_spec, samples, sampler, steps, seed, device, anchor_object=anchored)
+            _, model = Predictor.from_spec(model_spec, samples, sampler, steps, seed, device, anchor=anchored)
             predictors[spec] = Guarded(model, **(guard or {}))
             continue
         learned = spec not in BASELINES
