@@ -6,6 +6,7 @@
 #   bash experiments/real_data.sh train      # runs/real/<candidate>, runs/real/scratch/<variant> (one thread each)
 #   bash experiments/real_data.sh validate   # out/real/val/<candidate>_step<N>_k1_seed<S>.json
 #   bash experiments/real_data.sh test       # out/real/{test,behave_eval}/<method>_k{1,8}_seed<S>.json
+#   bash experiments/real_data.sh trust      # the fallback's settings on validation, then guarded on test and BEHAVE
 # (`test` expects the chosen checkpoint embedded, and the one shipped before it at out/real/old_embedded.safetensors:
 #  git show e3f246a:coopdiff_core/checkpoints/coopdiff_cpu.safetensors > out/real/old_embedded.safetensors)
 set -euo pipefail
@@ -73,10 +74,21 @@ test_() {  # the shipped model (K = 1 and best of 8), the model shipped before, 
   $EVAL $SCRATCH --split behave --out out/real/behave_eval
 }
 
+trust() {  # choose the fallback's hold on validation (results.md, "Trust"), then report guarded on test and BEHAVE
+  mkdir -p out/real/guarded
+  .venv/bin/python experiments/fallback_sweep.py $REAL --split val --margins 0.1 --holds 0.5 1 2 3 4 --windows 10 \
+    > out/real/guarded/sweep_val_anchored.txt
+  $BIN/coopdiff-evaluate $REAL --split test --methods constant_velocity embedded guarded \
+    --json out/real/guarded/test_final.json
+  $BIN/coopdiff-evaluate out/real/behave --split all --methods constant_velocity embedded guarded \
+    --json out/real/guarded/behave_final.json
+}
+
 case "${1:-}" in
   convert) convert ;;
   train) mkdir -p runs/real; train ;;
   validate) validate ;;
   test) test_ ;;
-  *) echo "usage: $0 convert|train|validate|test" >&2; exit 2 ;;
+  trust) trust ;;
+  *) echo "usage: $0 convert|train|validate|test|trust" >&2; exit 2 ;;
 esac
