@@ -9,6 +9,8 @@ gradients flow). Quaternions are (x, y, z, w), as in ROS, scipy and roma.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import roma
 import torch
@@ -120,6 +122,38 @@ def canonical_frame(pelvis: np.ndarray, left_hip: np.ndarray, right_hip: np.ndar
     return rot, np.asarray(pelvis, dtype=np.float64).copy()
 
 
-def transform_points(points: np.ndarray, rot: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """x -> rot @ (x - origin) for points (..., 3)."""
-    return (np.asarray(points) - origin) @ rot.T
+@dataclass(frozen=True)
+class CanonicalFrame:
+    """A window's canonical frame (`canonical_frame`) and the ways into it and back: the one
+    place windows, predictions and scoring move arrays between the world and the model's frame.
+    Points: x_c = (x - origin) @ rot.T; rotations (global, or a local pose's root): R_c = rot @ R."""
+
+    rot: np.ndarray     # (3, 3)
+    origin: np.ndarray  # (3,)
+
+    @classmethod
+    def of_pose(cls, pelvis: np.ndarray, left_hip: np.ndarray, right_hip: np.ndarray) -> "CanonicalFrame":
+        return cls(*canonical_frame(pelvis, left_hip, right_hip))
+
+    def points_in(self, points: np.ndarray) -> np.ndarray:
+        return (np.asarray(points) - self.origin) @ self.rot.T
+
+    def points_out(self, points: np.ndarray) -> np.ndarray:
+        return np.asarray(points) @ self.rot + self.origin
+
+    def rotations_in(self, rotations: np.ndarray) -> np.ndarray:
+        return self.rot @ rotations
+
+    def rotations_out(self, rotations: np.ndarray) -> np.ndarray:
+        return self.rot.T @ rotations
+
+    def local_in(self, local_rotations: np.ndarray) -> np.ndarray:
+        """(..., 22, 3, 3) local rotations: only the root's (joint 0) is global, so only it turns."""
+        out = np.array(local_rotations, dtype=np.float64)
+        out[..., 0, :, :] = self.rot @ out[..., 0, :, :]
+        return out
+
+    def local_out(self, local_rotations: np.ndarray) -> np.ndarray:
+        out = np.array(local_rotations, dtype=np.float64)
+        out[..., 0, :, :] = self.rot.T @ out[..., 0, :, :]
+        return out

@@ -19,7 +19,7 @@ from coopdiff_core.body import JOINT, NUM_JOINTS, FreeBody, global_rotations
 from coopdiff_core.contacts import extract_contacts, sampled_labels
 from coopdiff_core.correction import CorrectionConfig, InteractionCorrection
 from coopdiff_core.data.windows import WindowConfig, object_point_sample, window_arrays
-from coopdiff_core.geometry import canonical_frame, sixd_to_matrix
+from coopdiff_core.geometry import CanonicalFrame, sixd_to_matrix
 from coopdiff_core.model import baselines
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import load_checkpoint
@@ -250,35 +250,32 @@ class Predictor:
             done += future
         out = {f: np.concatenate([getattr(c, f) for c in chunks], axis=1)[:, :horizon] for f in ROLLOUT_FIELDS}
         j0 = history.joints[0]
-        rot, origin = canonical_frame(j0[JOINT["pelvis"]], j0[JOINT["left_hip"]], j0[JOINT["right_hip"]])
-        local_c = out["local_rotations"].copy()
-        local_c[..., 0, :, :] = rot @ local_c[..., 0, :, :]
-        canonical = {"joints": (out["joints"] - origin) @ rot.T, "local_rotations": local_c,
-                     "global_rotations": rot @ out["global_rotations"], "object_rotation": rot @ out["object_rotation"],
-                     "object_translation": (out["object_translation"] - origin) @ rot.T,
+        frame = CanonicalFrame.of_pose(j0[JOINT["pelvis"]], j0[JOINT["left_hip"]], j0[JOINT["right_hip"]])
+        canonical = {"joints": frame.points_in(out["joints"]), "local_rotations": frame.local_in(out["local_rotations"]),
+                     "global_rotations": frame.rotations_in(out["global_rotations"]),
+                     "object_rotation": frame.rotations_in(out["object_rotation"]),
+                     "object_translation": frame.points_in(out["object_translation"]),
                      "contact_labels": out["contact_labels"]}
         return Prediction(**out, frame_period=period, canonical=canonical)
 
     def _to_world(self, i: int, window: dict, template: ObjectTemplate, out: dict) -> Prediction:
-        rot = window["canon_rot"].astype(np.float64)
-        origin = window["canon_origin"].astype(np.float64)
+        frame = CanonicalFrame(window["canon_rot"].astype(np.float64), window["canon_origin"].astype(np.float64))
         joints_c = out["joints"][i]
         local_c = sixd_to_matrix(out["rot6d"][i])
         obj_rot_c = sixd_to_matrix(out["obj_rot6d"][i])
         obj_trans_c = out["obj_trans"][i]
         canonical = {"joints": joints_c, "local_rotations": local_c, "global_rotations": global_rotations(local_c),
                      "object_rotation": obj_rot_c, "object_translation": obj_trans_c}
-        local = local_c.copy()
-        local[..., 0, :, :] = rot.T @ local_c[..., 0, :, :]
+        local = frame.local_out(local_c)
         glob = global_rotations(local)
-        joints = joints_c @ rot + origin
-        obj_rot = rot.T @ obj_rot_c
-        obj_trans = obj_trans_c @ rot + origin
+        joints = frame.points_out(joints_c)
+        obj_rot = frame.rotations_out(obj_rot_c)
+        obj_trans = frame.points_out(obj_trans_c)
         points = self._object_points(template)
         posed = np.einsum("ktab,pb->ktpa", obj_rot, points) + obj_trans[..., None, :]
         labels = sampled_labels(self.body, joints, glob, obj_rot, obj_trans, points)
         if "contacts" in out:
-            contact_points = out["contacts"][i] @ rot + origin
+            contact_points = frame.points_out(out["contacts"][i])
         else:  # no contact head: the predicted object point nearest to each joint
             d = np.linalg.norm(posed[:, :, None] - joints[:, :, :, None], axis=-1)  # (K, T, 22, P)
             contact_points = np.take_along_axis(posed[:, :, None], d.argmin(-1)[..., None, None], axis=3)[:, :, :, 0]

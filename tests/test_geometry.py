@@ -59,7 +59,7 @@ def test_canonical_frame_faces_plus_x():
     left = np.array([-np.sin(heading), np.cos(heading), 0.0])
     pelvis = np.array([3.0, -2.0, 0.9])
     rot, origin = g.canonical_frame(pelvis, pelvis + 0.1 * left, pelvis - 0.1 * left)
-    np.testing.assert_allclose(g.transform_points(pelvis, rot, origin), 0.0, atol=1e-12)
+    np.testing.assert_allclose(g.CanonicalFrame(rot, origin).points_in(pelvis), 0.0, atol=1e-12)
     np.testing.assert_allclose(rot @ fwd, [1, 0, 0], atol=1e-12)
     np.testing.assert_allclose(rot @ g.UP, g.UP, atol=1e-12)  # yaw only
     assert g.facing_yaw(pelvis + left, pelvis - left) == pytest.approx(heading)
@@ -68,3 +68,20 @@ def test_canonical_frame_faces_plus_x():
 def test_wrong_shape_is_refused():
     with pytest.raises(ValueError, match="trailing shape"):
         g.axis_angle_to_matrix(np.zeros((4, 2)))
+
+
+def test_canonical_frame_goes_in_and_back_out():
+    from scipy.spatial.transform import Rotation
+
+    from coopdiff_core.geometry import CanonicalFrame
+
+    rng = np.random.default_rng(0)
+    frame = CanonicalFrame.of_pose(np.array([2.0, -1.0, 0.9]), np.array([2.1, -0.8, 0.9]), np.array([1.9, -1.2, 0.9]))
+    points = rng.normal(size=(5, 22, 3))
+    rotations = Rotation.random(7, random_state=1).as_matrix()
+    local = Rotation.random(4 * 22, random_state=2).as_matrix().reshape(4, 22, 3, 3)
+    np.testing.assert_allclose(frame.points_out(frame.points_in(points)), points, atol=1e-12)
+    np.testing.assert_allclose(frame.rotations_out(frame.rotations_in(rotations)), rotations, atol=1e-12)
+    np.testing.assert_allclose(frame.local_out(frame.local_in(local)), local, atol=1e-12)
+    np.testing.assert_array_equal(frame.local_in(local)[:, 1:], local[:, 1:])  # only the root turns
+    np.testing.assert_allclose(frame.points_in(np.array([2.0, -1.0, 0.9])), 0.0, atol=1e-12)  # pelvis at origin

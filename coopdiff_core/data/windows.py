@@ -24,7 +24,8 @@ import torch
 from torch.utils.data import Dataset
 
 from coopdiff_core.body import JOINT, NUM_JOINTS
-from coopdiff_core.geometry import canonical_frame, matrix_to_6d
+from coopdiff_core.contacts import region_labels
+from coopdiff_core.geometry import CanonicalFrame, matrix_to_6d
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.sequence import Sequence
 
@@ -115,18 +116,14 @@ def window_arrays(joints, local_rotations, object_rotation, object_translation, 
                   template_vertices, object_points, cfg: WindowConfig, seed: int = 0) -> dict[str, np.ndarray]:
     """Canonicalise T frames of world-frame arrays (T = past + future for
     training, T = past for a live history) into the dict the model reads."""
-    t = len(joints)
     j0 = joints[0]
-    rot, origin = canonical_frame(j0[JOINT["pelvis"]], j0[JOINT["left_hip"]], j0[JOINT["right_hip"]])
-    local = np.array(local_rotations, dtype=np.float64)
-    local[:, 0] = rot @ local[:, 0]
-    obj_rot = rot @ object_rotation
-    obj_trans = (object_translation - origin) @ rot.T
+    frame = CanonicalFrame.of_pose(j0[JOINT["pelvis"]], j0[JOINT["left_hip"]], j0[JOINT["right_hip"]])
+    local = frame.local_in(local_rotations)
+    obj_rot = frame.rotations_in(object_rotation)
+    obj_trans = frame.points_in(object_translation)
 
     regions = np.asarray(contact_regions)
-    labels = np.zeros((t, NUM_JOINTS), dtype=bool)
-    rows, cols = np.nonzero(regions >= 0)
-    labels[rows, regions[rows, cols]] = True
+    labels = region_labels(regions, NUM_JOINTS)
     anchor_regions = regions[: cfg.past]
     rng = np.random.default_rng(seed)
     s = cfg.points_per_region
@@ -141,7 +138,7 @@ def window_arrays(joints, local_rotations, object_rotation, object_translation, 
 
     f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
     return {
-        "joints": f32((joints - origin) @ rot.T),               # (T, 22, 3)
+        "joints": f32(frame.points_in(joints)),                 # (T, 22, 3)
         "rot6d": f32(matrix_to_6d(local)),                      # (T, 22, 6), joint 0 global
         "obj_trans": f32(obj_trans),                            # (T, 3)
         "obj_rot6d": f32(matrix_to_6d(obj_rot)),                # (T, 6)
@@ -150,7 +147,7 @@ def window_arrays(joints, local_rotations, object_rotation, object_translation, 
         "contact_mask": mask,                                   # (22,) M over the window
         "contact_labels": labels,                               # (T, 22) M per frame
         "object_points": f32(object_points),                    # (P, 3) object frame
-        "canon_rot": f32(rot), "canon_origin": f32(origin),     # world = x @ canon_rot + origin
+        "canon_rot": f32(frame.rot), "canon_origin": f32(frame.origin),  # world = x @ canon_rot + origin
     }
 
 

@@ -25,7 +25,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from coopdiff_core.evaluate import evaluation_windows, ground_truth, score
-from coopdiff_core.geometry import quaternion_to_matrix
+from coopdiff_core.geometry import CanonicalFrame, quaternion_to_matrix
 from coopdiff_core.predictor import DEFAULT_DDIM_STEPS
 from coopdiff_msgs.msg import HOIPrediction
 from coopdiff_ros import conversions as conv
@@ -71,10 +71,11 @@ def read_predictions(bag: Path) -> dict[int, dict]:
 
 def canonical(arrays: dict, rot: np.ndarray, origin: np.ndarray) -> dict:
     """World-frame prediction arrays -> the window's canonical frame (as Prediction.canonical)."""
-    glob = quaternion_to_matrix(arrays["joint_rotations"])
-    return {"joints": (arrays["joints"] - origin) @ rot.T, "global_rotations": rot @ glob,
-            "object_rotation": rot @ arrays["object_rotation"],
-            "object_translation": (arrays["object_translation"] - origin) @ rot.T,
+    frame = CanonicalFrame(rot, origin)
+    return {"joints": frame.points_in(arrays["joints"]),
+            "global_rotations": frame.rotations_in(quaternion_to_matrix(arrays["joint_rotations"])),
+            "object_rotation": frame.rotations_in(arrays["object_rotation"]),
+            "object_translation": frame.points_in(arrays["object_translation"]),
             "contact_labels": arrays["contact_probability"]}
 
 
