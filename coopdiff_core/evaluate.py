@@ -10,7 +10,7 @@ from tqdm import tqdm
 
 from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, make_window, window_starts
 from coopdiff_core.metrics import aggregate, window_metrics
-from coopdiff_core.predictor import History, Predictor
+from coopdiff_core.predictor import History, Prediction, Predictor
 from coopdiff_core.history import Frame
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S, SPREAD_QUANTILE, Fallback,
                                    QualityMonitor, calibration, correlation, truth_from_window)
@@ -126,29 +126,44 @@ class Guarded:
         self.model.set_seed(seed)
 
 
+def stream_predictions(seq: Sequence, model: Predictor, cv: Predictor, cfg: WindowConfig,
+                       batch_size: int = 16) -> list[tuple[int, History, Prediction, Prediction]]:
+    """Every history of `seq` as a live stream gives them (one per frame at the model's rate):
+    (its last frame's index, the history, the model's prediction, constant velocity's)."""
+    step = frame_step(seq, cfg.fps)
+    stream = np.arange(0, len(seq.stamps), step)
+    ends = [int(stream[e]) for e in range(cfg.past - 1, len(stream))]
+    histories = [history_of(seq, end - (cfg.past - 1) * step, cfg) for end in ends]
+    model_preds, cv_preds = [], []
+    for i in range(0, len(histories), batch_size):
+        model_preds += model.predict_batch(histories[i:i + batch_size])
+        cv_preds += cv.predict_batch(histories[i:i + batch_size])
+    return list(zip(ends, histories, model_preds, cv_preds))
+
+
+def monitored(seq: Sequence, predictions: list, cfg: WindowConfig, window_s: float):
+    """The node's QualityMonitor over a stream (`stream_predictions`): after each frame is seen and
+    its prediction submitted, yields (the frame's stamp, the running summary)."""
+    monitor = QualityMonitor(cfg, window_s)
+    for i, history, model_pred, cv_pred in predictions:
+        monitor.observe(Frame(float(seq.stamps[i]), seq.joints[i], seq.local_rotations[i],
+                              seq.object_rotation[i], seq.object_translation[i]))
+        monitor.submit(history, model_pred, cv_pred)
+        yield float(seq.stamps[i]), monitor.summary()
+
+
 def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], cfg: WindowConfig,
                         batch_size: int = 16, progress: bool = False) -> list[dict]:
     """Canonical predictions of `windows`: per window, the model's or constant velocity's,
     as the fallback chose at the window's last history frame."""
-    chosen: dict[tuple[int, int], dict] = {}
+    chosen: dict[tuple[int, int], dict] = {}  # (sequence, last history frame) -> canonical prediction
     sequences = list({id(seq): seq for seq, _ in windows}.values())
     for seq in tqdm(sequences, desc=guarded.name, disable=not progress, leave=False):
-        step = frame_step(seq, cfg.fps)
-        stream = np.arange(0, len(seq.stamps), step)
-        ends = range(cfg.past - 1, len(stream))
-        histories = [history_of(seq, int(stream[e - cfg.past + 1]), cfg) for e in ends]
-        model, cv = [], []
-        for i in range(0, len(histories), batch_size):
-            model += guarded.model.predict_batch(histories[i:i + batch_size])
-            cv += guarded.cv.predict_batch(histories[i:i + batch_size])
-        monitor = QualityMonitor(cfg, guarded.window_s)
+        preds = stream_predictions(seq, guarded.model, guarded.cv, cfg, batch_size)
         fallback = Fallback("auto", guarded.margin, guarded.hold_s)
-        for e, history, m, c in zip(ends, histories, model, cv):
-            # the node's order: publish by the state so far, then score what this frame completes
-            i = int(stream[e])
-            chosen[(id(seq), int(stream[e - cfg.past + 1]))] = (c if fallback.active else m).canonical
-            monitor.observe(Frame(float(seq.stamps[i]), seq.joints[i], seq.local_rotations[i],
-                                  seq.object_rotation[i], seq.object_translation[i]))
-            monitor.submit(history, m, c)
-            fallback.update(float(seq.stamps[i]), monitor.summary())
-    return [chosen[(id(seq), start)] for seq, start in windows]
+        for (end, _, model_pred, cv_pred), (stamp, summary) in zip(preds, monitored(seq, preds, cfg,
+                                                                                     guarded.window_s)):
+            # the node's order: publish by the state so far, then update it with what this frame completes
+            chosen[(id(seq), end)] = (cv_pred if fallback.active else model_pred).canonical
+            fallback.update(stamp, summary)
+    return [chosen[(id(seq), start + (cfg.past - 1) * frame_step(seq, cfg.fps))] for seq, start in windows]

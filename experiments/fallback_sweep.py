@@ -20,41 +20,26 @@ import torch
 from tqdm import tqdm
 
 from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, window_starts
-from coopdiff_core.evaluate import ground_truth, history_of
+from coopdiff_core.evaluate import ground_truth, monitored, stream_predictions
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import Predictor
-from coopdiff_core.history import Frame
-from coopdiff_core.quality import Fallback, QualityMonitor
+from coopdiff_core.quality import Fallback
 from coopdiff_ros.datasets import load_sequences
 
 KEYS = ("mpjpe_h_mm", "trans_mm")
 
 
 def sequence_timeline(seq, model: Predictor, cv: Predictor, cfg: WindowConfig, windows_s: list[float]):
-    """Per stream frame: its stamp and, per quality window, the monitor's summary after it;
-    per evaluation window: (stream index of its last history frame, model metrics, cv metrics)."""
-    step = frame_step(seq, cfg.fps)
-    stream = np.arange(0, len(seq.stamps), step)
-    ends = list(range(cfg.past - 1, len(stream)))
-    histories = [history_of(seq, int(stream[e - cfg.past + 1]), cfg) for e in ends]
-    preds = []
-    for i in range(0, len(histories), 16):
-        preds += list(zip(model.predict_batch(histories[i:i + 16]), cv.predict_batch(histories[i:i + 16])))
-    summaries = {}
-    for window_s in windows_s:
-        monitor, out = QualityMonitor(cfg, window_s), []
-        for e, history, (m, c) in zip(ends, histories, preds):
-            i = int(stream[e])
-            monitor.observe(Frame(float(seq.stamps[i]), seq.joints[i], seq.local_rotations[i],
-                                  seq.object_rotation[i], seq.object_translation[i]))
-            monitor.submit(history, m, c)
-            out.append((float(seq.stamps[i]), monitor.summary()))
-        summaries[window_s] = out
+    """Per quality window, the (stamp, running summary) after each stream frame, as the node sees them;
+    per evaluation window: (index of its last history frame in the stream, model metrics, cv metrics)."""
+    preds = stream_predictions(seq, model, cv, cfg)
+    summaries = {window_s: list(monitored(seq, preds, cfg, window_s)) for window_s in windows_s}
+    position = {end: k for k, (end, *_) in enumerate(preds)}
     windows = []
     for start in window_starts(seq, cfg, test=True):
-        k = ends.index(int(start) // step + cfg.past - 1)
+        k = position[int(start) + (cfg.past - 1) * frame_step(seq, cfg.fps)]
         gt, points = ground_truth(seq, int(start), cfg)
-        m, c = preds[k]
+        _, _, m, c = preds[k]
         windows.append((k, window_metrics(m.canonical, gt, points, surface=False),
                         window_metrics(c.canonical, gt, points, surface=False)))
     return summaries, windows

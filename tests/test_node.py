@@ -4,8 +4,6 @@ over real Fast DDS on loopback."""
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -18,10 +16,12 @@ from diagnostic_msgs.msg import DiagnosticArray
 from coopdiff_msgs.msg import HOIPrediction, HumanPose
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.bagio import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, write_sequence_bag
+from coopdiff_ros.bench_cli import rss_mb
 from coopdiff_ros.qos import LATCHED, STREAM
 from coopdiff_ros.replay import BagPlayer, read_bag
 from coopdiff_ros.spinner import Spinner
 
+from .processes import LoggedProcess
 from .test_bags import handmade_sequence
 
 REPO = Path(__file__).resolve().parents[1]
@@ -32,36 +32,17 @@ def bag(tmp_path_factory):
     return write_sequence_bag(handmade_sequence(45), tmp_path_factory.mktemp("bags") / "handmade")
 
 
-class NodeProcess:
+class NodeProcess(LoggedProcess):
     """`anticipator` started as its console script would be, with parameters."""
 
     def __init__(self, tmp_path, **params):
         args = [x for k, v in params.items() for x in ("-p", f"{k}:={v}")]
-        self.log_path = tmp_path / "node.log"
-        self.log = open(self.log_path, "w")
-        self.proc = subprocess.Popen([sys.executable, "-m", "coopdiff_ros.anticipator", "--ros-args", *args],
-                                     cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
-                                     env=dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0"))
-
-    def text(self) -> str:
-        self.log.flush()
-        return self.log_path.read_text()
+        super().__init__([sys.executable, "-m", "coopdiff_ros.anticipator", "--ros-args", *args],
+                         tmp_path / "node.log", cwd=REPO,
+                         env=dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0"))
 
     def rss_mb(self) -> float:
-        for line in Path(f"/proc/{self.proc.pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-        raise RuntimeError("no VmRSS")
-
-    def stop(self):
-        if self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGINT)
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait()
-        self.log.close()
+        return rss_mb(self.proc.pid)
 
 
 class Planner:

@@ -10,13 +10,14 @@ from __future__ import annotations
 import os
 import random
 import shutil
-import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+
+from .processes import LoggedProcess
 
 REPO = Path(__file__).resolve().parents[1]
 ROS2_TOOLS = REPO.parent / "shared" / "ros2_tools"
@@ -97,33 +98,20 @@ def until(probe, text: str, timeout: float = 60) -> str:
     return out
 
 
-class Launched:
+class Launched(LoggedProcess):
     """`ros2 launch ...` (or `ros2 run ...`) in its own process group, with its output in a file."""
 
     def __init__(self, env, tmp_path, *args):
-        self.log_path = tmp_path / "launch.log"
-        self.log = open(self.log_path, "w")
-        self.proc = subprocess.Popen(["ros2", *args], env=env, cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT,
-                                     start_new_session=True)
+        super().__init__(["ros2", *args], tmp_path / "launch.log", stop_timeout=20.0, env=env, cwd=REPO)
 
     def wait_for(self, text: str, timeout: float = 90) -> str:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline and self.proc.poll() is None:
-            out = self.log_path.read_text()
+            out = self.text()
             if text in out:
                 return out
             time.sleep(0.2)
-        raise AssertionError(f"'{text}' not seen:\n{self.log_path.read_text()[-3000:]}")
-
-    def stop(self):
-        if self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGINT)
-            try:
-                self.proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait()
-        self.log.close()
+        raise AssertionError(f"'{text}' not seen:\n{self.text()[-3000:]}")
 
 
 def test_ros2_launch_replays_a_bag_in_a_namespace_and_parameters_change_at_run_time(workspace, tmp_path):

@@ -58,6 +58,11 @@ RUNTIME_PARAMETERS = ("num_samples", "sampling_steps", "rate", "correction", "ho
                       "max_human_speed", "max_object_speed", "max_mesh_vertices")
 
 
+def problem_kind(why: str) -> str:
+    """A rejection's reason without its numbers: messages of one kind share it."""
+    return "".join(c for c in why if not c.isdigit())
+
+
 def fallback_mode(value) -> str:
     """The `fallback` parameter's mode; False is `off` (YAML's reading of a bare off)."""
     mode = "off" if value is False else value
@@ -184,12 +189,13 @@ class Anticipator(Node):
                                                 **ints(3, 100_000_000))),
             "fallback": ("auto", desc("publish constant velocity instead of the model: off, auto (while the model "
                                       "scores worse, see fallback_margin) or always")),
-            "fallback_margin": (DEFAULT_MARGIN, desc("auto: fall back once the model's running body or object error exceeds "
-                                          "constant velocity's by this fraction", **floats(0.0, 10.0))),
-            "fallback_hold": (DEFAULT_HOLD_S, desc("auto: seconds (stream time) a condition must hold before a switch",
-                                        **floats(0.0, 60.0))),
-            "quality_window": (DEFAULT_WINDOW_S, desc("seconds (stream time) of scored predictions in the running means",
-                                          **floats(0.5, 600.0))),
+            "fallback_margin": (DEFAULT_MARGIN, desc("auto: fall back once the model's running body or object "
+                                                     "error exceeds constant velocity's by this fraction",
+                                                     **floats(0.0, 10.0))),
+            "fallback_hold": (DEFAULT_HOLD_S, desc("auto: seconds (stream time) a condition must hold before a "
+                                                   "switch", **floats(0.0, 60.0))),
+            "quality_window": (DEFAULT_WINDOW_S, desc("seconds (stream time) of scored predictions in the running "
+                                                      "means", **floats(0.5, 600.0))),
         }
         values = {}
         # YAML reads a bare `off` as false (`-p fallback:=off`): the parameter takes either
@@ -254,7 +260,7 @@ class Anticipator(Node):
         """Count and log a dropped message; each kind of problem is throttled on its own."""
         self.counts[counter] += 1
         self.recent_rejections.append((time.monotonic(), what, why))
-        cause = (what, "".join(c for c in why if not c.isdigit()))
+        cause = (what, problem_kind(why))
         now = time.monotonic()
         if now - self._last_logged.get(cause, -np.inf) >= THROTTLE_S:
             self._last_logged[cause] = now
@@ -293,7 +299,7 @@ class Anticipator(Node):
         reasons = [why for t, w, why in self.recent_rejections if w == what and t >= since]
         if not reasons:
             return f"none of the last {arrived} {what} messages was usable"
-        kinds = ["".join(c for c in why if not c.isdigit()) for why in reasons]
+        kinds = [problem_kind(why) for why in reasons]
         commonest = reasons[kinds.index(max(set(kinds), key=kinds.count))]
         return f"rejected {len(reasons)} of the last {arrived} {what} messages: {commonest}"
 
@@ -500,13 +506,11 @@ class Anticipator(Node):
         q = self.quality
         if q is None:
             return
-        window_ns = int(round(self.monitor.window_s * 1e9))
         stamp = q["stamp"] if q["stamp"] == q["stamp"] else self._now()
         fields = {f"{side}_{k}": q[f"{side}_{k}"] for side in ("model", "model_best", "cv") for k in SCORED}
         msg = PredictionQuality(
             header=conv.header_msg(conv.live_types, stamp, self.frame_id or self.input_frame),
-            window=conv.live_types("builtin_interfaces/msg/Duration")(sec=window_ns // 1_000_000_000,
-                                                                       nanosec=window_ns % 1_000_000_000),
+            window=conv.duration_msg(conv.live_types, self.monitor.window_s),
             method="constant_velocity" if self.fallback.active else self.predictor.name,
             model=self.predictor.name, fallback=self.fallback.mode, fallback_active=self.fallback.active,
             fallback_switches=self.fallback.switches, scored=q["scored"], unscored=q["unscored"],

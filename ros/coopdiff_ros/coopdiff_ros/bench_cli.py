@@ -49,9 +49,12 @@ from coopdiff_core.report import performance_table, plot_tradeoff
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 from coopdiff_core.predictor import DEFAULT_DDIM_STEPS, DiffusionMethod, Predictor
 from coopdiff_msgs.msg import HOIPrediction
-from coopdiff_ros.bagio import HUMAN_TOPIC, PREDICTION_TOPIC, BagError, find_bags, header_stamp_ns
+from coopdiff_ros import conversions as conv
+from coopdiff_ros.bagio import (HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, PREDICTION_TOPIC, BagError,
+                                find_bags, header_stamp_ns, read_sequence_bag)
 from coopdiff_ros.cli import fail
 from coopdiff_ros.datasets import load_sequences
+from coopdiff_ros.qos import LATCHED, STREAM
 from coopdiff_ros.replay import BagPlayer, read_bag
 from coopdiff_ros.spinner import Spinner
 
@@ -137,13 +140,34 @@ class Probe(Node):
                 self.diagnostics = {kv.key: kv.value for kv in status.values}
 
 
+def start_node(parameters: dict) -> subprocess.Popen:
+    """The anticipator in its own process, default parameters except `parameters`."""
+    args = [a for name, value in parameters.items() for a in ("-p", f"{name}:={value}")]
+    return subprocess.Popen([sys.executable, "-m", "coopdiff_ros.anticipator", "--ros-args", *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+
+
+def stop(node: subprocess.Popen) -> None:
+    """End the node's process and this process's rclpy context."""
+    node.terminate()
+    node.wait(timeout=20)
+    if rclpy.ok():
+        rclpy.shutdown()
+
+
+def matched_latencies_ms(sent: dict, arrived: dict, run: str) -> tuple[list, np.ndarray]:
+    """The input stamps that got a prediction, and each one's latency from its publish (ms)."""
+    matched = sorted(s for s in arrived if s in sent)
+    if not matched:
+        raise RuntimeError(f"the node published no prediction during {run}")
+    return matched, np.array([1000 * (arrived[s] - sent[s]) for s in matched])
+
+
 def node_latency(bag: Path, parameters: dict) -> dict:
     """Replay `bag` at 30 Hz into the node (its own process, default parameters
     except `parameters`) and time every prediction from its input frame."""
     messages = read_bag(bag)
-    args = [a for name, value in parameters.items() for a in ("-p", f"{name}:={value}")]
-    node = subprocess.Popen([sys.executable, "-m", "coopdiff_ros.anticipator", "--ros-args", *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    node = start_node(parameters)
     rclpy.init()
     try:
         probe, player = Probe(), BagPlayer(messages, rate=1.0)
@@ -160,14 +184,8 @@ def node_latency(bag: Path, parameters: dict) -> dict:
         sent = {ts: at for (topic, ts), at in player.sent_at.items() if topic == HUMAN_TOPIC}
         arrived, diagnostics = dict(probe.arrived), dict(probe.diagnostics)
     finally:
-        node.terminate()
-        node.wait(timeout=20)
-        if rclpy.ok():
-            rclpy.shutdown()
-    matched = sorted(s for s in arrived if s in sent)
-    if not matched:
-        raise RuntimeError("the node published no prediction during the replay")
-    lat = np.array([1000 * (arrived[s] - sent[s]) for s in matched])
+        stop(node)
+    matched, lat = matched_latencies_ms(sent, arrived, "the replay")
     # frames that can make a full history: every frame after the first `past` - 1
     eligible = len(sent) - 9
     quarter = max(1, len(lat) // 4)
@@ -195,15 +213,9 @@ def rss_mb(pid: int) -> float:
 
 def soak(bag: Path, seconds: float, parameters: dict, busy_core: bool) -> dict:
     """Stream `bag` at 30 Hz for `seconds` into the node in its own process (module docstring)."""
-    from coopdiff_ros import conversions as conv
-    from coopdiff_ros.bagio import MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, read_sequence_bag
-    from coopdiff_ros.qos import LATCHED, STREAM
-
     seq = read_sequence_bag(bag)
     order = np.concatenate([np.arange(len(seq.stamps)), np.arange(len(seq.stamps) - 2, 0, -1)])  # ping-pong
-    args = [a for name, value in parameters.items() for a in ("-p", f"{name}:={value}")]
-    node = subprocess.Popen([sys.executable, "-m", "coopdiff_ros.anticipator", "--ros-args", *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    node = start_node(parameters)
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if busy_core else None
     rclpy.init()
     t = conv.live_types
@@ -243,17 +255,11 @@ def soak(bag: Path, seconds: float, parameters: dict, busy_core: bool) -> dict:
         spinner.shutdown()
         arrived, diagnostics = dict(probe.arrived), dict(probe.diagnostics)
     finally:
-        node.terminate()
-        node.wait(timeout=20)
         if busy is not None:
             busy.kill()
             busy.wait()
-        if rclpy.ok():
-            rclpy.shutdown()
-    matched = sorted(s for s in arrived if s in sent)
-    if not matched:
-        raise RuntimeError("the node published no prediction during the soak")
-    lat = np.array([1000 * (arrived[s] - sent[s]) for s in matched])
+        stop(node)
+    matched, lat = matched_latencies_ms(sent, arrived, "the soak")
     after_first_minute = [m for at, m in memory if at >= 60.0]
     growth = (after_first_minute[-1] / after_first_minute[0] - 1) if len(after_first_minute) > 1 else None
     return {"bag": str(bag), "seconds": seconds, "busy_core": busy_core, "frames": len(sent),

@@ -31,6 +31,11 @@ def stamp_msg(types: TypeLookup, seconds: float):
     return types("builtin_interfaces/msg/Time")(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
+def duration_msg(types: TypeLookup, seconds: float):
+    ns = int(round(seconds * 1e9))
+    return types("builtin_interfaces/msg/Duration")(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
 def stamp_seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
@@ -201,14 +206,12 @@ def prediction_msg(types: TypeLookup, seconds: float, frame_id: str, object_id: 
     """coopdiff_core.predictor.Prediction -> HOIPrediction (layouts in the .msg file);
     `method`: the name of what predicted it."""
     k, t = pred.joints.shape[:2]
-    period_ns = int(round(pred.frame_period * 1e9))
     origin = np.asarray(pred.joints[0, 0, 0], dtype=np.float64)  # float32 offsets from here keep millimetres
     poses = pose_msgs(types, pred.object_rotation.reshape(k * t, 3, 3), pred.object_translation.reshape(k * t, 3))
     quats = matrix_to_quaternion(pred.global_rotations)
     return types("coopdiff_msgs/msg/HOIPrediction")(
         header=header_msg(types, seconds, frame_id),
-        frame_period=types("builtin_interfaces/msg/Duration")(sec=period_ns // 1_000_000_000,
-                                                              nanosec=period_ns % 1_000_000_000),
+        frame_period=duration_msg(types, pred.frame_period),
         horizon=t, num_samples=k, object_id=object_id, method=method,
         origin=point_msgs(types, origin[None])[0], joint_names=list(JOINT_NAMES),
         joint_positions=np.asarray(pred.joints - origin, dtype=np.float32).ravel(),
