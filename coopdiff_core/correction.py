@@ -69,65 +69,68 @@ class InteractionCorrection:
                  contacts=None):
         """Numpy arrays for N samples: joints (N,T,22,3), rot6d (N,T,22,6) local with a global root,
         obj_trans (N,T,3), obj_rot6d (N,T,6), anchors (N,22,S,3), mask (N,22), points (N,P,3),
-        contacts (N,T,22,S,3) from the human branch or None. Returns the blended (obj_trans, obj_rot6d)."""
+        contacts (N,T,22,S,3) from the human branch or None. Returns the blended (obj_trans, obj_rot6d).
+        All samples and frames at once: per sample the same steps as one at a time."""
         glob = global_rotations(sixd_to_matrix(rot6d))
         rot = sixd_to_matrix(obj_rot6d)
-        new_trans, new_rot = obj_trans.copy(), rot.copy()
-        for n in range(len(joints)):
-            self._correct_one(joints[n], glob[n], new_trans[n], new_rot[n], anchors[n].mean(1), mask[n],
-                              points[n], past, None if contacts is None else contacts[n].mean(2))
-        w = t / 1000.0
-        return w * obj_trans + (1 - w) * new_trans, w * obj_rot6d + (1 - w) * matrix_to_6d(new_rot)
-
-    def _correct_one(self, joints, glob, trans, rot, anchors, mask, points, past, contacts) -> None:
-        """Corrects trans (T,3) and rot (T,3,3) in place on the future frames."""
         f = slice(past, None)
-        a, b, r = self.body.capsules(joints[f], glob[f])
-        inside = self._inside_share(np.einsum("tij,pj->tpi", rot[f], points) + trans[f, None], a, b, r)
-        regions = np.nonzero(mask)[0]
-        part, gap = None, None
-        if len(regions):
-            if contacts is None:
-                contact_pts = np.einsum("tij,nj->tni", rot[f], anchors[regions]) + trans[f, None]
-            else:
-                contact_pts = contacts[f][:, regions]
-            gaps = np.maximum(capsule_signed_distance(contact_pts, a, b, r), 0.0)  # (Tf, regions)
-            near = gaps < self.cfg.attach_gap_m
-            counts = near.sum(0)
-            wrist = [i for i, j in enumerate(regions) if j in WRISTS and counts[i] > 0]
-            best = max(wrist, key=lambda i: counts[i]) if wrist else int(counts.argmax())
-            if counts[best] > 0:
-                part, frames = regions[best], np.nonzero(near[:, best])[0]
-                gap = gaps[frames, best].mean()
-        if inside <= self.cfg.skip_pene and (gap is None or gap < self.cfg.skip_gap_m):
-            return
-        original = trans.copy(), rot.copy()
-        if part is not None:
-            idx = past + frames
-            trans[idx] = self._pulled_on(trans[idx], rot[idx], anchors[part], a[frames], b[frames], r,
-                                         self.cfg.margin_m)
-        self._push_out(trans[f], rot[f], points, a, b, r)
-        trans[:] = original[0] + self.cfg.strength * (trans - original[0])
-        posed = np.einsum("tij,pj->tpi", rot[f], points) + trans[f, None]
-        if self._inside_share(posed, a, b, r) > inside:  # stuck between parts: keep the estimate
-            trans[:], rot[:] = original
+        a, b, r = self.body.capsules(joints[:, f], glob[:, f])                     # (N, Tf, C, 3)
+        rot_f, trans = rot[:, f], obj_trans[:, f].copy()
+        posed = np.einsum("ntij,npj->ntpi", rot_f, points)                          # (N, Tf, P, 3), unmoved
+        inside = self._inside_shares(posed + trans[:, :, None], a, b, r)            # (N,)
+        anchor_points = anchors.mean(2)                                             # (N, 22, 3)
+        if contacts is None:
+            contact_pts = np.einsum("ntij,nrj->ntri", rot_f, anchor_points) + trans[:, :, None]
+        else:
+            contact_pts = contacts[:, f].mean(3)                                    # (N, Tf, 22, 3)
+        gaps = np.maximum(capsule_signed_distance(contact_pts, a, b, r), 0.0)      # (N, Tf, 22)
+        near = (gaps < self.cfg.attach_gap_m) & mask[:, None, :]
+        counts = near.sum(1)                                                        # (N, 22)
+        wrist_counts = counts[:, list(WRISTS)]
+        part = np.where(wrist_counts.max(1) > 0, np.asarray(WRISTS)[wrist_counts.argmax(1)],
+                        np.where(mask, counts, -1).argmax(1))                       # (N,)
+        rows = np.arange(len(trans))
+        attached = counts[rows, part] > 0
+        part_frames = near[rows, :, part] & attached[:, None]                       # (N, Tf)
+        frames_used = np.maximum(part_frames.sum(1), 1)
+        gap = np.where(part_frames, gaps[rows, :, part], 0.0).sum(1) / frames_used
+        moved = (inside > self.cfg.skip_pene) | (attached & (gap >= self.cfg.skip_gap_m))
+        m = np.nonzero(moved)[0]  # the samples corrected; the others are left alone
+        if len(m):
+            original = trans.copy()
+            n_idx, t_idx = np.nonzero(part_frames & moved[:, None])
+            trans[n_idx, t_idx] = self._pulled_on(trans[n_idx, t_idx], rot_f[n_idx, t_idx],
+                                                  anchor_points[n_idx, part[n_idx]], a[n_idx, t_idx],
+                                                  b[n_idx, t_idx], r, self.cfg.margin_m)
+            pushed = trans[m].reshape(-1, 3)
+            self._push_out(pushed, posed[m].reshape(-1, *posed.shape[2:]), a[m].reshape(-1, *a.shape[2:]),
+                           b[m].reshape(-1, *b.shape[2:]), r)
+            trans[m] = original[m] + self.cfg.strength * (pushed.reshape(trans[m].shape) - original[m])
+            after = self._inside_shares(posed[m] + trans[m][:, :, None], a[m], b[m], r)
+            stuck = m[after > inside[m]]  # stuck between parts: keep the estimate
+            trans[stuck] = original[stuck]
+        new_trans = obj_trans.copy()
+        new_trans[:, f] = trans
+        # the rotation is never corrected: blending re-orthonormalises it only
+        w = t / 1000.0
+        return w * obj_trans + (1 - w) * new_trans, w * obj_rot6d + (1 - w) * matrix_to_6d(rot)
 
     @staticmethod
     def _pulled_on(trans, rot, anchor, a, b, r, margin) -> np.ndarray:
-        """Translations (T, 3) that put each frame's anchor point `margin` outside the nearest
+        """Translations (T, 3) that put each frame's anchor point (T, 3) `margin` outside the nearest
         capsule surface. Not on it: an anchor placed exactly there ends a few nanometres inside
         once the state is rounded to float32, and counts as penetration."""
-        q = np.einsum("tij,j->ti", rot, anchor) + trans                               # (T, 3)
+        q = np.einsum("tij,tj->ti", rot, anchor) + trans                              # (T, 3)
         depth, normal = InteractionCorrection._penetration(q[:, None], a, b, r)      # (T, 1), (T, 1, 3)
         return trans + np.where(depth < 0, depth + margin, 0.0) * normal[:, 0]       # outside: in to `margin` off it
 
-    def _push_out(self, trans, rot, points, a, b, r) -> None:
-        """Translate each frame's object out of the capsules: along the outward normal of
-        its deepest point, a few times; if that does not clear it (an object wedged between
-        two parts), along the mean outward normal by growing steps until no point is inside,
-        at most `max_push_m` beyond the depth. The frames still inside move together, one
-        array operation per iteration: per frame the same steps as one at a time."""
-        posed = np.matmul(points[None], rot.transpose(0, 2, 1))                     # (T, P, 3)
+    def _push_out(self, trans, posed, a, b, r) -> None:
+        """Translate each frame's object, points `posed` (F, P, 3) before its translation `trans`
+        (F, 3), out of the capsules: along the outward normal of its deepest point, a few times;
+        if that does not clear it (an object wedged between two parts), along the mean outward
+        normal by growing steps until no point is inside, at most `max_push_m` beyond the depth.
+        The frames still inside move together, one array operation per iteration: per frame
+        the same steps as one at a time."""
         inside = np.arange(len(trans))
         for _ in range(self.cfg.iterations):
             depth, normals = self._penetration_near(posed[inside] + trans[inside, None], a[inside], b[inside], r)
@@ -137,24 +140,32 @@ class InteractionCorrection:
                 return
             p, rows = depth.argmax(-1), np.arange(len(inside))
             trans[inside] += (depth[rows, p] + self.cfg.margin_m)[:, None] * normals[rows, p]
-        for t in inside:  # after `iterations` pushes: wedged, or cleared by the last one
-            depth, normals = self._penetration_near(posed[t] + trans[t], a[t], b[t], r)
-            if depth.max() <= 0:
-                continue
-            direction = normals[depth > 0].mean(0)
-            direction = direction / max(np.linalg.norm(direction), 1e-9)
-            step, limit = self.cfg.margin_m + depth.max(), depth.max() + self.cfg.max_push_m
-            while self._penetration_near(posed[t] + trans[t] + step * direction, a[t], b[t], r)[0].max() > 0:
-                if step * 1.5 > limit:
-                    break  # a far push would trade penetration for a worse pose
-                step *= 1.5
-            trans[t] += step * direction
+        # after `iterations` pushes: wedged, or cleared by the last one
+        depth, normals = self._penetration_near(posed[inside] + trans[inside, None], a[inside], b[inside], r)
+        wedged = depth.max(-1) > 0
+        inside, depth, normals = inside[wedged], depth[wedged], normals[wedged]
+        if not len(inside):
+            return
+        direction = np.where((depth > 0)[..., None], normals, 0.0).sum(1)
+        direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-9)
+        deepest = depth.max(-1)
+        step, limit = self.cfg.margin_m + deepest, deepest + self.cfg.max_push_m
+        growing = np.arange(len(inside))  # the frames whose step may still grow
+        while len(growing):
+            f = inside[growing]
+            moved = posed[f] + (trans[f] + step[growing, None] * direction[growing])[:, None]
+            still = self._penetration_near(moved, a[f], b[f], r)[0].max(-1) > 0
+            growing = growing[still & (step[growing] * 1.5 <= limit[growing])]  # a far push would trade
+            step[growing] *= 1.5                                                 # penetration for a worse pose
+        trans[inside] += step[:, None] * direction
 
     @staticmethod
-    def _inside_share(points, a, b, r) -> float:
-        """Share of the points (T, P, 3) inside the capsules (T, C, 3)."""
+    def _inside_shares(points, a, b, r) -> np.ndarray:
+        """Per sample, the share of its points (N, T, P, 3) inside the capsules (N, T, C, 3)."""
         a, b, r = _capsules_that_may_hold(points, a, b, r)
-        return float((_capsule_depths(points, a, b, r)[0].max(-1) > 0).mean()) if len(r) else 0.0
+        if not len(r):
+            return np.zeros(len(points))
+        return (_capsule_depths(points, a, b, r)[0].max(-2) > 0).mean(axis=(1, 2))
 
     @staticmethod
     def _penetration_near(points, a, b, r) -> tuple[np.ndarray, np.ndarray]:
@@ -170,11 +181,12 @@ class InteractionCorrection:
     def _penetration(points, a, b, r) -> tuple[np.ndarray, np.ndarray]:
         """Depth inside the body (..., P), positive inside, and the outward unit normal
         (..., P, 3) of the deepest capsule, for points (..., P, 3) and capsules (..., C, 3)."""
-        depths, s = _capsule_depths(points, a, b, r)                                  # (..., P, C) x 2
-        c = depths.argmax(-1)[..., None]                                              # (..., P, 1)
+        depths, s = _capsule_depths(points, a, b, r)                                  # (..., C, P) x 2
+        deepest = depths.argmax(-2)[..., None, :]                                     # (..., 1, P)
+        c = np.swapaxes(deepest, -1, -2)                                              # (..., P, 1)
         ab = b - a
         on_axis = (np.take_along_axis(a, c, -2)
-                   + np.take_along_axis(s, c, -1) * np.take_along_axis(ab, c, -2))  # (..., P, 3)
+                   + np.swapaxes(np.take_along_axis(s, deepest, -2), -1, -2) * np.take_along_axis(ab, c, -2))
         offset = points - on_axis
         length = np.sqrt(np.einsum("...j,...j->...", offset, offset))
         normal = offset / np.maximum(length, 1e-9)[..., None]
@@ -193,14 +205,15 @@ def _capsules_that_may_hold(points, a, b, r):
 
 def _capsule_depths(points, a, b, r):
     """Depth of the points (..., P, 3) inside each capsule (..., C, 3), positive inside, and
-    where on each axis the nearest point lies (0..1), both (..., P, C). From dot products, as
-    matrix products: no (..., P, C, 3) temporaries (float64 rounding near a surface: ~1e-15 m)."""
+    where on each axis the nearest point lies (0..1), both (..., C, P). From dot products, as
+    matrix products: no (..., P, C, 3) temporaries (float64 rounding near a surface: ~1e-15 m).
+    Capsules before points, so that reducing over the few capsules runs along long rows."""
     ab = b - a
-    ab_ab = np.maximum(np.einsum("...cj,...cj->...c", ab, ab), 1e-12)[..., None, :]   # (..., 1, C)
-    p_ab = points @ np.swapaxes(ab, -1, -2)                                           # (..., P, C)
-    ap_ab = p_ab - np.einsum("...cj,...cj->...c", a, ab)[..., None, :]
-    ap_ap = (np.einsum("...pj,...pj->...p", points, points)[..., None]
-             - 2 * points @ np.swapaxes(a, -1, -2) + np.einsum("...cj,...cj->...c", a, a)[..., None, :])
+    ab_ab = np.maximum(np.einsum("...cj,...cj->...c", ab, ab), 1e-12)[..., :, None]   # (..., C, 1)
+    pt = np.swapaxes(points, -1, -2)                                                  # (..., 3, P)
+    ap_ab = ab @ pt - np.einsum("...cj,...cj->...c", a, ab)[..., :, None]             # (..., C, P)
+    ap_ap = (np.einsum("...pj,...pj->...p", points, points)[..., None, :]
+             - 2 * a @ pt + np.einsum("...cj,...cj->...c", a, a)[..., :, None])
     s = np.clip(ap_ab / ab_ab, 0.0, 1.0)
     squared = np.maximum(ap_ap - 2 * s * ap_ab + s * s * ab_ab, 0.0)
-    return r - np.sqrt(squared), s
+    return r[:, None] - np.sqrt(squared), s

@@ -87,7 +87,7 @@ def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: W
         if (predictor.cfg.past, predictor.cfg.future) != (cfg.past, cfg.future):
             raise ValueError(f"method '{name}' predicts {predictor.cfg.past}+{predictor.cfg.future} frames, "
                              f"the evaluation uses {cfg.past}+{cfg.future}")
-        predictor.set_seed(seed)  # each window is sampled with prediction_seed(seed, its last stamp)
+        predictor.configure(seed=seed)  # each window is sampled with prediction_seed(seed, its last stamp)
         if isinstance(predictor, Guarded):
             canonical = guarded_predictions(predictor, windows, cfg, batch_size, progress)
         else:
@@ -105,7 +105,7 @@ def _evaluate_rollouts(predictors, sequences, cfg: WindowConfig, seed: int, hori
     truths = [ground_truth(seq, s, long_cfg) for seq, s in windows]
     results, curves = {}, {}
     for name, predictor in predictors.items():
-        predictor.set_seed(seed)
+        predictor.configure(seed=seed)
         canonical = [predictor.rollout(history_of(seq, s, cfg), horizon).canonical
                      for seq, s in tqdm(windows, desc=f"{name} rollout", disable=not progress, leave=False)]
         results[name], curves[name] = score(canonical, truths)
@@ -122,8 +122,8 @@ class Guarded:
         self.cv = Predictor.baseline("constant_velocity", model.cfg)  # one sample, as the node
         self.cfg, self.name = model.cfg, f"guarded {model.name}"
 
-    def set_seed(self, seed: int) -> None:
-        self.model.set_seed(seed)
+    def configure(self, **changes) -> None:
+        self.model.configure(**changes)
 
 
 def stream_predictions(seq: Sequence, model: Predictor, cv: Predictor, cfg: WindowConfig,

@@ -9,7 +9,7 @@ of each predicted future.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -17,20 +17,19 @@ import torch
 
 from coopdiff_core.body import JOINT, NUM_JOINTS, FreeBody, global_rotations
 from coopdiff_core.contacts import extract_contacts, sampled_labels
-from coopdiff_core.correction import CorrectionConfig, InteractionCorrection
+from coopdiff_core.correction import InteractionCorrection
 from coopdiff_core.data.windows import WindowConfig, object_point_sample, window_arrays
 from coopdiff_core.geometry import CanonicalFrame, sixd_to_matrix
 from coopdiff_core.model import baselines
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import load_checkpoint
+from coopdiff_core.model.onnx_network import OnnxNetwork
+from coopdiff_core.model.sampler import SamplingConfig, sample
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.sequence import check_arrays
 
 EMBEDDED_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "coopdiff_cpu.safetensors"
 BASELINES = ("zero_velocity", "constant_velocity")
-# DDIM steps of the shipped default: 5 is within 1% of 50 steps on the synthetic
-# test split and keeps K = 1 under one 30 fps frame on 2 CPU cores (docs/performance.md).
-DEFAULT_DDIM_STEPS = 5
 ROLLOUT_FIELDS = ("joints", "local_rotations", "global_rotations", "object_rotation", "object_translation",
                   "contact_points", "contact_labels")
 
@@ -75,27 +74,26 @@ def prediction_seed(seed: int, stamp: float) -> int:
 
 
 class DiffusionMethod:
-    def __init__(self, model, sampler: str = "ddim", steps: int = DEFAULT_DDIM_STEPS,
-                 correction: bool | CorrectionConfig = False, anchor: bool = True):
-        self.model, self.sampler, self.anchor = model, sampler, anchor
-        self.set_steps(steps)
-        self.set_correction(correction)
+    """A learned model sampled as `sampling` says; `configure` takes the settings that may change
+    between predictions (all but the runtime and the device)."""
 
-    def set_steps(self, steps: int) -> None:
-        if steps < 1:
-            raise ValueError(f"sampling_steps must be at least 1, got {steps}")
-        self.steps = steps
+    def __init__(self, model, sampling: SamplingConfig = SamplingConfig()):
+        self.model, self.sampling = model, sampling
+        self.network = OnnxNetwork(model) if sampling.network_runtime == "onnxruntime" else None
+        self.configure(sampling)
 
-    def set_correction(self, correction: bool | CorrectionConfig) -> None:
-        if correction is True:
-            correction = CorrectionConfig()
-        self.correction = InteractionCorrection(correction) if correction else None
-        self.name = (self.model.cfg.variant + ("+correction" if correction else "")
-                     + ("" if self.anchor else " (unanchored)"))
+    def configure(self, sampling: SamplingConfig, changed=()) -> None:
+        if (sampling.network_runtime, sampling.device) != (self.sampling.network_runtime, self.sampling.device):
+            raise ValueError("runtime and device are chosen at start-up and cannot change")
+        self.sampling = sampling
+        self.correction = InteractionCorrection(sampling.correction) if sampling.correction else None
+        self.name = (self.model.cfg.variant + ("+correction" if sampling.correction else "")
+                     + ("" if sampling.anchor else " (unanchored)"))
 
     def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
-        x = self.model.sample(batch, num_samples, self.sampler, self.steps, generator,
-                              self.correction, self.anchor)[:, :, self.model.cfg.past:]
+        s = self.sampling
+        x = sample(self.model, batch, num_samples, s.sampler, s.sampling_steps, generator, self.correction,
+                   s.anchor, self.network)[:, :, self.model.cfg.past:]
         parts = self.model.split(x)
         joints, rot6d = feat.split_human(parts["human"])
         trans, obj6d = feat.split_object(parts["object"])
@@ -111,13 +109,15 @@ class BaselineMethod:
         if name not in BASELINES:
             raise ValueError(f"unknown baseline '{name}', expected one of {BASELINES}")
         self.name, self.past, self.future = name, past, future
+        self.sampling = SamplingConfig()
 
-    def set_steps(self, steps: int) -> None:
-        raise ValueError(f"{self.name} does not sample: sampling_steps apply to learned methods only")
-
-    def set_correction(self, correction: bool | CorrectionConfig) -> None:
-        if correction:
-            raise ValueError(f"{self.name} does not sample: correction applies to learned methods only")
+    def configure(self, sampling: SamplingConfig, changed=()) -> None:
+        """Only `num_samples` and `seed` apply; any sampling setting named in `changed` is refused
+        (correction only when turned on: off is what a baseline does anyway)."""
+        for setting in changed:
+            if setting in ("sampling_steps", "sampler", "anchor") or (setting == "correction" and sampling.correction):
+                raise ValueError(f"{setting}: {self.name} does not sample (learned methods only)")
+        self.sampling = sampling
 
     def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
         out = baselines.extrapolate(batch, self.past, self.future, self.name == "constant_velocity")
@@ -125,63 +125,59 @@ class BaselineMethod:
 
 
 class Predictor:
-    def __init__(self, method, window_cfg: WindowConfig, num_samples: int = 1, seed: int = 0,
-                 device: str = "cpu", body=None):
+    def __init__(self, method, window_cfg: WindowConfig, body=None):
         self.method, self.cfg = method, window_cfg
-        self.device = torch.device(device)
-        self.set_num_samples(num_samples)
-        self.set_seed(seed)
+        self.device = torch.device(method.sampling.device)
+        self.generator = torch.Generator(device=self.device).manual_seed(self.seed)
         self.body = body or FreeBody()
         self._points_cache: dict[tuple, np.ndarray] = {}
 
-    # Settings that may change between predictions (the node's run-time parameters).
-    def set_num_samples(self, num_samples: int) -> None:
-        if num_samples < 1:
-            raise ValueError(f"num_samples must be at least 1, got {num_samples}")
-        self.num_samples = num_samples
+    @property
+    def sampling(self) -> SamplingConfig:
+        return self.method.sampling
 
-    def set_seed(self, seed: int) -> None:
-        self.seed = seed
-        self.generator = torch.Generator(device=self.device).manual_seed(seed)
+    @property
+    def num_samples(self) -> int:
+        return self.sampling.num_samples
 
-    def set_sampling_steps(self, steps: int) -> None:
-        self.method.set_steps(steps)
+    @property
+    def seed(self) -> int:
+        return self.sampling.seed
 
-    def set_correction(self, correction: bool | CorrectionConfig) -> None:
-        self.method.set_correction(correction)
-
-    @classmethod
-    def from_checkpoint(cls, path: str | Path | None = None, num_samples: int = 1, sampler: str = "ddim",
-                        steps: int = DEFAULT_DDIM_STEPS, seed: int = 0, device: str = "cpu",
-                        correction: bool | CorrectionConfig = False, anchor: bool = True) -> "Predictor":
-        """A checkpoint's model (default: the embedded one shipped in the package);
-        `correction` turns on the interaction correction during sampling (True: default settings);
-        `anchor` (CoopDiff.sample) is on unless turned off."""
-        model, window_cfg, _ = load_checkpoint(path or EMBEDDED_CHECKPOINT, device=device)
-        return cls(DiffusionMethod(model, sampler, steps, correction, anchor), window_cfg, num_samples, seed,
-                   device)
+    def configure(self, **changes) -> None:
+        """Change sampling settings between predictions (the node's run-time parameters); a bad
+        value or one the method does not take is refused with ValueError and changes nothing."""
+        self.method.configure(replace(self.sampling, **changes), changed=set(changes))
+        if "seed" in changes:
+            self.generator = torch.Generator(device=self.device).manual_seed(self.seed)
 
     @classmethod
-    def from_spec(cls, spec: str, num_samples: int = 1, sampler: str = "ddim", steps: int = DEFAULT_DDIM_STEPS,
-                  seed: int = 0, device: str = "cpu", correction: bool | CorrectionConfig = False,
-                  anchor: bool = True) -> tuple[str, "Predictor"]:
+    def from_checkpoint(cls, path: str | Path | None = None, sampling: SamplingConfig = SamplingConfig()) -> "Predictor":
+        """A checkpoint's model (default: the embedded one shipped in the package), sampled as `sampling` says."""
+        model, window_cfg, _ = load_checkpoint(path or EMBEDDED_CHECKPOINT, device=sampling.device)
+        return cls(DiffusionMethod(model, sampling), window_cfg)
+
+    @classmethod
+    def from_spec(cls, spec: str, sampling: SamplingConfig = SamplingConfig()) -> tuple[str, "Predictor"]:
         """(name, predictor) of a method as the tools name it: a baseline (zero_velocity,
         constant_velocity), `embedded` (the shipped checkpoint) or NAME=CHECKPOINT."""
         if spec in BASELINES:
-            return spec, cls.baseline(spec, num_samples=num_samples)
+            return spec, cls.baseline(spec, num_samples=sampling.num_samples)
         name, _, path = spec.partition("=")
         if spec == "embedded":
             name, path = "coopdiff (embedded)", None
         elif not path:
             raise ValueError(f"method '{spec}': expected a baseline ({', '.join(BASELINES)}), 'embedded' or "
                              "NAME=CHECKPOINT")
-        if correction:
+        if sampling.correction:
             name += "+correction"
-        return name, cls.from_checkpoint(path, num_samples, sampler, steps, seed, device, correction, anchor)
+        return name, cls.from_checkpoint(path, sampling)
 
     @classmethod
     def baseline(cls, name: str, window_cfg: WindowConfig = WindowConfig(), num_samples: int = 1) -> "Predictor":
-        return cls(BaselineMethod(name, window_cfg.past, window_cfg.future), window_cfg, num_samples)
+        method = BaselineMethod(name, window_cfg.past, window_cfg.future)
+        method.sampling = SamplingConfig(num_samples=num_samples)
+        return cls(method, window_cfg)
 
     @property
     def name(self) -> str:

@@ -18,7 +18,7 @@ wait
 methods=(zero_velocity constant_velocity)
 for v in $VARIANTS; do methods+=("$v=runs/behave70/$v/model.safetensors"); done
 for seed in ${SEEDS:-0 1 2}; do
-  $BIN/coopdiff-evaluate $BAGS --split all --frames 0.7 1 --methods "${methods[@]}" --steps 10 --seed $seed \
+  $BIN/coopdiff-evaluate $BAGS --split all --frames 0.7 1 --methods "${methods[@]}" --sampling-steps 10 --seed $seed \
     --anchor "${ANCHOR:-on}" \
     --json out/results/within_seed$seed.json --title "BEHAVE sample, last 30% (trained on the first 70%)" > /dev/null
 done

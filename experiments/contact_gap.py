@@ -19,6 +19,7 @@ import torch
 
 from coopdiff_core.body import FreeBody, global_rotations
 from coopdiff_core.evaluate import evaluation_windows, ground_truth, predict_windows
+from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import Predictor
 from coopdiff_ros.datasets import load_sequences
 
@@ -40,7 +41,7 @@ def main() -> None:
     torch.set_num_threads(1)
     body = FreeBody()
     seqs = load_sequences([args.bags], None if args.split == "all" else args.split)
-    predictors = dict(Predictor.from_spec(spec, steps=10) for spec in args.methods)
+    predictors = dict(Predictor.from_spec(spec, SamplingConfig(sampling_steps=10)) for spec in args.methods)
     cfg = next(iter(predictors.values())).cfg
     windows = evaluation_windows(seqs, cfg)
     truths = [ground_truth(s, start, cfg) for s, start in windows]

@@ -1,6 +1,6 @@
 """The interaction correction's settings, scored on the validation split (never the test split).
 
-    .venv/bin/python experiments/correction_sweep.py [out/synth/val] [--steps 5] [--seeds 0 1 2] [--checkpoint CK] [--anchor off]
+    .venv/bin/python experiments/correction_sweep.py [out/synth/val] [--sampling-steps 5] [--seeds 0 1 2] [--checkpoint CK] [--anchor off]
 
 The validation split is made by `coopdiff-synth out/synth/val --sequences 10 --seed 2`.
 Prints a markdown table (mean over sampling seeds) of a model (default: the
@@ -18,7 +18,8 @@ import torch
 
 from coopdiff_core.correction import CorrectionConfig
 from coopdiff_core.evaluate import evaluate
-from coopdiff_core.predictor import DEFAULT_DDIM_STEPS, Predictor
+from coopdiff_core.model.sampler import DEFAULT_DDIM_STEPS, SamplingConfig
+from coopdiff_core.predictor import Predictor
 from coopdiff_ros.datasets import load_sequences
 
 FULL = CorrectionConfig(strength=1.0)
@@ -35,7 +36,7 @@ COLUMNS = ("mpjpe_h_mm", "trans_mm", "pene_permille", "contact_dist_mm")
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("bags", nargs="?", default="out/synth/val")
-    p.add_argument("--steps", type=int, default=DEFAULT_DDIM_STEPS)
+    p.add_argument("--sampling-steps", type=int, default=DEFAULT_DDIM_STEPS)
     p.add_argument("--seeds", type=int, nargs="+", default=[0])
     p.add_argument("--checkpoint", default=None, help="the model to correct (default: the embedded one)")
     p.add_argument("--anchor", default="on", choices=["on", "off"], help="anchored in-painting (default on)")
@@ -46,14 +47,15 @@ def main() -> None:
     for name, cfg in SETTINGS.items():
         scores = []
         for seed in args.seeds:
-            predictor = Predictor.from_checkpoint(args.checkpoint, steps=args.steps, seed=seed, correction=cfg or False,
-                                                   anchor=args.anchor == "on")
+            sampling = SamplingConfig(sampling_steps=args.sampling_steps, seed=seed, correction=cfg,
+                                      anchor=args.anchor == "on")
+            predictor = Predictor.from_checkpoint(args.checkpoint, sampling)
             result = evaluate({name: predictor}, sequences, predictor.cfg, seed=seed, progress=False)
             scores.append([result["methods"][name][c] for c in COLUMNS])
         rows[name] = np.mean(scores, axis=0)
         print(f"{name}: " + ", ".join(f"{c} {v:.2f}" for c, v in zip(COLUMNS, rows[name])), flush=True)
     base = rows["no correction"]
-    print(f"\n{len(sequences)} sequences, {result['windows']} windows, DDIM {args.steps}, "
+    print(f"\n{len(sequences)} sequences, {result['windows']} windows, DDIM {args.sampling_steps}, "
           f"sampling seeds {' '.join(map(str, args.seeds))}\n")
     print("| setting | " + " | ".join(COLUMNS) + " |")
     print("|---|" + "---|" * len(COLUMNS))

@@ -38,7 +38,7 @@ evaluate() {  # split method-spec name seed [extra coopdiff-evaluate arguments]
   if [[ $split == behave ]]; then bags=$BEHAVE; extra+=(--split all); else extra+=(--split "$SYNTH_SPLIT"); fi
   local out=$RESULTS/${split}_${name}_seed$seed.json
   [[ -f $out ]] && return 0
-  $BIN/coopdiff-evaluate $bags "${extra[@]}" --methods "$spec" --steps 10 --seed "$seed" --anchor "$ANCHOR" --json "$out" > /dev/null
+  $BIN/coopdiff-evaluate $bags "${extra[@]}" --methods "$spec" --sampling-steps 10 --seed "$seed" --anchor "$ANCHOR" --json "$out" > /dev/null
 }
 for split in $SPLITS; do
   for b in zero_velocity constant_velocity; do evaluate $split $b $b 0; done

@@ -20,6 +20,7 @@ import torch
 
 from coopdiff_core.evaluate import evaluation_windows, ground_truth, predict_windows
 from coopdiff_core.metrics import window_metrics
+from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import BaselineMethod, Predictor
 from coopdiff_ros.datasets import load_sequences
 
@@ -42,7 +43,7 @@ def main() -> None:
     seqs = load_sequences([args.bags], None if args.split == "all" else args.split)
     methods = {}
     for anchor in (["on", "off"] if args.anchor == "both" else [args.anchor]):
-        for name, predictor in (Predictor.from_spec(spec, steps=10, anchor=anchor == "on")
+        for name, predictor in (Predictor.from_spec(spec, SamplingConfig(sampling_steps=10, anchor=anchor == "on"))
                                 for spec in args.methods):
             learned = not isinstance(predictor.method, BaselineMethod)
             if args.anchor == "both" and learned:

@@ -67,9 +67,9 @@ validate() {  # every snapshot with sampling seed 0; the last snapshot of each r
 }
 
 test_() {  # the shipped model (K = 1 and best of 8), the model shipped before, and the from-scratch comparison
-  $EVAL zero_velocity constant_velocity embedded --split test --out out/real/test --samples 1 8
+  $EVAL zero_velocity constant_velocity embedded --split test --out out/real/test --num-samples 1 8
   $EVAL zero_velocity constant_velocity embedded old=out/real/old_embedded.safetensors --split behave \
-    --out out/real/behave_eval --samples 1 8
+    --out out/real/behave_eval --num-samples 1 8
   $EVAL $SCRATCH --split test --out out/real/test
   $EVAL $SCRATCH --split behave --out out/real/behave_eval
 }

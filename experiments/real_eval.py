@@ -3,7 +3,7 @@
 
     .venv/bin/python experiments/real_eval.py --split val --out out/real/val --seeds 0 \\
         ft_real_synth_step2000=runs/real/ft_real_synth/model_stage3_step2000.safetensors ...
-    .venv/bin/python experiments/real_eval.py --split behave --out out/real/behave --samples 1 8 embedded
+    .venv/bin/python experiments/real_eval.py --split behave --out out/real/behave --num-samples 1 8 embedded
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import torch
 from coopdiff_core.data.windows import long_enough
 from coopdiff_core.evaluate import evaluate
 from coopdiff_core.files import write_text_atomic
+from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_ros.datasets import load_sequences
 
@@ -28,7 +29,7 @@ def main() -> None:
     p.add_argument("methods", nargs="+", help="baseline names, 'embedded' or NAME=CHECKPOINT")
     p.add_argument("--split", required=True, choices=["val", "test", "behave"])
     p.add_argument("--out", required=True)
-    p.add_argument("--samples", nargs="+", type=int, default=[1])
+    p.add_argument("--num-samples", nargs="+", type=int, default=[1])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     args = p.parse_args()
     torch.set_num_threads(1)
@@ -38,13 +39,14 @@ def main() -> None:
     seqs = None
     for spec in args.methods:
         name, _, path = spec.partition("=")
-        for k in args.samples:
+        for k in args.num_samples:
             for seed in ([0] if name in BASELINES else args.seeds):
                 target = out / (f"{name}.json" if name in BASELINES else f"{name}_k{k}_seed{seed}.json")
                 if target.exists() or (name in BASELINES and k > 1):
                     continue
                 predictor = (Predictor.baseline(name, num_samples=k) if name in BASELINES else
-                             Predictor.from_checkpoint(None if name == "embedded" else path, num_samples=k))
+                             Predictor.from_checkpoint(None if name == "embedded" else path,
+                                                       SamplingConfig(num_samples=k)))
                 if seqs is None:
                     seqs, short = long_enough(load_sequences(bags, split, progress=False), predictor.cfg)
                 result = evaluate({name: predictor}, seqs, predictor.cfg, seed=seed, progress=False)

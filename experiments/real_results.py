@@ -27,7 +27,7 @@ def load(folder: Path) -> tuple[dict, int]:
         windows = result["windows"]
         row = re.sub(r"_seed\d+$", "", path.stem)
         for metrics in result["methods"].values():
-            k = result["config"]["samples"]
+            k = result["config"]["num_samples"]
             for m in METRICS:  # K > 1: only the best of K (its sample 0 is the K = 1 row's sample)
                 if k == 1:
                     rows[row][m].append(metrics[m])

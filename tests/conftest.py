@@ -5,6 +5,8 @@ from __future__ import annotations
 import contextlib
 import faulthandler
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +20,11 @@ SAMPLE_NAME = "Date01_Sub01_backpack_back"
 # thread, so it fires even while the main thread waits for the GIL (a node test once hung so).
 WATCHDOG_S = float(os.environ.get("COOPDIFF_TEST_WATCHDOG_S", 600))
 _real_stderr = None
+# The ONNX graphs of the run's models (coopdiff_core.model.onnx_network) go to a cache of this run
+# only, shared with the nodes the tests start: a test never reads a graph an earlier run left.
+_OWN_CACHE = None if "COOPDIFF_CACHE" in os.environ else tempfile.mkdtemp(prefix="coopdiff-test-cache-")
+if _OWN_CACHE:
+    os.environ["COOPDIFF_CACHE"] = _OWN_CACHE
 
 
 # Test tiers (pytest -m unit|integration|system): unit tests need nothing but the library, integration
@@ -27,7 +34,7 @@ TIERS = {
     "system": ("test_node", "test_node_startup", "test_colcon", "test_ros2_cli", "test_bench", "test_live_types",
                "test_spinner"),
     "integration": ("test_bad_input", "test_bags", "test_behave", "test_properties", "test_train", "test_evaluate", "test_realdata", "test_render",
-                    "test_synthetic", "test_correction"),
+                    "test_synthetic", "test_correction", "test_onnx_network", "test_shipped_samples"),
 }
 
 
@@ -38,6 +45,11 @@ def pytest_collection_modifyitems(config, items):
         module = item.module.__name__.rsplit(".", 1)[-1]
         tier = next((t for t, modules in TIERS.items() if module in modules), "unit")
         item.add_marker(getattr(pytest.mark, tier))
+
+
+def pytest_unconfigure(config):
+    if _OWN_CACHE:
+        shutil.rmtree(_OWN_CACHE, ignore_errors=True)
 
 
 def pytest_configure(config):

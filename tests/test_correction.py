@@ -14,6 +14,7 @@ from coopdiff_core.evaluate import evaluate, evaluation_windows, ground_truth, h
 from coopdiff_core.geometry import matrix_to_6d
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
+from coopdiff_core.model.sampler import SamplingConfig, sample
 from coopdiff_core.model.schedule import CosineSchedule
 from coopdiff_core.predictor import Predictor
 from coopdiff_ros.datasets import load_sequences
@@ -21,7 +22,8 @@ from coopdiff_ros.datasets import load_sequences
 from .test_bags import handmade_sequence
 from .test_model import TINY
 
-TEST_BAGS = Path(__file__).resolve().parent.parent / "bags" / "synthetic" / "test"
+REPO = Path(__file__).resolve().parents[1]
+TEST_BAGS = REPO / "bags" / "synthetic" / "test"
 
 
 @pytest.fixture(scope="module")
@@ -59,10 +61,30 @@ def test_culled_depths_agree_with_the_full_signed_distance():
     np.testing.assert_allclose(np.linalg.norm(normal[inside], axis=-1), 1.0, atol=1e-12)
     out = capsule_signed_distance(points + 1e-4 * normal, a, b, r)  # a small step along the normal...
     assert (out[inside] > full[inside]).all()                      # ...leads outwards
-    assert InteractionCorrection._inside_share(points, a, b, r) == inside.mean()
+    shares = InteractionCorrection._inside_shares(points[None], a[None], b[None], r)
+    assert shares.shape == (1,) and shares[0] == inside.mean()
     far = points + 3.0                                              # no capsule near: nothing inside
-    assert InteractionCorrection._inside_share(far, a, b, r) == 0.0
+    assert InteractionCorrection._inside_shares(far[None], a[None], b[None], r)[0] == 0.0
     assert np.isneginf(InteractionCorrection._penetration_near(far, a, b, r)[0]).all()
+
+
+def test_the_correction_of_all_samples_at_once_gives_what_one_at_a_time_gave():
+    """tests/fixtures/correction_calls.npz: three calls of the correction (t = 500, 250, 0) on K = 8
+    states the shipped model sampled for bundled test windows, their futures moved by
+    differing amounts towards the pelvis or away, and what the per-sample loop returned
+    for them (the code before commit "correction vectorised")."""
+    calls = np.load(REPO / "tests" / "fixtures" / "correction_calls.npz")
+    keys = ("joints", "rot6d", "obj_trans", "obj_rot6d", "anchors", "mask", "points")
+    moved = 0
+    for i in range(3):
+        args = [calls[f"{i}_{k}"].astype(np.float64) if calls[f"{i}_{k}"].dtype == np.float32 else calls[f"{i}_{k}"]
+                for k in keys]
+        contacts = calls[f"{i}_contacts"].astype(np.float64)
+        trans, rot6d = InteractionCorrection()(*args, int(calls[f"{i}_past"]), int(calls[f"{i}_t"]), contacts)
+        np.testing.assert_allclose(trans, calls[f"{i}_out_trans"], atol=1e-9)
+        np.testing.assert_allclose(rot6d, calls[f"{i}_out_rot6d"], atol=1e-9)
+        moved += int((np.abs(trans - args[2]).max(axis=(1, 2)) > 1e-3).sum())
+    assert moved >= 12  # most samples are corrected, so the comparison covers the moves
 
 
 def test_push_out_leaves_no_point_inside_and_never_touches_the_past():
@@ -120,10 +142,10 @@ def test_sampling_with_correction_keeps_the_past_exact():
     batch = next(iter(DataLoader(ds, batch_size=2, shuffle=False)))
     model = CoopDiff(ModelConfig(**TINY)).eval()
     g = torch.Generator().manual_seed(0)
-    out = model.sample(batch, num_samples=2, steps=5, generator=g, correction=InteractionCorrection())
+    out = sample(model, batch, num_samples=2, sampling_steps=5, generator=g, correction=InteractionCorrection())
     past = model.pack(batch)[:, :10]
     assert torch.equal(out[:, 0, :10], past) and torch.equal(out[:, 1, :10], past)
-    plain = model.sample(batch, num_samples=2, steps=5, generator=torch.Generator().manual_seed(0))
+    plain = sample(model, batch, num_samples=2, sampling_steps=5, generator=torch.Generator().manual_seed(0))
     assert not torch.equal(plain[..., 10:, -9:], out[..., 10:, -9:])  # the object was corrected
     torch.testing.assert_close(plain[..., :198], out[..., :198])        # the human was not
 
@@ -144,7 +166,7 @@ def test_correction_never_raises_penetration_on_a_test_window(test_sequences):
                          for p, (gt, points) in zip(predictor.predict_batch(histories), truths)])
 
     without = penetration(off)
-    corrected = {strength: penetration(Predictor.from_checkpoint(None, correction=CorrectionConfig(strength=strength)))
+    corrected = {strength: penetration(Predictor.from_checkpoint(None, SamplingConfig(correction=CorrectionConfig(strength=strength))))
                  for strength in (CorrectionConfig().strength, 1.0)}
     default, full = corrected[CorrectionConfig().strength], corrected[1.0]
     for with_ in (default, full):
@@ -165,7 +187,7 @@ def test_rollout_length_and_seams(test_sequences):
     expected = history.joints[-1] + np.arange(1, 61)[:, None, None] * v
     np.testing.assert_allclose(pred.joints[0], expected, atol=1e-6)
     # a learned model: every frame-to-frame step, seams included, stays a walking-speed step
-    model = Predictor.from_checkpoint(None, num_samples=2)
+    model = Predictor.from_checkpoint(None, SamplingConfig(num_samples=2))
     out = model.rollout(history, 60)
     steps = np.linalg.norm(np.diff(out.joints, axis=1), axis=-1).mean(-1)  # (K, 59)
     assert out.joints.shape == (2, 60, 22, 3) and np.all(np.isfinite(out.joints))

@@ -86,7 +86,7 @@ def test_bag(tmp_path_factory):
 def test_offline_evaluation_outputs(test_bag, tiny_checkpoint, tmp_path):
     out = tmp_path / "eval.json"
     evaluate_main([str(test_bag.parent), "--methods", "zero_velocity", "constant_velocity",
-                   f"tiny={tiny_checkpoint}", "--json", str(out), "--samples", "3", "--steps", "2"])
+                   f"tiny={tiny_checkpoint}", "--json", str(out), "--num-samples", "3", "--sampling-steps", "2"])
     result = json.loads(out.read_text())
     assert set(result) >= {"methods", "windows", "config"} and result["windows"] == 2
     assert set(result["methods"]) == {"zero_velocity", "constant_velocity", "tiny"}
@@ -106,12 +106,12 @@ def test_offline_evaluation_outputs(test_bag, tiny_checkpoint, tmp_path):
 def test_evaluation_with_correction_and_rollout(test_bag, tiny_checkpoint, tmp_path):
     out = tmp_path / "corr.json"
     evaluate_main([str(test_bag.parent), "--methods", f"tiny={tiny_checkpoint}", "--json", str(out),
-                   "--steps", "2", "--correction", "both"])
+                   "--sampling-steps", "2", "--correction", "both"])
     result = json.loads(out.read_text())
     assert set(result["methods"]) == {"tiny", "tiny+correction"} and result["config"]["correction"] == "both"
     roll = tmp_path / "roll.json"
     evaluate_main([str(test_bag.parent), "--methods", "constant_velocity", f"tiny={tiny_checkpoint}",
-                   "--json", str(roll), "--steps", "2", "--horizon", "40"])
+                   "--json", str(roll), "--sampling-steps", "2", "--horizon", "40"])
     result = json.loads(roll.read_text())
     assert result["horizon"] == 40 and len(result["curves"]["tiny"]["mpjpe_h_mm"]) == 40
 
@@ -126,7 +126,7 @@ def test_replay_through_the_node_scores_like_offline(test_bag, tiny_checkpoint, 
     assert live["scored"] == live["windows"] == 2
     out = tmp_path / "offline.json"
     spec = f"x={checkpoint}" if method == "tiny" else method
-    evaluate_main([str(test_bag), "--methods", spec, "--json", str(out), "--samples", "2", "--steps", "3",
+    evaluate_main([str(test_bag), "--methods", spec, "--json", str(out), "--num-samples", "2", "--sampling-steps", "3",
                    "--seed", "5"])
     offline = next(iter(json.loads(out.read_text())["methods"].values()))
     for name, value in offline.items():

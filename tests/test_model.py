@@ -10,6 +10,7 @@ from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from coopdiff_core.model.coopdiff import VARIANTS, CoopDiff, ModelConfig
+from coopdiff_core.model.sampler import sample
 from coopdiff_core.model.schedule import CosineSchedule
 
 from .test_bags import handmade_sequence
@@ -35,7 +36,7 @@ def test_every_variant_builds_from_its_config(variant, batch):
     assert set(losses) >= {"human", "object", "total"}
     assert ("consistency" in losses) == VARIANTS[variant]["consistency"]
     assert torch.isfinite(losses["total"])
-    out = model.sample(batch, num_samples=3, steps=2)
+    out = sample(model, batch, num_samples=3, sampling_steps=2)
     assert out.shape == (4, 3, 35, cfg.state_dim)
     # config fields reach the code they name
     widths = {m.embed_dim for m in model.modules() if isinstance(m, torch.nn.MultiheadAttention)}
@@ -133,7 +134,7 @@ def test_loss_terms_are_zero_for_a_perfect_prediction(batch):
 def test_inpainting_keeps_the_past_exact(batch, sampler):
     cfg = ModelConfig(**{**TINY, "diffusion_steps": 50})
     model = CoopDiff(cfg).eval()
-    out = model.sample(batch, num_samples=2, sampler=sampler, steps=5, generator=torch.Generator().manual_seed(1))
+    out = sample(model, batch, num_samples=2, sampler=sampler, sampling_steps=5, generator=torch.Generator().manual_seed(1))
     past = model.pack(batch)[:, : cfg.past]
     assert torch.equal(out[:, 0, : cfg.past], past) and torch.equal(out[:, 1, : cfg.past], past)
     assert not torch.equal(out[:, 0, cfg.past:], out[:, 1, cfg.past:])  # K samples differ
@@ -144,7 +145,7 @@ def test_anchoring_moves_the_body_joints_and_object_by_the_estimates_error_on_th
     model = CoopDiff(ModelConfig(variant=variant, **TINY)).eval()
     p, hs, j = model.cfg.past, model.cfg.human_stream_dim, 3 * 22
     # one DDIM step returns the x0 estimate at t = 999 itself: the shift is visible exactly
-    on, off = (model.sample(batch, steps=1, generator=torch.Generator().manual_seed(3), anchor=a)[:, 0]
+    on, off = (sample(model, batch, sampling_steps=1, generator=torch.Generator().manual_seed(3), anchor=a)[:, 0]
                for a in (True, False))
     noise = torch.randn(on.shape, generator=torch.Generator().manual_seed(3))
     est = model(noise, torch.full((on.shape[0],), 999), model.encode(batch))
@@ -189,7 +190,7 @@ def test_tiny_model_overfits_one_window(batch):
         loss.backward()
         opt.step()
     model.eval()
-    out = model.sample(one, steps=10, generator=torch.Generator().manual_seed(0))[0, 0, cfg.past:]
+    out = sample(model, one, sampling_steps=10, generator=torch.Generator().manual_seed(0))[0, 0, cfg.past:]
     target = model.pack(one)[0, cfg.past:]
     err = (out - target).abs().mean().item()
     assert loss.item() < 0.1 * first

@@ -1,33 +1,44 @@
-"""The Predictor's run-time settings (what the node's run-time parameters call)."""
+"""The Predictor's sampling settings: one SamplingConfig, changed between predictions by
+`configure` (what the node's run-time parameters call)."""
 
 import pytest
 
+from coopdiff_core.correction import CorrectionConfig
+from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import Predictor
 
 
 def test_settings_change_the_learned_predictor_and_bad_values_are_refused():
-    predictor = Predictor.from_checkpoint()
-    predictor.set_num_samples(3)
-    predictor.set_sampling_steps(7)
-    predictor.set_correction(True)
-    predictor.set_seed(11)
-    assert predictor.num_samples == 3 and predictor.method.steps == 7 and predictor.seed == 11
+    predictor = Predictor.from_checkpoint(None, SamplingConfig(runtime="torch"))
+    predictor.configure(num_samples=3, sampling_steps=7, correction=CorrectionConfig(), seed=11)
+    assert (predictor.num_samples, predictor.sampling.sampling_steps, predictor.seed) == (3, 7, 11)
     assert predictor.name == "coopdiff+correction" and predictor.method.correction is not None
-    predictor.set_correction(False)
+    predictor.configure(correction=None)
     assert predictor.name == "coopdiff" and predictor.method.correction is None
     with pytest.raises(ValueError, match="num_samples"):
-        predictor.set_num_samples(0)
+        predictor.configure(num_samples=0)
     with pytest.raises(ValueError, match="sampling_steps"):
-        predictor.set_sampling_steps(0)
-    assert predictor.num_samples == 3 and predictor.method.steps == 7
+        predictor.configure(sampling_steps=0)
+    with pytest.raises(ValueError, match="start-up"):
+        predictor.configure(runtime="onnxruntime")
+    assert predictor.num_samples == 3 and predictor.sampling.sampling_steps == 7  # unchanged by the refusals
+
+
+def test_bad_sampling_values_are_refused_with_their_name():
+    for bad, match in ((dict(sampler="euler"), "sampler"), (dict(runtime="tensorrt"), "runtime"),
+                       (dict(runtime="onnxruntime", device="cuda:0"), "CPU only"), (dict(num_samples=0), "num_samples")):
+        with pytest.raises(ValueError, match=match):
+            SamplingConfig(**bad)
+    assert SamplingConfig().network_runtime == "onnxruntime"
+    assert SamplingConfig(device="cuda:0").network_runtime == "torch"
 
 
 def test_a_baseline_refuses_sampling_settings():
     predictor = Predictor.baseline("constant_velocity")
     with pytest.raises(ValueError, match="learned methods only"):
-        predictor.set_correction(True)
+        predictor.configure(correction=CorrectionConfig())
     with pytest.raises(ValueError, match="learned methods only"):
-        predictor.set_sampling_steps(5)
-    predictor.set_correction(False)  # off is what it does anyway
-    predictor.set_num_samples(2)
+        predictor.configure(sampling_steps=5)
+    predictor.configure(correction=None)  # off is what it does anyway
+    predictor.configure(num_samples=2)
     assert predictor.num_samples == 2

@@ -61,7 +61,7 @@ def test_png_history_grey_prediction_coloured(bags, tmp_path, capsys):
 def test_gif_from_a_checkpoint(bags, tiny_checkpoint, tmp_path):
     out = tmp_path / "window.gif"
     main([str(bags["good"]), "--start", "5", "--method", f"tiny={tiny_checkpoint}", "--out", str(out),
-          "--samples", "2", "--steps", "2", "--seed", "3"])
+          "--num-samples", "2", "--sampling-steps", "2", "--seed", "3"])
     with Image.open(out) as im:
         assert im.format == "GIF"
         assert im.n_frames == WindowConfig().length, "one picture per history and future frame"
@@ -75,7 +75,7 @@ def test_gif_from_a_checkpoint(bags, tiny_checkpoint, tmp_path):
     ("missing", [], "not a rosbag2 directory"),
     ("good", ["--method", "nonsense"], "method 'nonsense'"),
     ("good", ["--method", "x=/no/such.safetensors"], "checkpoint not found"),
-    ("good", ["--samples", "0"], "--samples and --steps must be at least 1"),
+    ("good", ["--num-samples", "0"], "num_samples must be at least 1"),
 ])
 def test_bad_input(bags, tmp_path, capsys, bag, args, message):
     out = tmp_path / "window.png"

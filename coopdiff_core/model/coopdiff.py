@@ -37,17 +37,16 @@ from __future__ import annotations
 import copy
 from dataclasses import asdict, dataclass, fields
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 from coopdiff_core.body import NUM_JOINTS
-from coopdiff_core.correction import InteractionCorrection, correction_steps
 from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.model import features as feat
-from coopdiff_core.model.layers import ContactTokens, DecoderBlock, Encoder, SetEncoder, timestep_embedding, zero_linear
-from coopdiff_core.model.schedule import CosineSchedule, gaussian
+from coopdiff_core.model.layers import (ContactTokens, DecoderBlock, Encoder, SetEncoder, keys_values,
+                                        timestep_embedding, zero_linear)
+from coopdiff_core.model.schedule import CosineSchedule
 
 # Each row of the paper's ablation, and the two symmetric variants.
 #   decoupled: two branches; contacts: C predicted by the human branch and fed to both;
@@ -268,6 +267,25 @@ class CoopDiff(nn.Module):
             object_tokens=self.object_tokens(contact_hist) if self.object_tok else None,
         )
 
+    def cross_attentions(self) -> list[tuple[nn.MultiheadAttention, str]]:
+        """Every decoder attention over a condition memory, with the memory's name, in forward order."""
+        if not self.cfg.flags["decoupled"]:
+            return [(block.cross_attn, "memory") for block in self.decoder.blocks]
+        decoders = [(self.human_decoder, "human"), (self.object_decoder, "object")]
+        if hasattr(self, "him"):
+            decoders.append((self.him, "object"))
+        out = []
+        for decoder, branch in decoders:
+            for block in decoder.blocks:
+                out.append((block.cross_attn, branch))
+                if block.second_cross:
+                    out.append((block.token_attn, f"{branch}_tokens"))
+        return out
+
+    def memory_keys_values(self, cond: Condition) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """Keys and values of every `cross_attentions` entry: what the denoising steps reuse."""
+        return [keys_values(mha, cond[name]) for mha, name in self.cross_attentions()]
+
     # ------------------------------------------------------------------ denoising
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, cond: Condition) -> torch.Tensor:
         """x0 estimate (B, T, state_dim) from the noisy state at steps t (B,)."""
@@ -354,78 +372,6 @@ class CoopDiff(nn.Module):
         if weight is not None:
             err = err * weight[:, None]
         return (err * mask).sum() / mask.sum().clamp(min=1.0)
-
-    # ------------------------------------------------------------------ sampling
-    @torch.inference_mode()
-    def sample(self, batch: dict, num_samples: int = 1, sampler: str = "ddim", steps: int = 10,
-               generator: torch.Generator | list[torch.Generator] | None = None,
-               correction: InteractionCorrection | None = None, anchor: bool = True) -> torch.Tensor:
-        """K futures per history: (B, K, T, state_dim), the past frames in-painted exactly.
-
-        `anchor`: at every step, the future body joint positions and object pose in
-        the x0 estimate are moved by the estimate's error on the last past frame
-        (known there), so the body and the object continue from where they were
-        seen instead of from where the network thinks they were; see "Anchored
-        in-painting" in docs/results.md.
-
-        `generator` may be one generator for the batch, or one per history, which
-        makes each history's samples independent of what else is in the batch.
-        `correction` refines the object's x0 estimate at its steps (coopdiff_core.correction)."""
-        cond = self.encode(batch).repeat(num_samples)
-        cond.cache = {}
-        p = self.cfg.past
-        past_state = self.pack(batch)[:, :p]
-        past = past_state.repeat_interleave(num_samples, dim=0)
-        visited = (self.schedule.ddim_timesteps(steps) if sampler == "ddim"
-                   else list(range(self.schedule.steps - 1, -1, -1)))
-        corrected = correction_steps(visited, correction.cfg) if correction is not None else set()
-        anchored_cols = self.anchored_columns.to(past)
-        scene = {k: batch[k].repeat_interleave(num_samples, dim=0).double().cpu().numpy()
-                 for k in ("contact_anchors", "contact_mask", "object_points")} if corrected else {}
-
-        def denoise(x_t, t):
-            est = self(x_t, t, cond)
-            future = est[:, p:]
-            if anchor:  # shift the future by the estimate's error on the last known frame
-                future = future - (est[:, p - 1: p] - past[:, p - 1: p]) * anchored_cols
-            x0 = torch.cat([past, future], dim=1)  # in-painting
-            step = int(t[0])
-            if step in corrected:
-                x0 = torch.cat([past, self._correct(x0, correction, scene, step)[:, p:]], dim=1)
-            return x0
-
-        b = batch["joints"].shape[0]
-        shape = (b * num_samples, self.cfg.frames, self.cfg.state_dim)
-        device = past.device
-        if isinstance(generator, (list, tuple)):
-            if len(generator) != b:
-                raise ValueError(f"{len(generator)} generators for {b} histories")
-            def noise(shape_):  # noqa: E306 - one generator per history: rows i*K .. i*K+K-1
-                return torch.cat([torch.randn((num_samples, *shape_[1:]), generator=g, device=device)
-                                  for g in generator])
-        else:
-            noise = gaussian(generator, device)
-        if sampler == "ddim":
-            x = self.schedule.ddim_sample(denoise, shape, steps, noise=noise, device=device)
-        elif sampler == "ddpm":
-            x = self.schedule.ddpm_sample(denoise, shape, noise=noise, device=device)
-        else:
-            raise ValueError(f"unknown sampler '{sampler}' (ddim or ddpm)")
-        x = torch.cat([past, x[:, p:]], dim=1)  # past bit-exact
-        return x.reshape(b, num_samples, *x.shape[1:])
-
-    def _correct(self, x: torch.Tensor, correction: InteractionCorrection, scene: dict, step: int) -> torch.Tensor:
-        """The absolute state x with its object stream corrected (numpy geometry, float64)."""
-        parts = self.split(x.double().cpu())
-        joints, rot6d = (v.numpy() for v in feat.split_human(parts["human"]))
-        obj = parts["object"].numpy()
-        contacts = None if parts["contacts"] is None else parts["contacts"].numpy()
-        if contacts is not None:
-            contacts = contacts.reshape(*contacts.shape[:2], NUM_JOINTS, self.cfg.points_per_region, 3)
-        trans, rot = correction(joints, rot6d, obj[..., :3], obj[..., 3:9], scene["contact_anchors"],
-                                scene["contact_mask"] > 0, scene["object_points"], self.cfg.past, step, contacts)
-        new_obj = torch.from_numpy(np.concatenate([trans, rot], -1)).to(x)
-        return torch.cat([x[..., : self.cfg.human_stream_dim], new_obj], dim=-1)
 
     def trainable_for_stage(self, stage: int) -> list[nn.Parameter]:
         """Stage 1: branches (HIM off). Stage 2: HIM only. Stage 3: everything."""

@@ -24,30 +24,38 @@ class FeedForward(nn.Sequential):
         super().__init__(nn.Linear(width, mult * width), nn.GELU(), nn.Dropout(dropout), nn.Linear(mult * width, width))
 
 
-def attend(mha: nn.MultiheadAttention, query: torch.Tensor, context: torch.Tensor,
+def attend(mha: nn.MultiheadAttention, query: torch.Tensor, context: torch.Tensor | None,
            cache: dict | None = None) -> torch.Tensor:
     """`mha(query, context, context)` with the module's own weights, through
     scaled_dot_product_attention: the same result without nn.MultiheadAttention's
     per-call checks, which cost more than the arithmetic at these sizes.
-    `cache` keeps the keys and values of a context that stays fixed across calls
-    (the encoder memory over the denoising steps)."""
+    `cache` maps the module to the keys and values of its context, which stays
+    fixed across calls (the encoder memory over the denoising steps); the
+    context is not read when they are there."""
     b, t, d = query.shape
     h = mha.num_heads
-    w, bias = mha.in_proj_weight, mha.in_proj_bias
     if query is context:
-        q, k, v = F.linear(query, w, bias).chunk(3, dim=-1)
+        qkv = F.linear(query, mha.in_proj_weight, mha.in_proj_bias).reshape(b, t, 3, h, d // h)
+        q, k, v = qkv.permute(2, 0, 3, 1, 4).unbind(0)
     else:
-        q = F.linear(query, w[:d], bias[:d])
-        key = (id(mha), id(context))
-        if cache is not None and key in cache:
-            k, v = cache[key]
+        q = F.linear(query, mha.in_proj_weight[:d], mha.in_proj_bias[:d]).reshape(b, t, h, d // h).transpose(1, 2)
+        if cache is not None and id(mha) in cache:
+            k, v = cache[id(mha)]
         else:
-            k, v = F.linear(context, w[d:], bias[d:]).chunk(2, dim=-1)
+            k, v = keys_values(mha, context)
             if cache is not None:
-                cache[key] = k, v
-    q, k, v = (x.reshape(b, -1, h, d // h).transpose(1, 2) for x in (q, k, v))
+                cache[id(mha)] = k, v
     out = F.scaled_dot_product_attention(q, k, v, dropout_p=mha.dropout if mha.training else 0.0)
     return mha.out_proj(out.transpose(1, 2).reshape(b, t, d))
+
+
+def keys_values(mha: nn.MultiheadAttention, context: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The attention's keys and values of `context` (B, L, W), split into heads: 2 x (B, heads, L, W / heads)."""
+    b, n, d = context.shape
+    h = mha.num_heads
+    kv = F.linear(context, mha.in_proj_weight[d:], mha.in_proj_bias[d:]).reshape(b, n, 2, h, d // h)
+    k, v = kv.permute(2, 0, 3, 1, 4).unbind(0)
+    return k, v
 
 
 class DecoderBlock(nn.Module):

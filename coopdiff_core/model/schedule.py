@@ -75,10 +75,10 @@ class CosineSchedule:
             x0 = denoise_fn(x, t)
             if i == len(steps) - 1:
                 return x0
-            ab, ab_prev = ac[step], ac[steps[i + 1]]
-            eps = (x - ab.sqrt().item() * x0) / (1 - ab).sqrt().item()
-            sigma = (eta * ((1 - ab_prev) / (1 - ab) * (1 - ab / ab_prev)).sqrt()).item()
-            x = ab_prev.sqrt().item() * x0 + math.sqrt(max(1 - ab_prev.item() - sigma ** 2, 0.0)) * eps
+            ab, ab_prev = ac[step].item(), ac[steps[i + 1]].item()
+            eps = (x - math.sqrt(ab) * x0) / math.sqrt(1 - ab)
+            sigma = eta * math.sqrt((1 - ab_prev) / (1 - ab) * (1 - ab / ab_prev))
+            x = math.sqrt(ab_prev) * x0 + math.sqrt(max(1 - ab_prev - sigma ** 2, 0.0)) * eps
             if sigma > 0:
                 x = x + sigma * noise(shape)
         return x

@@ -20,8 +20,9 @@
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
-  <!-- the Python libraries rosdep knows; torch, trimesh, rosbags, mcap, safetensors and roma
-       are not packaged for apt and come from pip with the model library (pip install <clone>, README) -->
+  <!-- the Python libraries rosdep knows; torch, onnxruntime, onnx, onnxscript, trimesh, rosbags, mcap,
+       safetensors and roma are not packaged for apt and come from pip with the model library
+       (pip install <clone>, README) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -41,8 +41,11 @@ from visualization_msgs.msg import MarkerArray
 
 from coopdiff_core.history import HistoryBuffer
 from coopdiff_core.model.checkpoint import CheckpointError
+from coopdiff_core.model.onnx_network import OnnxExportError
 from coopdiff_core.objects import load_template
-from coopdiff_core.predictor import BASELINES, DEFAULT_DDIM_STEPS, BaselineMethod, Predictor
+from coopdiff_core.correction import CorrectionConfig
+from coopdiff_core.model.sampler import DEFAULT_DDIM_STEPS, SamplingConfig
+from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S, FALLBACK_MODES, SCORED,
                                    SPREAD_QUANTILE, Fallback, QualityMonitor)
 from coopdiff_msgs.msg import HOIPrediction, HumanPose, PredictionQuality
@@ -56,6 +59,17 @@ THROTTLE_S = 5.0      # at most one log line per cause this often
 RUNTIME_PARAMETERS = ("num_samples", "sampling_steps", "rate", "correction", "horizon", "seed", "frame_id",
                       "fallback", "fallback_margin", "fallback_hold", "quality_window", "max_future",
                       "max_human_speed", "max_object_speed", "max_mesh_vertices")
+
+
+# Run-time parameters that the Predictor applies (SamplingConfig fields of the same names).
+SAMPLING_PARAMETERS = ("num_samples", "sampling_steps", "correction", "seed")
+
+
+def sampling_config(p: dict) -> SamplingConfig:
+    """The SamplingConfig of the node's parameters (the same names)."""
+    return SamplingConfig(num_samples=p["num_samples"], sampler=p["sampler"], sampling_steps=p["sampling_steps"],
+                          seed=p["seed"], correction=CorrectionConfig() if p["correction"] else None,
+                          anchor=p["anchor"], runtime=p["runtime"], device=p["device"])
 
 
 def problem_kind(why: str) -> str:
@@ -80,9 +94,7 @@ class Anticipator(Node):
         if p["checkpoint"] in BASELINES:
             self.predictor = Predictor.baseline(p["checkpoint"], num_samples=p["num_samples"])
         else:
-            self.predictor = Predictor.from_checkpoint(p["checkpoint"] or None, p["num_samples"], p["sampler"],
-                                                       p["sampling_steps"], p["seed"], p["device"], p["correction"],
-                                                       p["anchor"])
+            self.predictor = Predictor.from_checkpoint(p["checkpoint"] or None, sampling_config(p))
         self.params = p
         cfg = self.predictor.cfg
         # deterministic, so one sample: it is scored beside the model and published under fallback
@@ -162,6 +174,8 @@ class Anticipator(Node):
                                                         **ints(1, 1000))),
             "sampler": ("ddim", desc("ddim or ddpm")),
             "device": ("cpu", desc("torch device, e.g. cpu or cuda:0")),
+            "runtime": ("auto", desc("what computes the network: onnxruntime (the fast path, CPU) or torch (the "
+                                     "reference); auto: onnxruntime on the CPU, torch on other devices")),
             "threads": (1, desc("torch CPU threads for inference; 0: torch's default. One thread avoids "
                                 "OpenMP stalls when the CPU is shared", **ints(0, 256))),
             "correction": (False, desc("interaction correction during sampling (pull onto the contacted "
@@ -204,8 +218,7 @@ class Anticipator(Node):
             descriptor.read_only = name not in RUNTIME_PARAMETERS
             values[name] = self.declare_parameter(name, default, descriptor).value
         values["fallback"] = fallback_mode(values["fallback"])
-        if values["sampler"] not in ("ddim", "ddpm"):
-            raise ValueError(f"parameter sampler must be 'ddim' or 'ddpm', got '{values['sampler']}'")
+        sampling_config(values)  # a bad sampling value ends the start-up here, with its reason
         return values
 
     def on_set_parameters(self, params) -> SetParametersResult:
@@ -217,23 +230,18 @@ class Anticipator(Node):
                 changes["fallback"] = fallback_mode(changes["fallback"])
             except ValueError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
-        if isinstance(self.predictor.method, BaselineMethod):
-            if changes.get("correction"):
-                return SetParametersResult(successful=False, reason=f"correction: '{self.predictor.name}' "
-                                                                    "does not sample (learned methods only)")
-            if "sampling_steps" in changes:
-                return SetParametersResult(successful=False, reason=f"sampling_steps: '{self.predictor.name}' "
-                                                                    "does not sample (learned methods only)")
+        sampling = {name: value for name, value in changes.items() if name in SAMPLING_PARAMETERS}
+        if "correction" in sampling:
+            sampling["correction"] = CorrectionConfig() if sampling["correction"] else None
         with self._predict_lock:  # never between two steps of one prediction
+            if sampling:
+                try:
+                    self.predictor.configure(**sampling)
+                except ValueError as exc:
+                    return SetParametersResult(successful=False, reason=f"{exc} ('{self.predictor.name}')")
             for name, value in changes.items():
-                if name == "num_samples":
-                    self.predictor.set_num_samples(value)
-                elif name == "sampling_steps":
-                    self.predictor.set_sampling_steps(value)
-                elif name == "correction":
-                    self.predictor.set_correction(value)
-                elif name == "seed":
-                    self.predictor.set_seed(value)
+                if name in SAMPLING_PARAMETERS:
+                    continue
                 elif name == "horizon":
                     self.horizon = value or self.predictor.cfg.future
                 elif name == "frame_id":
@@ -549,8 +557,8 @@ def main(args=None) -> None:
     try:
         try:
             node = Anticipator()
-        except (ValueError, CheckpointError, InvalidParameterValueException, InvalidParameterTypeException,
-                OSError) as exc:
+        except (ValueError, CheckpointError, OnnxExportError, InvalidParameterValueException,
+                InvalidParameterTypeException, OSError) as exc:
             # bad start-up parameters: one line and exit code 2, as the other tools do
             print(f"error: anticipator: {' '.join(str(exc).split())}", file=sys.stderr)
             raise SystemExit(2) from None

@@ -1,8 +1,15 @@
 """coopdiff-bench: how fast prediction is on this machine, and what speed costs in accuracy.
 
-    coopdiff-bench --json out/bench.json              # the full run of docs/performance.md
+    coopdiff-bench --targets --json out/targets.json  # the speed targets of docs/performance.md, in one run
+    coopdiff-bench --json out/bench.json              # the slower sweep: steps, samplers, the paper size
     coopdiff-bench --json out/bench.json --quick      # a few rows, a few repeats (a smoke run)
     coopdiff-bench --json out/soak.json --soak 600 --busy-core   # 10 minutes at 30 Hz, one core kept busy
+
+--targets times, in one run: the eager torch reference and the ONNX Runtime
+path at K = 1 and K = 8 with the correction off and on (DDIM 5, the shipped
+model), how far apart their predictions are, and the node replaying a bag at
+30 Hz with the correction on while another process keeps one core busy
+(--node-seconds long). It prints the targets as a table.
 
 Rows: the shipped model and the paper-size config (untrained weights: timing
 only), each with DDIM 5/10/20/50 steps and 1000-step DDPM, K = 1 and K = 8.
@@ -29,6 +36,7 @@ import os
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +55,9 @@ from coopdiff_core.evaluate import evaluate, evaluation_windows, history_of
 from coopdiff_core.files import REPOSITORY, write_text_atomic
 from coopdiff_core.report import performance_table, plot_tradeoff
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
-from coopdiff_core.predictor import DEFAULT_DDIM_STEPS, DiffusionMethod, Predictor
+from coopdiff_core.correction import CorrectionConfig
+from coopdiff_core.model.sampler import DEFAULT_DDIM_STEPS, RUNTIMES, SamplingConfig
+from coopdiff_core.predictor import DiffusionMethod, Predictor
 from coopdiff_msgs.msg import HOIPrediction
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.bagio import (HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, PREDICTION_TOPIC, BagError,
@@ -100,12 +110,16 @@ def predictor_rows(shipped: Predictor, sequences, args) -> list[dict]:
         plan = [(c, s, n, k) for c, s, n, k in plan if n in (5, 10) and (c == "shipped" or k == 1)]
     for config, sampler, steps, k in tqdm(plan, desc="predictor rows", unit="row"):
         model = configs[config]
-        predictor = Predictor(DiffusionMethod(model, sampler, steps), cfg, num_samples=k, seed=0)
+        sampling = SamplingConfig(num_samples=k, sampler=sampler, sampling_steps=steps, runtime=args.runtime)
+        predictor = Predictor(DiffusionMethod(model, sampling), cfg)
+        # torch's FLOP counter sees only torch's own operations
+        reference = Predictor(DiffusionMethod(model, replace(sampling, runtime="torch")), cfg)
         slow = steps >= 1000 or config == "paper"
         repeats = args.slow_repeats if slow else args.repeats
         row = {"config": config, "sampler": sampler, "steps": steps, "samples": k,
+               "runtime": sampling.network_runtime,
                **latency_ms(predictor, histories, warmup=1 if slow else 5, repeats=repeats),
-               "gflop": round(gflop_per_prediction(predictor, histories[0]), 4),
+               "gflop": round(gflop_per_prediction(reference, histories[0]), 4),
                "mpjpe_h_mm": None, "trans_mm": None}
         if config == "shipped":
             result = evaluate({"m": predictor}, accuracy_seqs, cfg, seed=0, progress=False)["methods"]["m"]
@@ -116,6 +130,58 @@ def predictor_rows(shipped: Predictor, sequences, args) -> list[dict]:
         rows.append(row)
         tqdm.write(json.dumps(row))
     return rows
+
+
+# The speed issue's goals (docs/performance.md): (comparison, value); None: reported only.
+TARGETS = {"k1_p50_ms": ("<=", 5.0), "k8_p50_ms": ("<=", 15.0), "k1_correction_p50_ms": ("<=", 10.0),
+           "speedup_vs_eager": (">=", 4.0), "node_predicted_fraction": (">=", 0.995),
+           "node_history_resets": ("<=", 0), "node_p95_ms": None}
+
+
+def target_rows(model, cfg, histories, repeats: int) -> tuple[list[dict], float]:
+    """Latency of the eager reference and the ONNX Runtime path, K = 1 and 8, correction off
+    and on (DDIM 5), and the largest difference between the two paths' predictions (m)."""
+    rows, predictors = [], {}
+    plan = [(r, k, c) for r in ("torch", "onnxruntime") for k in (1, 8) for c in (False, True)]
+    for runtime, k, corrected in tqdm(plan, desc="target rows", unit="row"):
+        sampling = SamplingConfig(num_samples=k, runtime=runtime, correction=CorrectionConfig() if corrected else None)
+        predictor = predictors[runtime, k, corrected] = Predictor(DiffusionMethod(model, sampling), cfg)
+        row = {"runtime": runtime, "num_samples": k, "correction": corrected,
+               **latency_ms(predictor, histories, warmup=3, repeats=repeats)}
+        rows.append(row)
+        tqdm.write(json.dumps(row))
+    difference = 0.0
+    for k, corrected in ((8, False), (8, True)):  # stamped histories: the same noise on both paths
+        pairs = zip(*(predictors[r, k, corrected].predict_batch(histories[:4]) for r in ("torch", "onnxruntime")))
+        for ref, fast in pairs:
+            for key in ("joints", "object_translation"):
+                difference = max(difference, float(np.abs(getattr(ref, key) - getattr(fast, key)).max()))
+    return rows, difference
+
+
+def targets_summary(rows: list[dict], node: dict) -> dict:
+    def p50(runtime, k, corrected):
+        return next(r["p50_ms"] for r in rows if (r["runtime"], r["num_samples"], r["correction"])
+                    == (runtime, k, corrected))
+
+    return {"k1_p50_ms": p50("onnxruntime", 1, False), "k8_p50_ms": p50("onnxruntime", 8, False),
+            "k1_correction_p50_ms": p50("onnxruntime", 1, True),
+            "speedup_vs_eager": round(p50("torch", 1, False) / p50("onnxruntime", 1, False), 2),
+            "node_predicted_fraction": node["predicted_fraction"],
+            "node_history_resets": node["node_history_resets"], "node_p95_ms": node["p95_ms"]}
+
+
+def targets_table(targets: dict) -> str:
+    lines = ["| target | goal | measured | met |", "|---|---|---|---|"]
+    for name, value in targets.items():
+        goal = TARGETS.get(name)
+        if goal is None:
+            lines.append(f"| {name} | - | {value} | - |")
+            continue
+        op, bound = goal
+        met = value is not None and (value <= bound if op == "<=" else value >= bound)
+        lines.append(f"| {name} | {op} {bound} | {value} | {'yes' if met else 'no'} |")
+    return "\n".join(lines)
 
 
 class Probe(Node):
@@ -296,6 +362,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--node-only", action="store_true", help="only the node's end-to-end run")
     p.add_argument("--quick", action="store_true", help="few rows and repeats: checks the script, not the machine")
     p.add_argument("--soak", type=float, metavar="SECONDS", help="only a soak run of this length (module docstring)")
+    p.add_argument("--targets", action="store_true", help="only the speed targets, in one run (module docstring)")
+    p.add_argument("--node-seconds", type=float, default=90.0, help="with --targets: the node run's length")
+    p.add_argument("--runtime", default="auto", choices=RUNTIMES, help="the sweep's network runtime")
     p.add_argument("--busy-core", action="store_true", help="with --soak: keep one core busy meanwhile")
     args = p.parse_args(argv)
     if args.quick:
@@ -319,6 +388,22 @@ def main(argv: list[str] | None = None) -> None:
                    **({"sampling_steps": args.node_steps} if args.node_steps else {}),
                    **({"checkpoint": str(Path(args.checkpoint).resolve())} if args.checkpoint else {}),
                    **({"correction": "true"} if args.node_correction else {})}
+    if args.targets:
+        histories = histories_with_contacts(sequences, shipped.cfg, 20)
+        rows, difference = target_rows(shipped.method.model, shipped.cfg, histories, args.repeats)
+        node_params.update(correction="true", fallback="off")
+        try:
+            node = soak(bags[0], args.node_seconds, node_params, busy_core=True)
+        except RuntimeError as exc:
+            fail(f"node run: {exc}")
+        targets = targets_summary(rows, node)
+        result = {"machine": machine_info(), "peak_gflops": round(peak_matmul_gflops(), 2), "rows": rows,
+                  "max_abs_difference_m": difference, "node": node, "targets": targets}
+        write_text_atomic(out, json.dumps(result, indent=2))
+        print(targets_table(targets))
+        print(f"largest difference between the torch and ONNX Runtime predictions: {difference:.2e} m")
+        print(f"wrote {out}")
+        return
     if args.soak:
         try:
             result = {"machine": machine_info(), "soak": soak(bags[0], args.soak, node_params, args.busy_core)}

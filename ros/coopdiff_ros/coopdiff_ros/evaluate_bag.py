@@ -26,12 +26,11 @@ from rclpy.parameter import Parameter
 
 from coopdiff_core.evaluate import evaluation_windows, ground_truth, score
 from coopdiff_core.geometry import CanonicalFrame, quaternion_to_matrix
-from coopdiff_core.predictor import DEFAULT_DDIM_STEPS
 from coopdiff_msgs.msg import HOIPrediction
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.anticipator import Anticipator
 from coopdiff_ros.bagio import PREDICTION_TOPIC, BagError, header_stamp_ns, read_raw, read_sequence_bag, typestore
-from coopdiff_ros.cli import fail
+from coopdiff_ros.cli import add_sampling_arguments, fail, sampling_from_args
 from coopdiff_ros.replay import BagPlayer, read_bag
 from coopdiff_ros.spinner import Spinner
 from coopdiff_ros.rosbag2_writer import Rosbag2Writer, qos_profile
@@ -133,10 +132,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("bag", help="source bag (BEHAVE-converted or synthetic)")
     p.add_argument("--record", required=True, help="bag to write /hoi/prediction into")
     p.add_argument("--checkpoint", default="", help="checkpoint path, a baseline name, or empty for the embedded model")
-    p.add_argument("--samples", type=int, default=1)
-    p.add_argument("--sampler", default="ddim", choices=["ddim", "ddpm"])
-    p.add_argument("--steps", type=int, default=DEFAULT_DDIM_STEPS, help="DDIM steps")
-    p.add_argument("--seed", type=int, default=0)
+    add_sampling_arguments(p)
     p.add_argument("--rate", type=float, default=0.25, help="replay speed factor")
     p.add_argument("--fallback", default="off", choices=["off", "auto", "always"],
                    help="the node's fallback to constant velocity (default off: score the model itself)")
@@ -146,8 +142,11 @@ def main(argv: list[str] | None = None) -> None:
     bag, record = Path(args.bag), Path(args.record)
     if record.exists() and not args.overwrite:
         fail(f"{record}: already exists (use --overwrite to replace it)")
-    params = {"checkpoint": args.checkpoint, "num_samples": args.samples, "sampler": args.sampler,
-              "sampling_steps": args.steps, "seed": args.seed, "fallback": args.fallback}
+    sampling_from_args(args)  # a bad value fails here, before the node starts
+    params = {"checkpoint": args.checkpoint, "num_samples": args.num_samples, "sampler": args.sampler,
+              "sampling_steps": args.sampling_steps, "seed": args.seed, "correction": args.correction == "on",
+              "anchor": args.anchor == "on", "runtime": args.runtime, "device": args.device,
+              "fallback": args.fallback}
     try:
         count, cfg = run(bag, record, params, args.rate, args.overwrite)
         result = score_recording(bag, record, cfg)

@@ -1,7 +1,7 @@
 """coopdiff-evaluate: score methods on the test windows of bags.
 
     coopdiff-evaluate bags/synthetic --methods constant_velocity coopdiff=runs/coopdiff/model.safetensors \\
-        --json out/eval.json --samples 8
+        --json out/eval.json --num-samples 8
 
 A method is a baseline name (zero_velocity, constant_velocity), `embedded`
 (the shipped checkpoint), NAME=CHECKPOINT, or `guarded` / `guarded=CHECKPOINT`:
@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import torch
@@ -23,29 +24,31 @@ from coopdiff_core.data.windows import WindowConfig, WindowError, long_enough
 from coopdiff_core.evaluate import Guarded, evaluate
 from coopdiff_core.files import write_text_atomic
 from coopdiff_core.model.checkpoint import CheckpointError
-from coopdiff_core.predictor import BASELINES, DEFAULT_DDIM_STEPS, Predictor
+from coopdiff_core.correction import CorrectionConfig
+from coopdiff_core.model.sampler import SamplingConfig
+from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_core.quality import DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S
 from coopdiff_core.report import markdown_table, plot_curves
 from coopdiff_ros.bagio import BagError
-from coopdiff_ros.cli import fail
+from coopdiff_ros.cli import add_sampling_arguments, fail, sampling_from_args
 from coopdiff_ros.datasets import load_sequences
 
 
-def build_predictors(specs: list[str], samples: int, sampler: str, steps: int, seed: int, device: str,
-                     correction: str = "off", anchor: str = "on", guard: dict | None = None) -> dict:
-    """Methods by name (`Predictor.from_spec`); with correction "both", each learned method also as
-    NAME+correction; `guarded` / `guarded=CHECKPOINT` with the fallback settings `guard`."""
-    predictors, anchored = {}, anchor == "on"
+def build_predictors(specs: list[str], sampling: SamplingConfig, both_corrections: bool = False,
+                     guard: dict | None = None) -> dict:
+    """Methods by name (`Predictor.from_spec`); with `both_corrections`, each learned method with
+    the correction off and as NAME+correction; `guarded` / `guarded=CHECKPOINT` with the fallback
+    settings `guard` (and the correction off)."""
+    predictors = {}
     for spec in specs:
         if spec == "guarded" or spec.startswith("guarded="):
             model_spec = f"model={spec.partition('=')[2]}" if "=" in spec else "embedded"
-            _, model = Predictor.from_spec(model_spec, samples, sampler, steps, seed, device, anchor=anchored)
+            _, model = Predictor.from_spec(model_spec, replace(sampling, correction=None))
             predictors[spec] = Guarded(model, **(guard or {}))
             continue
         learned = spec not in BASELINES
-        for corrected in ((False, True) if correction == "both" else (correction == "on",)):
-            name, predictor = Predictor.from_spec(spec, samples, sampler, steps, seed, device,
-                                                  corrected and learned, anchored)
+        for corrected in ((None, CorrectionConfig()) if both_corrections else (sampling.correction,)):
+            name, predictor = Predictor.from_spec(spec, replace(sampling, correction=corrected if learned else None))
             predictors[name] = predictor
     return predictors
 
@@ -56,11 +59,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("bags", nargs="+", help="bag folders or bags")
     p.add_argument("--methods", nargs="+", default=["zero_velocity", "constant_velocity", "embedded"])
     p.add_argument("--json", required=True, help="output JSON path (.md and .png written beside it)")
-    p.add_argument("--samples", type=int, default=1, help="K samples per window (best-of-K metrics when > 1)")
-    p.add_argument("--sampler", default="ddim", choices=["ddim", "ddpm"])
-    p.add_argument("--steps", type=int, default=DEFAULT_DDIM_STEPS, help="DDIM steps")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--device", default="cpu")
+    add_sampling_arguments(p, correction_choices=("off", "on", "both"))
     p.add_argument("--threads", type=int, default=1,
                    help="torch CPU threads (0: torch's default); one avoids OpenMP stalls on a shared CPU")
     p.add_argument("--split", default="test", choices=["test", "val", "train", "all"],
@@ -68,10 +67,6 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--title", default="", help="caption for the markdown table")
     p.add_argument("--frames", nargs=2, type=float, metavar=("FROM", "TO"),
                    help="use only this fraction of every sequence, e.g. 0 0.7 (a within-sequence split)")
-    p.add_argument("--correction", default="off", choices=["off", "on", "both"],
-                   help="interaction correction during sampling for learned methods (both: a row each)")
-    p.add_argument("--anchor", default="on", choices=["on", "off"],
-                   help="anchored in-painting of the object during sampling (CoopDiff.sample; default on)")
     p.add_argument("--horizon", type=int,
                    help="frames to predict; longer than the model's future: autoregressive rollout")
     p.add_argument("--fallback-margin", type=float, default=DEFAULT_MARGIN,
@@ -85,8 +80,8 @@ def main(argv: list[str] | None = None) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
         guard = {"margin": args.fallback_margin, "hold_s": args.fallback_hold, "window_s": args.quality_window}
-        predictors = build_predictors(args.methods, args.samples, args.sampler, args.steps, args.seed, args.device,
-                                      args.correction, args.anchor, guard)
+        predictors = build_predictors(args.methods, sampling_from_args(args, args.correction == "on"),
+                                      args.correction == "both", guard)
         seqs = load_sequences(args.bags, None if args.split == "all" else args.split,
                               frames=tuple(args.frames) if args.frames else None)
         cfg = next(iter(predictors.values())).cfg if predictors else WindowConfig()
@@ -97,8 +92,9 @@ def main(argv: list[str] | None = None) -> None:
         result = evaluate(predictors, seqs, cfg, seed=args.seed, horizon=args.horizon)
     except (BagError, CheckpointError, WindowError, ValueError) as exc:
         fail(str(exc))
-    result["config"] = {"bags": args.bags, "split": args.split, "samples": args.samples, "sampler": args.sampler,
-                        "steps": args.steps, "seed": args.seed, "past": cfg.past, "future": cfg.future,
+    result["config"] = {"bags": args.bags, "split": args.split, "num_samples": args.num_samples,
+                        "sampler": args.sampler, "sampling_steps": args.sampling_steps, "runtime": args.runtime,
+                        "seed": args.seed, "past": cfg.past, "future": cfg.future,
                         "horizon": args.horizon or cfg.future, "correction": args.correction, "anchor": args.anchor,
                         "fps": cfg.fps, "frames": args.frames, "sequences": [s.name for s in seqs],
                         "left_out_short": short}

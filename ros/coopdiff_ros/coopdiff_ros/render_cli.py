@@ -1,7 +1,7 @@
 """coopdiff-render: draw one window of a bag and its prediction, as in the paper's figures.
 
     coopdiff-render bags/synthetic/synth_s1_0000_chair_push --method constant_velocity --out fig.png
-    coopdiff-render BAG --start 70 --method coopdiff=runs/coopdiff/model.safetensors --out fig.gif --samples 4
+    coopdiff-render BAG --start 70 --method coopdiff=runs/coopdiff/model.safetensors --out fig.gif --num-samples 4
 
 History and ground-truth future are grey, the prediction is in colour (with K
 samples the first is solid, the others faint), contacts are red. A method is
@@ -18,10 +18,10 @@ from pathlib import Path
 from coopdiff_core.data.windows import WindowError, window_starts
 from coopdiff_core.evaluate import history_of
 from coopdiff_core.model.checkpoint import CheckpointError
-from coopdiff_core.predictor import DEFAULT_DDIM_STEPS, Predictor
+from coopdiff_core.predictor import Predictor
 from coopdiff_core.render import FORMATS, render_window, window_frames
 from coopdiff_ros.bagio import BagError, read_sequence_bag
-from coopdiff_ros.cli import fail, writable_dir
+from coopdiff_ros.cli import add_sampling_arguments, fail, sampling_from_args, writable_dir
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -31,19 +31,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--start", type=int, help="first (history) frame of the window; default: the first test window")
     p.add_argument("--method", required=True, help="constant_velocity, zero_velocity, embedded or NAME=CHECKPOINT")
     p.add_argument("--out", required=True, help="output picture, .png or .gif")
-    p.add_argument("--samples", type=int, default=1, help="K futures to draw")
-    p.add_argument("--steps", type=int, default=DEFAULT_DDIM_STEPS, help="DDIM steps")
-    p.add_argument("--seed", type=int, default=0)
+    add_sampling_arguments(p)
     args = p.parse_args(argv)
     out = Path(args.out)
     # checked before the (possibly slow) prediction, so a typo costs nothing
     if out.suffix.lower() not in FORMATS:
         fail(f"{out}: unsupported extension '{out.suffix}', expected one of {', '.join(FORMATS)}")
-    if args.samples < 1 or args.steps < 1:
-        fail(f"--samples and --steps must be at least 1, got {args.samples} and {args.steps}")
+    sampling = sampling_from_args(args)
     writable_dir(out.parent)
     try:
-        name, predictor = Predictor.from_spec(args.method, args.samples, "ddim", args.steps, args.seed)
+        name, predictor = Predictor.from_spec(args.method, sampling)
         seq = read_sequence_bag(args.bag)
         cfg = predictor.cfg
         start = int(window_starts(seq, cfg, test=True)[0]) if args.start is None else args.start

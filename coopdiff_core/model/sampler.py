@@ -1,0 +1,138 @@
+"""Sampling K futures: the DDIM or DDPM loop around a network's x0 estimates,
+with in-painting of the known past, anchoring, and the interaction
+correction as a hook. The network only computes forward passes: the torch
+module itself (the reference) or its ONNX Runtime graphs
+(coopdiff_core.model.onnx_network); both give `encode(batch) -> Condition`
+and `network(x_t, t, cond) -> x0 estimate`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from coopdiff_core.body import NUM_JOINTS
+from coopdiff_core.correction import CorrectionConfig, InteractionCorrection, correction_steps
+from coopdiff_core.model import features as feat
+from coopdiff_core.model.schedule import gaussian
+
+SAMPLERS = ("ddim", "ddpm")
+# auto: onnxruntime (the fast path, coopdiff_core.model.onnx_network) on the CPU, torch on other devices
+RUNTIMES = ("auto", "onnxruntime", "torch")
+# DDIM steps of the shipped default: 5 is within 1% of 50 steps on the synthetic
+# test split and keeps K = 1 under one 30 fps frame on 2 CPU cores (docs/performance.md).
+DEFAULT_DDIM_STEPS = 5
+
+
+@dataclass(frozen=True)
+class SamplingConfig:
+    """How a learned method samples: built once, from the node's parameters or a tool's flags
+    (the same names), and passed down whole. Baselines read only `num_samples`."""
+
+    num_samples: int = 1                     # K futures per history
+    sampler: str = "ddim"
+    sampling_steps: int = DEFAULT_DDIM_STEPS  # DDIM steps (ddpm runs every training step)
+    seed: int = 0
+    correction: CorrectionConfig | None = None  # the interaction correction; None: off
+    anchor: bool = True                      # anchored in-painting (`sample`)
+    runtime: str = "auto"                    # what computes the network's forward passes
+    device: str = "cpu"
+
+    def __post_init__(self):
+        if self.num_samples < 1:
+            raise ValueError(f"num_samples must be at least 1, got {self.num_samples}")
+        if self.sampling_steps < 1:
+            raise ValueError(f"sampling_steps must be at least 1, got {self.sampling_steps}")
+        if self.sampler not in SAMPLERS:
+            raise ValueError(f"unknown sampler '{self.sampler}' ({' or '.join(SAMPLERS)})")
+        if self.runtime not in RUNTIMES:
+            raise ValueError(f"unknown runtime '{self.runtime}', expected one of {', '.join(RUNTIMES)}")
+        device = torch.device(self.device)  # raises on a malformed name
+        if self.runtime == "onnxruntime" and device.type != "cpu":
+            raise ValueError(f"runtime onnxruntime runs on the CPU only, not on {self.device}: use runtime torch")
+
+    @property
+    def network_runtime(self) -> str:
+        """The runtime `auto` stands for on this config's device."""
+        if self.runtime != "auto":
+            return self.runtime
+        return "onnxruntime" if torch.device(self.device).type == "cpu" else "torch"
+
+
+@torch.inference_mode()
+def sample(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", sampling_steps: int = 10,
+           generator: torch.Generator | list[torch.Generator] | None = None,
+           correction: InteractionCorrection | None = None, anchor: bool = True, network=None) -> torch.Tensor:
+    """K futures per history of `model` (a CoopDiff): (B, K, T, state_dim), the past frames in-painted exactly.
+
+    `anchor`: at every step, the future body joint positions and object pose in
+    the x0 estimate are moved by the estimate's error on the last past frame
+    (known there), so the body and the object continue from where they were
+    seen instead of from where the network thinks they were; see "Anchored
+    in-painting" in docs/results.md.
+
+    `generator` may be one generator for the batch, or one per history, which
+    makes each history's samples independent of what else is in the batch.
+    `correction` refines the object's x0 estimate at its steps (coopdiff_core.correction).
+    `network` computes the forward passes (default: `model` itself)."""
+    if sampler not in SAMPLERS:
+        raise ValueError(f"unknown sampler '{sampler}' ({' or '.join(SAMPLERS)})")
+    network = network or model
+    cfg, schedule = model.cfg, model.schedule
+    cond = network.encode(batch).repeat(num_samples)
+    cond.cache = {}
+    p = cfg.past
+    past = model.pack(batch)[:, :p].repeat_interleave(num_samples, dim=0)
+    visited = schedule.ddim_timesteps(sampling_steps) if sampler == "ddim" else list(range(schedule.steps - 1, -1, -1))
+    corrected = correction_steps(visited, correction.cfg) if correction is not None else set()
+    anchored_cols = model.anchored_columns.to(past)
+    scene = {k: batch[k].repeat_interleave(num_samples, dim=0).double().cpu().numpy()
+             for k in ("contact_anchors", "contact_mask", "object_points")} if corrected else {}
+
+    def denoise(x_t, t):
+        est = network(x_t, t, cond)
+        future = est[:, p:]
+        if anchor:  # shift the future by the estimate's error on the last known frame
+            future = future - (est[:, p - 1: p] - past[:, p - 1: p]) * anchored_cols
+        x0 = torch.cat([past, future], dim=1)  # in-painting
+        step = int(t[0])
+        if step in corrected:
+            x0 = torch.cat([past, corrected_object(model, x0, correction, scene, step)[:, p:]], dim=1)
+        return x0
+
+    b = batch["joints"].shape[0]
+    shape = (b * num_samples, cfg.frames, cfg.state_dim)
+    device = past.device
+    if isinstance(generator, (list, tuple)):
+        if len(generator) != b:
+            raise ValueError(f"{len(generator)} generators for {b} histories")
+
+        def noise(shape_):  # one generator per history: rows i*K .. i*K+K-1
+            return torch.cat([torch.randn((num_samples, *shape_[1:]), generator=g, device=device)
+                              for g in generator])
+    else:
+        noise = gaussian(generator, device)
+    if sampler == "ddim":
+        x = schedule.ddim_sample(denoise, shape, sampling_steps, noise=noise, device=device)
+    else:
+        x = schedule.ddpm_sample(denoise, shape, noise=noise, device=device)
+    x = torch.cat([past, x[:, p:]], dim=1)  # past bit-exact
+    return x.reshape(b, num_samples, *x.shape[1:])
+
+
+def corrected_object(model, x: torch.Tensor, correction: InteractionCorrection, scene: dict,
+                     step: int) -> torch.Tensor:
+    """The absolute state x with its object stream corrected (numpy geometry, float64)."""
+    cfg = model.cfg
+    parts = model.split(x.double().cpu())
+    joints, rot6d = (v.numpy() for v in feat.split_human(parts["human"]))
+    obj = parts["object"].numpy()
+    contacts = None if parts["contacts"] is None else parts["contacts"].numpy()
+    if contacts is not None:
+        contacts = contacts.reshape(*contacts.shape[:2], NUM_JOINTS, cfg.points_per_region, 3)
+    trans, rot = correction(joints, rot6d, obj[..., :3], obj[..., 3:9], scene["contact_anchors"],
+                            scene["contact_mask"] > 0, scene["object_points"], cfg.past, step, contacts)
+    new_obj = torch.from_numpy(np.concatenate([trans, rot], -1)).to(x)
+    return torch.cat([x[..., : cfg.human_stream_dim], new_obj], dim=-1)

@@ -1,0 +1,80 @@
+"""The ONNX Runtime path: the same samples as the eager torch network for fixed noise, for
+variants with and without two branches, contacts and HIM; exported once and cached by content.
+
+The two paths' x0 estimates differ by about 1e-6 (float32 rounding in other operation orders).
+Without the correction the samples stay that close. The correction's discrete choices (which
+part is in contact, whether a sample is left alone) can flip on such a difference and move a
+few values further, so with it on the test asks for almost all of them to agree."""
+
+import pytest
+import torch
+from torch.utils.data import DataLoader
+
+from coopdiff_core.correction import InteractionCorrection
+from coopdiff_core.data.windows import WindowConfig, WindowDataset
+from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
+from coopdiff_core.model.onnx_network import OnnxExportError, OnnxNetwork, export_graphs
+from coopdiff_core.model.sampler import sample
+
+from .test_bags import handmade_sequence
+
+TINY = dict(width=32, heads=2, encoder_layers=1, decoder_layers=2, contact_tokens=4, object_points=32,
+            diffusion_steps=50)
+
+
+@pytest.fixture(scope="module")
+def batch():
+    ds = WindowDataset([handmade_sequence(60)], WindowConfig(object_points=32))
+    full = next(iter(DataLoader(ds, batch_size=3, shuffle=False)))
+    return {k: v[:, :10] if v.dim() > 1 and v.shape[1] == 35 else v for k, v in full.items()}  # histories
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    """One graph cache for the module: a model exported by one test is found by the next."""
+    return tmp_path_factory.mktemp("onnx")
+
+
+def tiny_model(variant: str) -> CoopDiff:
+    torch.manual_seed(0)
+    model = CoopDiff(ModelConfig(variant=variant, **TINY)).eval()
+    model.use_him = hasattr(model, "him")
+    for name, p in model.named_parameters():  # HIM's zero-initialised layers must count too
+        if name.startswith(("him_in", "him_out")):
+            torch.nn.init.normal_(p, std=0.05)
+    return model
+
+
+@pytest.mark.parametrize("variant", ["baseline", "cont", "coopdiff"])
+def test_the_onnx_runtime_samples_match_the_torch_ones(variant, batch, cache):
+    model = tiny_model(variant)
+    network = OnnxNetwork(model, threads=1, cache=cache)
+    for k, sampler in ((1, "ddim"), (4, "ddim"), (2, "ddpm")):
+        runs = [sample(model, batch, k, sampler, 5, torch.Generator().manual_seed(7), network=n)
+                for n in (None, network)]
+        assert runs[0].shape == (3, k, 35, model.cfg.state_dim)
+        torch.testing.assert_close(runs[1], runs[0], atol=1e-4, rtol=0)
+    corrected = [sample(model, batch, 2, "ddim", 5, torch.Generator().manual_seed(7), InteractionCorrection(),
+                        network=n) for n in (None, network)]
+    off = (corrected[1] - corrected[0]).abs() > 1e-4
+    assert off.float().mean() < 0.01
+
+
+def test_graphs_are_exported_once_and_follow_the_weights(cache):
+    model = tiny_model("coopdiff")
+    first = export_graphs(model, cache)
+    stamps = {k: p.stat().st_mtime_ns for k, p in first.items()}
+    assert export_graphs(model, cache) == first
+    assert {k: p.stat().st_mtime_ns for k, p in first.items()} == stamps  # from the cache
+    with torch.no_grad():
+        model.object_decoder.head.bias.add_(0.1)
+    changed = export_graphs(model, cache)
+    assert changed["denoise"].parent != first["denoise"].parent  # other weights, other graphs
+
+
+def test_a_damaged_cached_graph_is_reported_with_its_path(cache):
+    model = tiny_model("cont")
+    paths = export_graphs(model, cache)  # exported by the first test
+    paths["denoise"].write_bytes(b"not a graph")
+    with pytest.raises(OnnxExportError, match="denoise.onnx: not a loadable ONNX graph"):
+        OnnxNetwork(model, cache=cache)
