@@ -149,19 +149,35 @@ def global_rotations(local_rotmats: np.ndarray, parents=PARENTS) -> np.ndarray:
     return out
 
 
+def capsule_depths(points: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray,
+                   radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Depth of the points (..., P, 3) inside each capsule (..., C, 3), (..., C, 3), (C,),
+    positive inside (minus the signed distance), and where on each axis the nearest point
+    lies (0..1), both (..., C, P). From dot products, as matrix products: no (..., P, C, 3)
+    temporaries. The coordinates are taken relative to the capsules' mean first, so that
+    squared lengths stay small far from the origin (float64 rounding near a surface:
+    ~1e-15 m; float32: a few micrometres). Capsules before points, so that reducing over
+    the few capsules runs along long rows."""
+    centre = seg_a.mean(axis=-2, keepdims=True)                                        # (..., 1, 3)
+    p, a, b = points - centre, seg_a - centre, seg_b - centre
+    ab = b - a
+    ab_ab = np.maximum(np.einsum("...cj,...cj->...c", ab, ab), 1e-12)[..., :, None]   # (..., C, 1)
+    pt = np.swapaxes(p, -1, -2)                                                       # (..., 3, P)
+    ap_ab = ab @ pt - np.einsum("...cj,...cj->...c", a, ab)[..., :, None]             # (..., C, P)
+    ap_ap = (np.einsum("...pj,...pj->...p", p, p)[..., None, :]
+             - 2 * a @ pt + np.einsum("...cj,...cj->...c", a, a)[..., :, None])
+    s = np.clip(ap_ab / ab_ab, 0.0, 1.0)
+    squared = np.maximum(ap_ap - 2 * s * ap_ab + s * s * ab_ab, 0.0)
+    return radius[:, None] - np.sqrt(squared), s
+
+
 def capsule_signed_distance(points: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray,
                             radius: np.ndarray, per_capsule: bool = False) -> np.ndarray:
     """Signed distance of points (..., P, 3) to the union of capsules
     (..., C, 3), (..., C, 3), (C,): negative inside, metres. Returns (..., P),
     or (..., P, C) to each capsule with `per_capsule`."""
-    # einsum for the 3-vector dot products: numpy's sum over a trailing axis of 3 is several times slower
-    ab = seg_b - seg_a                                     # (..., C, 3)
-    ap = points[..., :, None, :] - seg_a[..., None, :, :]  # (..., P, C, 3)
-    denom = np.maximum(np.einsum("...d,...d->...", ab, ab), 1e-12)  # (..., C)
-    t = np.clip(np.einsum("...pcd,...cd->...pc", ap, ab) / denom[..., None, :], 0.0, 1.0)
-    closest = ap - t[..., None] * ab[..., None, :, :]
-    dist = np.sqrt(np.einsum("...d,...d->...", closest, closest)) - radius
-    return dist if per_capsule else dist.min(axis=-1)
+    depth = capsule_depths(points, seg_a, seg_b, radius)[0]
+    return -np.swapaxes(depth, -1, -2) if per_capsule else -depth.max(axis=-2)
 
 
 def capsules_near(points: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray, radius: np.ndarray,

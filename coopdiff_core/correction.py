@@ -29,7 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coopdiff_core.body import JOINT, FreeBody, capsule_signed_distance, capsules_near, global_rotations
+from coopdiff_core.body import (JOINT, FreeBody, capsule_depths, capsule_signed_distance, capsules_near,
+                                global_rotations)
 from coopdiff_core.geometry import matrix_to_6d, sixd_to_matrix
 
 WRISTS = (JOINT["left_wrist"], JOINT["right_wrist"])
@@ -165,7 +166,7 @@ class InteractionCorrection:
         a, b, r = _capsules_that_may_hold(points, a, b, r)
         if not len(r):
             return np.zeros(len(points))
-        return (_capsule_depths(points, a, b, r)[0].max(-2) > 0).mean(axis=(1, 2))
+        return (capsule_depths(points, a, b, r)[0].max(-2) > 0).mean(axis=(1, 2))
 
     @staticmethod
     def _penetration_near(points, a, b, r) -> tuple[np.ndarray, np.ndarray]:
@@ -181,7 +182,7 @@ class InteractionCorrection:
     def _penetration(points, a, b, r) -> tuple[np.ndarray, np.ndarray]:
         """Depth inside the body (..., P), positive inside, and the outward unit normal
         (..., P, 3) of the deepest capsule, for points (..., P, 3) and capsules (..., C, 3)."""
-        depths, s = _capsule_depths(points, a, b, r)                                  # (..., C, P) x 2
+        depths, s = capsule_depths(points, a, b, r)                                  # (..., C, P) x 2
         deepest = depths.argmax(-2)[..., None, :]                                     # (..., 1, P)
         c = np.swapaxes(deepest, -1, -2)                                              # (..., P, 1)
         ab = b - a
@@ -201,19 +202,3 @@ def _capsules_that_may_hold(points, a, b, r):
     near = capsules_near(points, a, b, r, within=1e-6)
     keep = np.nonzero(near.reshape(-1, near.shape[-1]).any(axis=0))[0]
     return a[..., keep, :], b[..., keep, :], r[keep]
-
-
-def _capsule_depths(points, a, b, r):
-    """Depth of the points (..., P, 3) inside each capsule (..., C, 3), positive inside, and
-    where on each axis the nearest point lies (0..1), both (..., C, P). From dot products, as
-    matrix products: no (..., P, C, 3) temporaries (float64 rounding near a surface: ~1e-15 m).
-    Capsules before points, so that reducing over the few capsules runs along long rows."""
-    ab = b - a
-    ab_ab = np.maximum(np.einsum("...cj,...cj->...c", ab, ab), 1e-12)[..., :, None]   # (..., C, 1)
-    pt = np.swapaxes(points, -1, -2)                                                  # (..., 3, P)
-    ap_ab = ab @ pt - np.einsum("...cj,...cj->...c", a, ab)[..., :, None]             # (..., C, P)
-    ap_ap = (np.einsum("...pj,...pj->...p", points, points)[..., None, :]
-             - 2 * a @ pt + np.einsum("...cj,...cj->...c", a, a)[..., :, None])
-    s = np.clip(ap_ab / ab_ab, 0.0, 1.0)
-    squared = np.maximum(ap_ap - 2 * s * ap_ab + s * s * ab_ab, 0.0)
-    return r[:, None] - np.sqrt(squared), s

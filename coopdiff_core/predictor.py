@@ -67,6 +67,15 @@ class Prediction:
     canonical: dict = field(default_factory=dict)  # the same futures in the window's canonical frame
 
 
+def nearest_points(queries: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Index (..., Q) of the point (..., P, 3) nearest to each query (..., Q, 3), from dot products
+    relative to the points' mean (no (..., Q, P, 3) temporary; far from the origin too)."""
+    centre = points.mean(axis=-2, keepdims=True)
+    q, p = queries - centre, points - centre
+    squared = np.einsum("...pj,...pj->...p", p, p)[..., None, :] - 2 * q @ np.swapaxes(p, -1, -2)
+    return squared.argmin(-1)
+
+
 def prediction_seed(seed: int, stamp: float) -> int:
     """The sampler's seed for the history ending at `stamp`: the same history
     gives the same samples whether predicted live, replayed or offline."""
@@ -273,8 +282,7 @@ class Predictor:
         if "contacts" in out:
             contact_points = frame.points_out(out["contacts"][i])
         else:  # no contact head: the predicted object point nearest to each joint
-            d = np.linalg.norm(posed[:, :, None] - joints[:, :, :, None], axis=-1)  # (K, T, 22, P)
-            contact_points = np.take_along_axis(posed[:, :, None], d.argmin(-1)[..., None, None], axis=3)[:, :, :, 0]
+            contact_points = np.take_along_axis(posed, nearest_points(joints, posed)[..., None], axis=2)
         canonical["contact_labels"] = labels
         return Prediction(joints=joints, local_rotations=local, global_rotations=glob, object_rotation=obj_rot,
                           object_translation=obj_trans, contact_points=contact_points,

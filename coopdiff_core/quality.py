@@ -161,8 +161,9 @@ class QualityMonitor:
         first = {k: v[:1] for k, v in model.canonical.items()}
         m = window_metrics(first, gt, points, self.body)
         c = window_metrics({k: v[:1] for k, v in cv.canonical.items()}, gt, points, self.body)
-        best = window_metrics(model.canonical, gt, points, self.body, surface=False)
-        calib = calibration(model.canonical, gt) if len(model.joints) > 1 else None
+        several = len(model.joints) > 1  # with one sample, best of K is sample 0
+        best = window_metrics(model.canonical, gt, points, self.body, surface=False) if several else m
+        calib = calibration(model.canonical, gt) if several else None
         return Score(float(history.stamps[-1]), {k: float(m[k][0]) for k in SCORED},
                      {k: float(best[k].min()) if k in best else float("nan") for k in SCORED},
                      {k: float(c[k][0]) for k in SCORED}, calib)

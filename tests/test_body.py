@@ -79,6 +79,26 @@ def test_capsule_signed_distance_values():
     np.testing.assert_allclose(d, [-0.1, 0.2, 0.4, 0.0, -0.05], atol=1e-12)
 
 
+def test_capsule_distances_agree_with_the_closest_points_far_from_the_origin_too():
+    """capsule_depths works from dot products; against the closest point on each axis found
+    directly, for a posed body at the origin and 10 km away, in float64 and float32."""
+    rng = np.random.default_rng(0)
+    body = b.FreeBody()
+    local = np.broadcast_to(np.eye(3), (6, 22, 3, 3))
+    for offset in (0.0, 1e4):
+        joints, glob = body.forward(local, np.full((6, 3), offset))
+        sa, sb, r = body.capsules(joints, glob)
+        pts = joints[:, :1] + rng.normal(0, 0.4, (6, 200, 3))
+        ab = sb - sa
+        ap = pts[:, :, None] - sa[:, None]
+        t = np.clip(np.einsum("tpcd,tcd->tpc", ap, ab) / np.einsum("tcd,tcd->tc", ab, ab)[:, None], 0, 1)
+        direct = np.linalg.norm(ap - t[..., None] * ab[:, None], axis=-1) - r            # (T, P, C)
+        np.testing.assert_allclose(b.capsule_signed_distance(pts, sa, sb, r, per_capsule=True), direct, atol=1e-9)
+        np.testing.assert_allclose(b.capsule_signed_distance(pts, sa, sb, r), direct.min(-1), atol=1e-9)
+        single = b.capsule_signed_distance(*(x.astype(np.float32) for x in (pts, sa, sb, r)))
+        np.testing.assert_allclose(single, direct.min(-1), atol=2e-3 if offset else 2e-5)  # float32 coordinates
+
+
 def test_free_body_surface_sign():
     body = b.FreeBody()
     joints, glob = body.forward(np.broadcast_to(np.eye(3), (22, 3, 3)), np.zeros(3))
