@@ -27,9 +27,19 @@ def test_quick_bench_writes_the_documented_layout(tmp_path):
     assert out.with_suffix(".png").stat().st_size > 10_000
 
 
-def test_node_only_run_with_the_correction(tmp_path):
-    out = tmp_path / "node.json"
-    bench_main(["--json", str(out), "--node-only", "--node-correction"])
-    node = json.loads(out.read_text())["node"]
-    assert node["parameters"]["correction"] == "true" and node["predictions"] > 0
-    assert node["inference_p50_ms"] > 0
+def test_targets_run_writes_every_target_and_prints_them(tmp_path, capsys):
+    """--targets --quick: the layout of the one-run target check (the node with the correction
+    on and a core kept busy, as in the full run, but for a few seconds)."""
+    out = tmp_path / "targets.json"
+    bench_main(["--json", str(out), "--targets", "--quick", "--node-seconds", "6"])
+    result = json.loads(out.read_text())
+    assert set(result["targets"]) == {"k1_p50_ms", "k8_p50_ms", "k1_correction_p50_ms", "speedup_vs_eager",
+                                      "node_predicted_fraction", "node_history_resets", "node_p95_ms"}
+    plan = {(r["runtime"], r["num_samples"], r["correction"]) for r in result["rows"]}
+    assert plan == {(r, k, c) for r in ("torch", "onnxruntime") for k in (1, 8) for c in (False, True)}
+    assert all(r["p50_ms"] > 0 for r in result["rows"])
+    assert result["max_abs_difference_m"] < 1e-2  # the two paths predict the same futures
+    node = result["node"]
+    assert node["busy_core"] and node["parameters"]["correction"] == "true" and node["predictions"] > 0
+    printed = capsys.readouterr().out
+    assert "| k1_p50_ms | <= 5.0 |" in printed and "| node_history_resets | <= 0 |" in printed
