@@ -10,11 +10,12 @@ from tqdm import tqdm
 
 from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, make_window, window_starts
 from coopdiff_core.metrics import aggregate, window_metrics
-from coopdiff_core.predictor import History, Prediction, Predictor
+from coopdiff_core.predictor import History, Prediction, Predictor, canonical_of, history_frame
 from coopdiff_core.history import Frame
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S, SPREAD_QUANTILE, Fallback,
                                    QualityMonitor, calibration, correlation, truth_from_window)
 from coopdiff_core.sequence import Sequence
+from coopdiff_core.tracked_input import TrackedInput
 
 
 def evaluation_windows(sequences: list[Sequence], cfg: WindowConfig) -> list[tuple[Sequence, int]]:
@@ -62,23 +63,36 @@ def score(predictions: list[dict], truths: list[tuple[dict, np.ndarray]]) -> tup
 
 
 def predict_windows(predictor: Predictor, windows: list[tuple[Sequence, int]], cfg: WindowConfig,
-                    batch_size: int = 16, progress: bool = False, desc: str = "") -> list[dict]:
-    """Canonical predictions (`Prediction.canonical`) of the windows, in batches."""
+                    batch_size: int = 16, progress: bool = False, desc: str = "",
+                    tracked: TrackedInput = TrackedInput()) -> list[dict]:
+    """Canonical predictions (`Prediction.canonical`) of the windows, in batches. With `tracked`
+    input the predictions are put in the true history's canonical frame (the one ground truth
+    is scored in), not in that of the tracked history they were made from."""
     canonical = []
     for i in tqdm(range(0, len(windows), batch_size), desc=desc, disable=not progress, leave=False):
-        chunk = windows[i:i + batch_size]
-        canonical += [p.canonical for p in predictor.predict_batch([history_of(seq, s, cfg) for seq, s in chunk])]
+        truths = [history_of(seq, s, cfg) for seq, s in windows[i:i + batch_size]]
+        predictions = predictor.predict_batch([tracked.history(h) for h in truths])
+        if tracked.changes_input:
+            canonical += [canonical_of(p, history_frame(h.joints)) for p, h in zip(predictions, truths)]
+        else:
+            canonical += [p.canonical for p in predictions]
     return canonical
 
 
 def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: WindowConfig, seed: int = 0,
-             batch_size: int = 16, progress: bool = True, horizon: int | None = None) -> dict:
+             batch_size: int = 16, progress: bool = True, horizon: int | None = None,
+             tracked: TrackedInput = TrackedInput()) -> dict:
     """{"methods": {name: metrics}, "windows": N, "curves": {name: {metric: per-frame list}}}.
 
     With `horizon` longer than the model's future, every method rolls out
     autoregressively (`Predictor.rollout`) on the non-overlapping windows of
-    past + horizon frames; sequences shorter than that are left out."""
-    if horizon is not None and horizon != cfg.future:
+    past + horizon frames; sequences shorter than that are left out. `tracked`
+    makes every method see the histories as a body tracker would give them."""
+    rolled = horizon is not None and horizon != cfg.future
+    if tracked.changes_input and (rolled or any(isinstance(p, Guarded) for p in predictors.values())):
+        raise ValueError("tracked input (positions, a tracker skeleton, noise) applies to plain windows: "
+                         "not with a rollout horizon or the guarded method")
+    if rolled:
         return _evaluate_rollouts(predictors, sequences, cfg, seed, horizon, progress)
     windows = evaluation_windows(sequences, cfg)
     truths = [ground_truth(seq, s, cfg) for seq, s in windows]
@@ -91,7 +105,7 @@ def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: W
         if isinstance(predictor, Guarded):
             canonical = guarded_predictions(predictor, windows, cfg, batch_size, progress)
         else:
-            canonical = predict_windows(predictor, windows, cfg, batch_size, progress, name)
+            canonical = predict_windows(predictor, windows, cfg, batch_size, progress, name, tracked)
         results[name], curves[name] = score(canonical, truths)
     return {"methods": results, "windows": len(windows), "curves": curves}
 

@@ -76,6 +76,21 @@ def nearest_points(queries: np.ndarray, points: np.ndarray) -> np.ndarray:
     return squared.argmin(-1)
 
 
+def history_frame(joints: np.ndarray) -> CanonicalFrame:
+    """The canonical frame of a history with these joints (T, 22, 3): its first frame's pelvis and hips."""
+    j0 = joints[0]
+    return CanonicalFrame.of_pose(j0[JOINT["pelvis"]], j0[JOINT["left_hip"]], j0[JOINT["right_hip"]])
+
+
+def canonical_of(prediction: "Prediction", frame: CanonicalFrame) -> dict:
+    """The world-frame futures of `prediction` in `frame` (the arrays metrics read)."""
+    return {"joints": frame.points_in(prediction.joints), "local_rotations": frame.local_in(prediction.local_rotations),
+            "global_rotations": frame.rotations_in(prediction.global_rotations),
+            "object_rotation": frame.rotations_in(prediction.object_rotation),
+            "object_translation": frame.points_in(prediction.object_translation),
+            "contact_labels": prediction.contact_labels}
+
+
 def prediction_seed(seed: int, stamp: float) -> int:
     """The sampler's seed for the history ending at `stamp`: the same history
     gives the same samples whether predicted live, replayed or offline."""
@@ -254,14 +269,9 @@ class Predictor:
                                      frame_period=period))
             done += future
         out = {f: np.concatenate([getattr(c, f) for c in chunks], axis=1)[:, :horizon] for f in ROLLOUT_FIELDS}
-        j0 = history.joints[0]
-        frame = CanonicalFrame.of_pose(j0[JOINT["pelvis"]], j0[JOINT["left_hip"]], j0[JOINT["right_hip"]])
-        canonical = {"joints": frame.points_in(out["joints"]), "local_rotations": frame.local_in(out["local_rotations"]),
-                     "global_rotations": frame.rotations_in(out["global_rotations"]),
-                     "object_rotation": frame.rotations_in(out["object_rotation"]),
-                     "object_translation": frame.points_in(out["object_translation"]),
-                     "contact_labels": out["contact_labels"]}
-        return Prediction(**out, frame_period=period, canonical=canonical)
+        rolled = Prediction(**out, frame_period=period)
+        rolled.canonical = canonical_of(rolled, history_frame(history.joints))
+        return rolled
 
     def _to_world(self, i: int, window: dict, template: ObjectTemplate, out: dict) -> Prediction:
         frame = CanonicalFrame(window["canon_rot"].astype(np.float64), window["canon_origin"].astype(np.float64))

@@ -1,5 +1,7 @@
 """In-memory Sequence -> rosbag2/MCAP bag -> in-memory, read by rosbags and by the mcap library."""
 
+from pathlib import Path
+
 import numpy as np
 import yaml
 import pytest
@@ -11,6 +13,8 @@ from scipy.spatial.transform import Rotation
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.sequence import build_sequence
 from coopdiff_ros import bagio
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def handmade_sequence(frames=40):
@@ -150,3 +154,18 @@ def test_bags_carry_what_rosbag2_writes(bag):
         assert qos["durability"] == ("transient_local" if topic in bagio.LATCHED_TOPICS else "volatile")
         assert qos["reliability"] == "reliable"
     assert meta["starting_time"]["nanoseconds_since_epoch"] == 12_500_000_000  # the sequence's first stamp
+
+
+def test_bags_written_before_a_message_field_was_added_are_read_in_todays_definition():
+    """The bundled bags were written before HumanPose had joint_confidence: their messages come
+    out of read_raw in today's definition (the field empty), for reading and for replay alike."""
+    from rosbags.rosbag2 import Reader
+
+    bag = sorted((REPO / "bags" / "synthetic" / "test").iterdir())[0]
+    with Reader(bag) as reader:
+        schema = next(c.msgdef.data for c in reader.connections if c.topic == bagio.HUMAN_TOPIC)
+    assert "joint_confidence" not in schema.split("\n=")[0]
+    (_, _, msgtype, raw), *_ = bagio.read_raw(bag, [bagio.HUMAN_TOPIC])
+    msg = bagio.typestore().deserialize_cdr(raw, msgtype)
+    assert len(msg.joint_confidence) == 0 and len(msg.joint_names) == 22
+    assert bagio._upgrader(msgtype, (bagio.MSG_DIR / "HumanPose.msg").read_text()) is None  # today's: as is

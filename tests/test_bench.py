@@ -7,7 +7,7 @@ from coopdiff_ros.bench_cli import main as bench_main
 
 def test_quick_bench_writes_the_documented_layout(tmp_path):
     out = tmp_path / "bench.json"
-    bench_main(["--json", str(out), "--quick"])
+    bench_main(["--json", str(out), "--quick", "--runtime", "torch"])  # no export of the paper-size model
     result = json.loads(out.read_text())
     assert set(result) >= {"machine", "predictor", "peak_gflops", "node"}
     assert {"cpu", "logical_cores", "torch", "torch_threads"} <= set(result["machine"])

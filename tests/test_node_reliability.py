@@ -11,6 +11,8 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 
+from coopdiff_core.body import JOINT_NAMES
+from coopdiff_core.skeletons import Skeleton
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.bagio import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC
 from coopdiff_ros.qos import LATCHED, STREAM
@@ -132,6 +134,62 @@ def test_bad_input_is_counted_and_predictions_go_on(ros, tmp_path):
         assert time.monotonic() - started < 5.0
         assert node.proc.poll() is None
         assert planner.wait_for(lambda: planner.last_status().message == "predicting", 3.0), planner.last_status()
+    finally:
+        planner.close()
+        node.stop()
+
+
+def test_tracker_skeleton_input_with_missing_and_unconfident_joints(ros, tmp_path):
+    """skeleton:=coco17: positions only in the tracker's own joints, some NaN, some under
+    min_joint_confidence; the node fills them and predicts the 22 body joints. A pose with
+    too few usable joints is rejected and counted."""
+    node = NodeProcess(tmp_path, skeleton="coco17", min_joint_confidence=0.5, fallback="off")
+    planner = Planner()
+    stream = Stream(planner.node)
+    coco = Skeleton("coco17")
+    index = {n: i for i, n in enumerate(coco.joint_names)}
+
+    def tracked(i, unseen=("nose", "left_eye"), unsure=("right_ear", "left_wrist")):
+        positions = coco.from_body(stream.seq.joints[i])
+        positions[[index[n] for n in unseen]] = np.nan
+        confidence = np.ones(17, np.float32)
+        confidence[[index[n] for n in unsure]] = 0.2
+        return conv.human_pose_msg(stream.t, stream.seq.stamps[i], "map", "measured", None, np.zeros(3),
+                                   positions, [], joint_names=coco.joint_names, confidence=confidence)
+
+    try:
+        wait_node_ready(planner, node)
+        stream.frames(40, human=tracked)
+        assert planner.wait_for(lambda: len(planner.predictions) > 10, 5.0), node.text()[-2000:]
+        arrays = conv.prediction_arrays(planner.predictions[-1])
+        assert arrays["joints"].shape[-2:] == (22, 3) and np.isfinite(arrays["joints"]).all()
+        assert tuple(planner.predictions[-1].joint_names) == JOINT_NAMES
+        assert int(values(planner)["rejected"]) == 0
+        legs_only = tuple(n for n in coco.joint_names if "knee" not in n and "ankle" not in n)
+        stream.frames(5, human=lambda i: tracked(i, unseen=legs_only))  # 4 body joints: too few
+        assert planner.wait_for(lambda: int(values(planner)["rejected"]) >= 5, 3.0), values(planner)
+        assert "fewer than min_usable_joints" in node.text()
+        # the SMPL-H names are not the coco17 layout: refused with the reason
+        stream.frames(1)
+        assert "must be the coco17 joints in order" in node.text()
+    finally:
+        planner.close()
+        node.stop()
+
+
+def test_positions_only_poses_get_fitted_rotations(ros, tmp_path):
+    node = NodeProcess(tmp_path, fallback="off")
+    planner = Planner()
+    stream = Stream(planner.node)
+    s = stream.seq
+    try:
+        wait_node_ready(planner, node)
+        stream.frames(40, human=lambda i: conv.human_pose_msg(stream.t, s.stamps[i], "map", "measured", None,
+                                                                s.pelvis[i], s.joints[i], s.betas))
+        assert planner.wait_for(lambda: len(planner.predictions) > 10, 5.0), node.text()[-2000:]
+        assert int(values(planner)["rejected"]) == 0
+        arrays = conv.prediction_arrays(planner.predictions[-1])
+        assert np.isfinite(arrays["joints"]).all()
     finally:
         planner.close()
         node.stop()

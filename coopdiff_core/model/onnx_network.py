@@ -17,6 +17,7 @@ import contextlib
 import hashlib
 import io
 import json
+import logging
 import os
 import warnings
 from pathlib import Path
@@ -100,10 +101,16 @@ def _export(module: nn.Module, args: tuple, input_names: list[str], output_names
     """Export with the batch size free; `args` are `fixed` leading arguments, then the variadic ones."""
     batch = {0: torch.export.Dim("batch", min=1)}
     dynamic = (*([batch] * fixed), tuple([batch] * (len(args) - fixed)))
-    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
-        warnings.simplefilter("ignore")
-        program = torch.onnx.export(module.eval(), args, input_names=input_names, output_names=output_names,
-                                    dynamic_shapes=dynamic, dynamo=True, optimize=True, verbose=False)
+    quiet = logging.getLogger("torch.onnx")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)  # its notes on optional packages (torchvision) are not for a node's log
+    try:
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+            warnings.simplefilter("ignore")
+            program = torch.onnx.export(module.eval(), args, input_names=input_names, output_names=output_names,
+                                        dynamic_shapes=dynamic, dynamo=True, optimize=True, verbose=False)
+    finally:
+        quiet.setLevel(level)
     write_atomic(path, lambda tmp: program.save(tmp))
 
 

@@ -6,9 +6,13 @@
     checkpoint: ""            # empty: the embedded default; or a .safetensors file, constant_velocity, zero_velocity
     sampler: ddim             # ddim or ddpm
     device: cpu
+    runtime: auto             # onnxruntime (fast, CPU) or torch; auto: onnxruntime on the CPU
     threads: 1                # torch CPU threads; 0: torch's default
     anchor: true
     template_file: ""         # object mesh used until hoi/object/mesh arrives
+    skeleton: smplh           # HumanPose layout: smplh, coco17, blazepose33, azure_kinect32, zed34, zed38, openpose25
+    min_joint_confidence: 0.0 # run-time: a joint less confident (tracker's scale) counts as not seen
+    min_usable_joints: 8      # run-time: a pose with fewer body joints seen is rejected
     stamp_tolerance: 0.010    # s, to pair a human and an object pose
     max_gap: 0.2              # s, a longer input gap restarts the history
     num_samples: 1            # run-time: K futures per prediction

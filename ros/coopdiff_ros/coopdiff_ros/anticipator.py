@@ -39,13 +39,16 @@ from shape_msgs.msg import Mesh
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
+from coopdiff_core.body import NUM_JOINTS
+from coopdiff_core.correction import CorrectionConfig
 from coopdiff_core.history import HistoryBuffer
 from coopdiff_core.model.checkpoint import CheckpointError
 from coopdiff_core.model.onnx_network import OnnxExportError
-from coopdiff_core.objects import load_template
-from coopdiff_core.correction import CorrectionConfig
 from coopdiff_core.model.sampler import DEFAULT_DDIM_STEPS, SamplingConfig
+from coopdiff_core.objects import load_template
 from coopdiff_core.predictor import BASELINES, Predictor
+from coopdiff_core.skeleton_fit import fit_rotations
+from coopdiff_core.skeletons import SKELETONS, Skeleton
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S, FALLBACK_MODES, SCORED,
                                    SPREAD_QUANTILE, Fallback, QualityMonitor)
 from coopdiff_msgs.msg import HOIPrediction, HumanPose, PredictionQuality
@@ -58,7 +61,8 @@ THROTTLE_S = 5.0      # at most one log line per cause this often
 # parameters that may change while the node runs; the rest are read-only
 RUNTIME_PARAMETERS = ("num_samples", "sampling_steps", "rate", "correction", "horizon", "seed", "frame_id",
                       "fallback", "fallback_margin", "fallback_hold", "quality_window", "max_future",
-                      "max_human_speed", "max_object_speed", "max_mesh_vertices")
+                      "max_human_speed", "max_object_speed", "max_mesh_vertices", "min_joint_confidence",
+                      "min_usable_joints")
 
 
 # Run-time parameters that the Predictor applies (SamplingConfig fields of the same names).
@@ -120,6 +124,8 @@ class Anticipator(Node):
         self.last_human_arrival = None   # last pose received, usable or not
         self.last_human_stamp = None
         self.last_human = None           # (pelvis, stamp) of the last accepted pose
+        self.last_joints = None          # its 22 body joints, for filling joints the next pose lacks
+        self.skeleton = Skeleton(p["skeleton"])
         self.human_frame = None
         self.last_object_wall = None
         self.last_object_arrival = None
@@ -193,6 +199,12 @@ class Anticipator(Node):
             "max_gap": (0.2, desc("a longer input gap (s) restarts the history", **floats(0.01, 10.0))),
             "frame_id": ("", desc("frame_id of the outputs; empty: the input's")),
             "template_file": ("", desc("object mesh file, used until hoi/object/mesh arrives")),
+            "skeleton": ("smplh", desc(f"HumanPose layout: smplh (the 22 body joints) or a tracker's: "
+                                       f"{', '.join(SKELETONS[1:])} (joint maps: docs/reference.md)")),
+            "min_joint_confidence": (0.0, desc("a joint whose joint_confidence is lower counts as not seen and is "
+                                               "filled from the skeleton and the history", **floats(0.0, 1e6))),
+            "min_usable_joints": (8, desc("a pose with fewer usable body joints (seen, or derived from seen ones) "
+                                           "is rejected", **ints(1, NUM_JOINTS))),
             "max_future": (1.0, desc("s; with the wall clock, an input stamped further ahead of the node's clock "
                                      "is dropped", **floats(0.0, 3600.0))),
             "max_human_speed": (10.0, desc("m/s; a faster move of the pelvis between two poses restarts the history",
@@ -315,9 +327,18 @@ class Anticipator(Node):
         self.last_human_arrival = time.monotonic()
         self.arrivals["HumanPose"].append(self.last_human_arrival)
         try:
-            arrays = conv.human_pose_arrays(msg)
+            arrays = conv.tracked_pose_arrays(msg, self.skeleton)
+            joints, usable = self.skeleton.to_body(arrays["positions"], arrays["confidence"],
+                                                   self.params["min_joint_confidence"], self.last_joints)
         except ValueError as exc:
             return self._reject("HumanPose", str(exc))
+        if usable < self.params["min_usable_joints"]:
+            return self._reject("HumanPose", f"{usable} usable body joints of {NUM_JOINTS} (the others NaN, inf or "
+                                             f"under min_joint_confidence), fewer than min_usable_joints "
+                                             f"({self.params['min_usable_joints']})")
+        rotations = arrays["local_rotations"]
+        if rotations is None:  # positions only: rotations fitted on the built-in skeleton
+            rotations = fit_rotations(joints[None])[0]
         stamp = conv.stamp_seconds(msg.header.stamp)
         problem = self._stamp_problem(stamp, self.last_human_stamp)
         if problem:
@@ -327,12 +348,13 @@ class Anticipator(Node):
             self.buffer.reset(f"human frame changed to '{frame}'")
             self.last_object = None
         self.human_frame = frame
-        self._jumped("human", arrays["joints"][0], stamp, self.last_human, self.params["max_human_speed"])
+        self._jumped("human", joints[0], stamp, self.last_human, self.params["max_human_speed"])
         self.last_human_wall = time.monotonic()
         self.last_human_stamp = stamp
-        self.last_human = (arrays["joints"][0], stamp)
+        self.last_human = (joints[0], stamp)
+        self.last_joints = joints
         self.input_frame = frame
-        if self.buffer.add_human(stamp, arrays["joints"], arrays["local_rotations"]):
+        if self.buffer.add_human(stamp, joints, rotations):
             self._on_new_frame()
         elif self.last_object_wall is None:
             self.get_logger().info("waiting for hoi/object/pose", throttle_duration_sec=THROTTLE_S)

@@ -109,9 +109,46 @@ def header_stamp_ns(raw: bytes) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
+def _fields(definition: str) -> list[str]:
+    """The field lines of a message definition's own section, without comments and spacing."""
+    own = definition.split("\n=")[0]
+    return [" ".join(line.split("#")[0].split()) for line in own.splitlines() if line.split("#")[0].strip()]
+
+
+def _upgrader(msgtype: str, definition: str):
+    """A function from a raw message written with an older definition of a coopdiff type to
+    the same message in today's definition (a field added since is left empty), or None when
+    the bag's definition is today's. Bags keep their converted data across message changes."""
+    name = msgtype.rsplit("/", 1)[-1]
+    if name not in CUSTOM_TYPES or _fields(definition) == _fields((MSG_DIR / f"{name}.msg").read_text()):
+        return None
+    old = get_typestore(Stores.ROS2_JAZZY)
+    old.register(get_types_from_msg(definition.split("\n=")[0], msgtype))
+    new_type = typestore().types[msgtype]
+
+    def upgrade(raw: bytes) -> bytes:
+        msg = old.deserialize_cdr(raw, msgtype)
+        values = {}
+        for field in new_type.__dataclass_fields__:
+            if hasattr(msg, field):
+                values[field] = getattr(msg, field)
+            elif field in ADDED_ARRAY_FIELDS:
+                values[field] = np.zeros(0, dtype=np.float32)
+            else:
+                raise BagError(f"the bag's {msgtype} lacks the field '{field}', which has no default")
+        return bytes(typestore().serialize_cdr(new_type(**values), msgtype))
+
+    return upgrade
+
+
+# Fields added to the coopdiff messages since bags were first written, all float32[] (empty: unknown).
+ADDED_ARRAY_FIELDS = ("joint_confidence",)
+
+
 def read_raw(bag: str | Path, topics, required: bool = True) -> list[tuple[int, str, str, bytes]]:
-    """(timestamp ns, topic, type, raw CDR) of the messages on `topics`, in time order.
-    With `required`, a bag lacking one of the topics is an error."""
+    """(timestamp ns, topic, type, raw CDR) of the messages on `topics`, in time order, in
+    today's message definitions (`_upgrader`). With `required`, a bag lacking one of the
+    topics is an error."""
     bag = Path(bag)
     if not (bag / "metadata.yaml").is_file():
         raise BagError(f"{bag}: not a rosbag2 directory (no metadata.yaml)")
@@ -122,7 +159,9 @@ def read_raw(bag: str | Path, topics, required: bool = True) -> list[tuple[int, 
             missing = sorted(wanted - {c.topic for c in conns})
             if required and missing:
                 raise BagError(f"{bag}: missing topics {missing}")
-            return [(ts, c.topic, c.msgtype, bytes(raw)) for c, ts, raw in reader.messages(connections=conns)]
+            upgrades = {c.id: _upgrader(c.msgtype, c.msgdef.data) for c in conns}
+            return [(ts, c.topic, c.msgtype, upgrades[c.id](bytes(raw)) if upgrades[c.id] else bytes(raw))
+                    for c, ts, raw in reader.messages(connections=conns)]
     except BagError:
         raise
     except Exception as exc:  # rosbags raises several reader errors, some over several lines (YAML)

@@ -16,6 +16,7 @@ import numpy as np
 from coopdiff_core.body import JOINT_NAMES, NUM_JOINTS
 from coopdiff_core.geometry import matrix_to_quaternion, quaternion_to_matrix
 from coopdiff_core.objects import ObjectTemplate
+from coopdiff_core.skeletons import Skeleton
 
 TypeLookup = Callable[[str], type]
 
@@ -86,23 +87,27 @@ def pose_arrays(pose) -> tuple[np.ndarray, np.ndarray]:
     return quaternion_to_matrix(q / norm), points_array([pose.position])[0]
 
 
-def human_pose_msg(types: TypeLookup, seconds: float, frame_id: str, body_model: str, local_rotations: np.ndarray,
-                   pelvis: np.ndarray, joints: np.ndarray, betas: np.ndarray):
+def human_pose_msg(types: TypeLookup, seconds: float, frame_id: str, body_model: str, local_rotations: np.ndarray | None,
+                   pelvis: np.ndarray, joints: np.ndarray, betas: np.ndarray, joint_names=JOINT_NAMES,
+                   confidence: np.ndarray | None = None):
+    """A HumanPose; `local_rotations` None: positions only (a tracker's `joint_names`, `confidence`)."""
     (root,) = point_msgs(types, np.asarray(pelvis)[None])
+    rotations = [] if local_rotations is None else quaternion_msgs(types, matrix_to_quaternion(local_rotations))
     return types("coopdiff_msgs/msg/HumanPose")(
-        header=header_msg(types, seconds, frame_id), body_model=body_model, joint_names=list(JOINT_NAMES),
-        root_translation=root, local_rotations=quaternion_msgs(types, matrix_to_quaternion(local_rotations)),
-        joint_positions=point_msgs(types, joints), betas=np.asarray(betas, dtype=np.float32))
+        header=header_msg(types, seconds, frame_id), body_model=body_model, joint_names=list(joint_names),
+        root_translation=root, local_rotations=rotations, joint_positions=point_msgs(types, joints),
+        betas=np.asarray(betas, dtype=np.float32),
+        joint_confidence=np.asarray([] if confidence is None else confidence, dtype=np.float32))
 
 
-def joint_names_mismatch(names: tuple[str, ...]) -> str:
+def joint_names_mismatch(names: tuple[str, ...], expected: tuple[str, ...] = JOINT_NAMES) -> str:
     """What is wrong with a joint-name list, in a few words."""
-    if len(names) != NUM_JOINTS:
+    if len(names) != len(expected):
         return f"got {len(names)} names"
-    i = next(i for i, (a, b) in enumerate(zip(names, JOINT_NAMES)) if a != b)
-    if sorted(names) == sorted(JOINT_NAMES):
-        return f"got the right names in another order ('{names[i]}' at index {i}, expected '{JOINT_NAMES[i]}')"
-    return f"got '{names[i]}' at index {i}, expected '{JOINT_NAMES[i]}'"
+    i = next(i for i, (a, b) in enumerate(zip(names, expected)) if a != b)
+    if sorted(names) == sorted(expected):
+        return f"got the right names in another order ('{names[i]}' at index {i}, expected '{expected[i]}')"
+    return f"got '{names[i]}' at index {i}, expected '{expected[i]}'"
 
 
 def human_pose_arrays(msg) -> dict[str, np.ndarray]:
@@ -124,6 +129,38 @@ def human_pose_arrays(msg) -> dict[str, np.ndarray]:
         raise ValueError("HumanPose has a zero quaternion")
     return {"local_rotations": quaternion_to_matrix(quats / norms[:, None]), "pelvis": pelvis, "joints": joints,
             "betas": np.asarray(msg.betas, dtype=np.float32)}
+
+
+def tracked_pose_arrays(msg, skeleton: Skeleton) -> dict:
+    """HumanPose as the node reads it with its `skeleton` parameter: positions (J, 3) of the
+    layout's joints, NaN where not seen (NaN or inf in the message); confidence (J,) or None
+    (empty: all 1); local rotations (22, 3, 3), or None when the message has none (positions
+    only, always so for a tracker). Raises ValueError when the message cannot be read so."""
+    names = tuple(msg.joint_names)
+    if names != skeleton.joint_names:
+        what = "the 22 SMPL-H body joints" if skeleton.name == "smplh" else f"the {skeleton.name} joints"
+        raise ValueError(f"HumanPose joint_names must be {what} in order (parameter skeleton): "
+                         f"{joint_names_mismatch(names, skeleton.joint_names)}")
+    positions = points_array(msg.joint_positions).astype(np.float64)
+    if len(positions) != len(names):
+        raise ValueError(f"HumanPose has {len(positions)} joint positions for {len(names)} joint names")
+    positions[~np.isfinite(positions).all(axis=-1)] = np.nan
+    confidence = np.asarray(msg.joint_confidence, dtype=np.float64)
+    if len(confidence) and len(confidence) != len(names):
+        raise ValueError(f"HumanPose has {len(confidence)} joint confidences for {len(names)} joints")
+    quats = quaternions_array(msg.local_rotations)
+    rotations = None
+    if len(quats):
+        if skeleton.name != "smplh":
+            raise ValueError(f"HumanPose local_rotations must be empty with skeleton {skeleton.name}")
+        if len(quats) != NUM_JOINTS:
+            raise ValueError(f"HumanPose needs {NUM_JOINTS} rotations or none, got {len(quats)}")
+        norms = np.linalg.norm(quats, axis=1)
+        if not np.all(np.isfinite(quats)) or np.any(norms < 1e-6):
+            raise ValueError("HumanPose has a NaN, inf or zero quaternion")
+        rotations = quaternion_to_matrix(quats / norms[:, None])
+    return {"positions": positions, "confidence": confidence if len(confidence) else None,
+            "local_rotations": rotations}
 
 
 def object_pose_msg(types: TypeLookup, seconds: float, frame_id: str, rotation, translation):

@@ -27,6 +27,8 @@ from coopdiff_core.model.checkpoint import CheckpointError
 from coopdiff_core.correction import CorrectionConfig
 from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import BASELINES, Predictor
+from coopdiff_core.skeletons import SKELETONS
+from coopdiff_core.tracked_input import INPUTS, TrackedInput
 from coopdiff_core.quality import DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S
 from coopdiff_core.report import markdown_table, plot_curves
 from coopdiff_ros.bagio import BagError
@@ -67,6 +69,15 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--title", default="", help="caption for the markdown table")
     p.add_argument("--frames", nargs=2, type=float, metavar=("FROM", "TO"),
                    help="use only this fraction of every sequence, e.g. 0 0.7 (a within-sequence split)")
+    p.add_argument("--input", default="full", choices=INPUTS,
+                   help="full: poses as recorded; positions: joint positions only, rotations fitted (as the node "
+                        "does for a tracker)")
+    p.add_argument("--skeleton", default="smplh", choices=SKELETONS,
+                   help="with --input positions: the tracker layout the histories are mapped through")
+    p.add_argument("--noise", type=float, default=0.0, metavar="METRES",
+                   help="with --input positions: Gaussian noise per joint (standard deviation)")
+    p.add_argument("--missing", type=float, default=0.0, metavar="FRACTION",
+                   help="with --input positions: joints dropped at random per frame")
     p.add_argument("--horizon", type=int,
                    help="frames to predict; longer than the model's future: autoregressive rollout")
     p.add_argument("--fallback-margin", type=float, default=DEFAULT_MARGIN,
@@ -89,13 +100,15 @@ def main(argv: list[str] | None = None) -> None:
         if short:
             print(f"left out {len(short)} sequence(s) shorter than one window ({cfg.length} frames): "
                   f"{', '.join(short[:3])}{' ...' if len(short) > 3 else ''}", file=sys.stderr)
-        result = evaluate(predictors, seqs, cfg, seed=args.seed, horizon=args.horizon)
+        tracked = TrackedInput(args.input, args.skeleton, args.noise, args.missing, args.seed)
+        result = evaluate(predictors, seqs, cfg, seed=args.seed, horizon=args.horizon, tracked=tracked)
     except (BagError, CheckpointError, WindowError, ValueError) as exc:
         fail(str(exc))
     result["config"] = {"bags": args.bags, "split": args.split, "num_samples": args.num_samples,
                         "sampler": args.sampler, "sampling_steps": args.sampling_steps, "runtime": args.runtime,
                         "seed": args.seed, "past": cfg.past, "future": cfg.future,
-                        "horizon": args.horizon or cfg.future, "correction": args.correction, "anchor": args.anchor,
+                        "horizon": args.horizon or cfg.future, "input": args.input, "skeleton": args.skeleton,
+                        "noise_m": args.noise, "missing": args.missing, "correction": args.correction, "anchor": args.anchor,
                         "fps": cfg.fps, "frames": args.frames, "sequences": [s.name for s in seqs],
                         "left_out_short": short}
     write_text_atomic(out, json.dumps(result, indent=2))
