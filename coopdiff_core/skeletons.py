@@ -7,9 +7,10 @@ maps one such frame onto the 22 joints the model reads:
      is the mean of its ears) is taken from it when it is usable, i.e. finite
      with a confidence of at least `min_confidence`;
   2. joints a tracker lacks are derived from the usable ones: the pelvis from
-     the hips, the neck from the shoulders, spine1-3 on the pelvis-neck line,
-     the collars on the neck-shoulder lines, the head above the neck and the
-     feet ahead of the ankles, at the built-in skeleton's proportions;
+     the hips, the neck from the shoulders, spine1-3 along the pelvis-neck
+     line, the collars along the neck-shoulder lines, the head above the neck
+     and the feet ahead of the ankles, at proportions measured on the real
+     training clips (OFFSETS, ALONG);
   3. a joint still missing is filled from the previous frame (its offset from
      its parent then, put on its parent now), or, without one, from the rest
      skeleton turned to the body's heading.
@@ -104,7 +105,7 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
 
 
-def _body_frame(left_hip, right_hip, pelvis, neck) -> np.ndarray:
+def body_frame(left_hip, right_hip, pelvis, neck) -> np.ndarray:
     """(3, 3) columns: left, up, forward of a body (up from the pelvis to the neck)."""
     up = _unit(neck - pelvis)
     left = _unit(left_hip - right_hip)
@@ -113,13 +114,7 @@ def _body_frame(left_hip, right_hip, pelvis, neck) -> np.ndarray:
 
 
 REST = FREE_REST_JOINTS
-REST_FRAME = _body_frame(REST[JOINT["left_hip"]], REST[JOINT["right_hip"]], REST[JOINT["pelvis"]], REST[JOINT["neck"]])
-
-
-def _along(a: str, b: str, joint: str) -> float:
-    """Where `joint` lies between rest joints a and b (0 at a, 1 at b), projected on the line."""
-    ab = REST[JOINT[b]] - REST[JOINT[a]]
-    return float((REST[JOINT[joint]] - REST[JOINT[a]]) @ ab / (ab @ ab))
+REST_FRAME = body_frame(REST[JOINT["left_hip"]], REST[JOINT["right_hip"]], REST[JOINT["pelvis"]], REST[JOINT["neck"]])
 
 
 @dataclass(frozen=True)
@@ -201,9 +196,16 @@ ALIASES = {layout: {n: _alias(n) for n in names
                     if not any(n == s or (isinstance(s, tuple) and n in s) for s in BODY_FROM[layout].values())}
            for layout, names in TRACKER_JOINTS.items()}
 
-# Where the derived joints sit, from the built-in skeleton's proportions.
-SPINE = {s: _along("pelvis", "neck", s) for s in ("spine1", "spine2", "spine3")}
-COLLAR = _along("neck", "left_shoulder", "left_collar")
+# Where the derived joints sit: mean offsets in the body's frame (left, up, forward; metres) and
+# fractions along segments, measured on the real training clips by
+# experiments/fit_skeleton_proportions.py. The right side mirrors the left (x negated).
+OFFSETS = {"pelvis_from_hips": (0.0012, 0.0594, -0.0203), "neck_from_shoulders": (-0.0030, 0.0765, -0.0005),
+           "head_from_neck": (0.0112, 0.1166, 0.0391), "foot_from_ankle": (0.0473, -0.0348, 0.1278)}
+ALONG = {"spine1": (0.1567, (0.0028, 0.0019, -0.0677)),   # pelvis -> neck
+         "spine2": (0.5322, (0.0104, 0.0037, -0.0622)),
+         "spine3": (0.7608, (0.0070, 0.0048, -0.0292)),
+         "collar": (0.3362, (-0.0280, -0.0765, -0.0155))}  # neck -> shoulder
+MIRROR = np.array([-1.0, 1.0, 1.0])
 
 
 def _derive(body: np.ndarray) -> None:
@@ -215,42 +217,47 @@ def _derive(body: np.ndarray) -> None:
         if not np.isfinite(body[JOINT[name]]).all():
             body[JOINT[name]] = value
 
-    def rest_offset(frame, a, b):  # rest b - a, turned to the body
-        return frame @ REST_FRAME.T @ (REST[JOINT[b]] - REST[JOINT[a]])
+    def at(name):
+        return body[JOINT[name]]
 
-    if have("left_hip", "right_hip", "left_shoulder", "right_shoulder") and not have("neck", "pelvis"):
-        hips = (body[JOINT["left_hip"]] + body[JOINT["right_hip"]]) / 2
-        shoulders = (body[JOINT["left_shoulder"]] + body[JOINT["right_shoulder"]]) / 2
-        frame = _body_frame(body[JOINT["left_hip"]], body[JOINT["right_hip"]], hips, shoulders)
-        rest_hips = (REST[JOINT["left_hip"]] + REST[JOINT["right_hip"]]) / 2
-        rest_shoulders = (REST[JOINT["left_shoulder"]] + REST[JOINT["right_shoulder"]]) / 2
-        put("pelvis", hips + frame @ REST_FRAME.T @ (REST[JOINT["pelvis"]] - rest_hips))
-        put("neck", shoulders + frame @ REST_FRAME.T @ (REST[JOINT["neck"]] - rest_shoulders))
-    if have("left_hip", "right_hip"):
-        put("pelvis", (body[JOINT["left_hip"]] + body[JOINT["right_hip"]]) / 2)
-    if have("left_shoulder", "right_shoulder"):
-        put("neck", (body[JOINT["left_shoulder"]] + body[JOINT["right_shoulder"]]) / 2)
+    frame = None
+    if have("left_hip", "right_hip", "left_shoulder", "right_shoulder"):
+        hips, shoulders = (at("left_hip") + at("right_hip")) / 2, (at("left_shoulder") + at("right_shoulder")) / 2
+        frame = body_frame(at("left_hip"), at("right_hip"), hips, shoulders)
+        put("pelvis", hips + frame @ OFFSETS["pelvis_from_hips"])
+        put("neck", shoulders + frame @ OFFSETS["neck_from_shoulders"])
+    elif have("left_hip", "right_hip"):
+        put("pelvis", (at("left_hip") + at("right_hip")) / 2)
+    elif have("left_shoulder", "right_shoulder"):
+        put("neck", (at("left_shoulder") + at("right_shoulder")) / 2)
+    if frame is None:
+        frame = _frame_of(body)
+
+    def turned(vector, side="left"):  # a body-frame offset in the world (none without a frame)
+        return np.zeros(3) if frame is None else frame @ (np.asarray(vector) * (MIRROR if side == "right" else 1))
+
     if have("pelvis", "neck"):
-        pelvis, neck = body[JOINT["pelvis"]], body[JOINT["neck"]]
-        for name, f in SPINE.items():
-            put(name, pelvis + f * (neck - pelvis))
+        for name in ("spine1", "spine2", "spine3"):
+            fraction, rest = ALONG[name]
+            put(name, at("pelvis") + fraction * (at("neck") - at("pelvis")) + turned(rest))
     if have("neck"):
+        fraction, rest = ALONG["collar"]
         for side in ("left", "right"):
             if have(f"{side}_shoulder"):
-                put(f"{side}_collar", body[JOINT["neck"]] + COLLAR * (body[JOINT[f"{side}_shoulder"]]
-                                                                      - body[JOINT["neck"]]))
-    frame = _frame_of(body)
+                put(f"{side}_collar", at("neck") + fraction * (at(f"{side}_shoulder") - at("neck")) + turned(rest, side))
     if frame is not None:
-        for child, parent in (("head", "neck"), ("left_foot", "left_ankle"), ("right_foot", "right_ankle")):
-            if have(parent):
-                put(child, body[JOINT[parent]] + rest_offset(frame, parent, child))
+        if have("neck"):
+            put("head", at("neck") + turned(OFFSETS["head_from_neck"]))
+        for side in ("left", "right"):
+            if have(f"{side}_ankle"):
+                put(f"{side}_foot", at(f"{side}_ankle") + turned(OFFSETS["foot_from_ankle"], side))
 
 
 def _frame_of(body: np.ndarray) -> np.ndarray | None:
     names = ("left_hip", "right_hip", "pelvis", "neck")
     if not all(np.isfinite(body[JOINT[n]]).all() for n in names):
         return None
-    return _body_frame(*(body[JOINT[n]] for n in names))
+    return body_frame(*(body[JOINT[n]] for n in names))
 
 
 # Without hips and a neck to turn to: upright in a REP-103 frame (z up), facing x.
