@@ -12,6 +12,7 @@ Writes `model.safetensors` (the result), `log.jsonl` (one line per logged step).
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
@@ -30,6 +31,7 @@ from tqdm import tqdm
 from coopdiff_core.data.windows import WindowConfig
 from coopdiff_core.model.checkpoint import load_checkpoint, save_checkpoint
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
+from coopdiff_core.model.losses import losses
 
 
 @dataclass
@@ -56,7 +58,36 @@ class LossModel(nn.Module):
         self.model = model
 
     def forward(self, batch: dict) -> dict[str, torch.Tensor]:
-        return self.model.losses(batch)
+        return losses(self.model, batch)
+
+
+def trainable_for_stage(model: CoopDiff, stage: int) -> list[nn.Parameter]:
+    """The paper's three stages. 1: the branches, HIM off. 2: HIM only. 3: everything."""
+    him_params = [p for n, p in model.named_parameters() if n.startswith(("him.", "him_in.", "him_out."))]
+    if stage == 1:
+        model.use_him = False
+        ids = {id(p) for p in him_params}
+        params = [p for p in model.parameters() if id(p) not in ids]
+    elif stage == 2:
+        if not him_params:
+            raise ValueError(f"variant '{model.cfg.variant}' has no HIM: stage 2 does not apply")
+        model.use_him = True
+        params = him_params
+    elif stage == 3:
+        model.use_him = hasattr(model, "him")
+        params = list(model.parameters())
+    else:
+        raise ValueError(f"stage must be 1, 2 or 3, got {stage}")
+    chosen = {id(p) for p in params}
+    for p in model.parameters():
+        p.requires_grad_(id(p) in chosen)
+    return params
+
+
+def init_him_from_object_branch(model: CoopDiff) -> None:
+    """Stage 2 starts HIM as a copy of the trained object decoder (ControlNet)."""
+    state = {k: v for k, v in model.object_decoder.state_dict().items() if not k.startswith(("norm.", "head."))}
+    model.him.load_state_dict(copy.deepcopy(state))
 
 
 def stages_for(cfg: ModelConfig) -> list[int]:
@@ -125,9 +156,9 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
             if stage > state["stage"]:
                 state["step"] = 0
             total = cfg.stage_steps[stage - 1]
-            params = model.trainable_for_stage(stage)
+            params = trainable_for_stage(model, stage)
             if stage == 2 and state["step"] == 0:
-                model.init_him_from_object_branch()
+                init_him_from_object_branch(model)
             optim = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
             if "optimizer" in state:
                 optim.load_state_dict(state.pop("optimizer"))

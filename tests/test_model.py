@@ -10,7 +10,9 @@ from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from coopdiff_core.model.coopdiff import VARIANTS, CoopDiff, ModelConfig
+from coopdiff_core.model.losses import consistency, loss_terms, losses
 from coopdiff_core.model.sampler import sample
+from coopdiff_core.train import init_him_from_object_branch, trainable_for_stage
 from coopdiff_core.model.schedule import CosineSchedule
 
 from .test_bags import handmade_sequence
@@ -32,10 +34,10 @@ def test_every_variant_builds_from_its_config(variant, batch):
     assert x0.shape == (4, 35, cfg.state_dim)
     has_contacts = VARIANTS[variant]["contacts"]
     assert cfg.state_dim == feat.HUMAN_DIM + feat.OBJECT_DIM + (66 if has_contacts else 0)
-    losses = model.losses(batch)
-    assert set(losses) >= {"human", "object", "total"}
-    assert ("consistency" in losses) == VARIANTS[variant]["consistency"]
-    assert torch.isfinite(losses["total"])
+    terms = losses(model, batch)
+    assert set(terms) >= {"human", "object", "total"}
+    assert ("consistency" in terms) == VARIANTS[variant]["consistency"]
+    assert torch.isfinite(terms["total"])
     out = sample(model, batch, num_samples=3, sampling_steps=2)
     assert out.shape == (4, 3, 35, cfg.state_dim)
     # config fields reach the code they name
@@ -59,13 +61,13 @@ def test_config_fields_change_the_network():
 def test_zero_initialised_him_leaves_stage_one_outputs_unchanged(batch):
     torch.manual_seed(0)
     model = CoopDiff(ModelConfig(**TINY)).eval()
-    model.trainable_for_stage(1)
+    trainable_for_stage(model, 1)
     cond = model.encode(batch)
     x_t = torch.randn(4, 35, model.cfg.state_dim)
     t = torch.tensor([10, 200, 600, 999])
     before = model(x_t, t, cond)
-    params = model.trainable_for_stage(2)
-    model.init_him_from_object_branch()
+    params = trainable_for_stage(model, 2)
+    init_him_from_object_branch(model)
     assert model.use_him
     after = model(x_t, t, cond)
     torch.testing.assert_close(after, before, atol=1e-5, rtol=0)
@@ -81,13 +83,13 @@ def test_consistency_loss_is_zero_exactly_for_consistent_contacts(batch):
     model = CoopDiff(ModelConfig(**TINY))
     x0 = model.pack(batch)
     assert batch["contact_mask"].any()
-    assert model.consistency(x0, batch).item() == pytest.approx(0.0, abs=1e-9)
+    assert consistency(model, x0, batch).item() == pytest.approx(0.0, abs=1e-9)
     shifted = x0.clone()
     shifted[..., feat.HUMAN_DIM:model.cfg.human_stream_dim] += 0.1  # move C_H 0.1 m on each axis
-    assert model.consistency(shifted, batch).item() == pytest.approx(3 * 0.01, rel=1e-4)
+    assert consistency(model, shifted, batch).item() == pytest.approx(3 * 0.01, rel=1e-4)
     # masked regions do not count
     no_mask = dict(batch, contact_mask=torch.zeros_like(batch["contact_mask"]))
-    assert model.consistency(shifted, no_mask).item() == 0.0
+    assert consistency(model, shifted, no_mask).item() == 0.0
 
 
 def test_retired_options_read_only_with_the_value_kept():
@@ -111,10 +113,10 @@ def test_contact_weight_scales_the_contacts_share_of_the_human_loss(batch):
     pred = x0.clone()
     pred[..., :hd] += 0.1    # every human column 0.1 off ...
     pred[..., hd:hs] += 0.2  # ... every contact column 0.2 off
-    plain = model.loss_terms(pred, x0, batch)["human"].item()
+    plain = loss_terms(model, pred, x0, batch)["human"].item()
     assert plain == pytest.approx((hd * 0.01 + (hs - hd) * 0.04) / hs, rel=1e-4)  # weight 1: one MSE over [h, C]
     model.cfg.contact_weight = 0.25
-    assert model.loss_terms(pred, x0, batch)["human"].item() == pytest.approx(
+    assert loss_terms(model, pred, x0, batch)["human"].item() == pytest.approx(
         (hd * 0.01 + 0.25 * (hs - hd) * 0.04) / hs, rel=1e-4)
     assert ModelConfig.from_dict({}).contact_weight == 1.0  # checkpoints from before the field
     with pytest.raises(ValueError, match="contact_weight"):
@@ -124,9 +126,9 @@ def test_contact_weight_scales_the_contacts_share_of_the_human_loss(batch):
 def test_loss_terms_are_zero_for_a_perfect_prediction(batch):
     model = CoopDiff(ModelConfig(**TINY))
     x0 = model.pack(batch)
-    terms = model.loss_terms(x0, x0, batch)
+    terms = loss_terms(model, x0, x0, batch)
     assert all(v.item() == pytest.approx(0.0, abs=1e-9) for v in terms.values())
-    worse = model.loss_terms(x0 + 0.5, x0, batch)
+    worse = loss_terms(model, x0 + 0.5, x0, batch)
     assert worse["human"].item() == pytest.approx(0.25) and worse["object"].item() == pytest.approx(0.25)
 
 
@@ -184,7 +186,7 @@ def test_tiny_model_overfits_one_window(batch):
     gen = torch.Generator().manual_seed(0)
     first = None
     for step in range(120):
-        loss = model.losses(one, generator=gen)["total"]
+        loss = losses(model, one, generator=gen)["total"]
         first = first if first is not None else loss.item()
         opt.zero_grad()
         loss.backward()
@@ -200,7 +202,7 @@ def test_tiny_model_overfits_one_window(batch):
 def test_checkpoint_round_trip_and_errors(tmp_path, batch):
     cfg = ModelConfig(**TINY)
     model = CoopDiff(cfg).eval()
-    model.trainable_for_stage(3)
+    trainable_for_stage(model, 3)
     path = save_checkpoint(tmp_path / "m.safetensors", model, WindowConfig(object_points=32), {"note": "test"})
     back, wcfg, info = load_checkpoint(path)
     assert back.cfg == cfg and wcfg.object_points == 32 and info == {"note": "test"} and back.use_him

@@ -13,36 +13,26 @@ variant uses two branches that share only the contact anchors:
   HIM          : a trainable copy of D_O; human decoder features enter each HIM
                  block through zero-initialised FC layers, and each HIM block's
                  output joins D_O through another zero-initialised FC layer.
-Losses: L_all = lambda_H L_human + lambda_O L_object + lambda_C L_consistency,
-with L_consistency = mean over regions with M_i = 1 of |C_H^i - (R_hat c_i + L_hat)|^2.
+The losses are in losses.py, the sampling loop in sampler.py, the training
+stages in coopdiff_core/train.py: this module only computes forward passes.
 
 Choices the paper leaves open (each alternative that was tried and not adopted
 is listed, with its run, in docs/experiments.md, "Options tried and not adopted"):
   the network denoises the absolute canonical state (InterDiff's), and the
   decoders see the past frames noised like the future;
-  L_consistency is weighted per sample by alpha_bar_t, so it acts on near-clean
-  estimates (at high noise the x0 estimate is a blurred mean whose contacts
-  need not agree), and trains both branches;
   for a region without contact (M_i = 0), where the paper's c_i is undefined,
   the contact columns hold the anchor at the object frame's origin, carried by
-  the object (its centroid); masked out of L_consistency;
-  contact_weight: the contact columns' weight inside L_human (1: every column
-  of [h, C] alike, as one MSE). The contacts are points carried by the object,
-  so they ask the human branch to predict the object's motion as well; 0.25
-  in the shipped model's last 8,000 steps.
+  the object (its centroid); masked out of L_consistency (losses.py).
 """
 
 from __future__ import annotations
 
-import copy
 from dataclasses import asdict, dataclass, fields
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from coopdiff_core.body import NUM_JOINTS
-from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.layers import (ContactTokens, DecoderBlock, Encoder, SetEncoder, keys_values,
                                         timestep_embedding, zero_linear)
@@ -318,79 +308,3 @@ class CoopDiff(nn.Module):
                 z = z + self.him_out[i](g)
         object_out = od.head(od.norm(z))
         return torch.cat([human_out, object_out], dim=-1)
-
-    def init_him_from_object_branch(self) -> None:
-        """Stage 2 starts HIM as a copy of the trained object decoder (ControlNet)."""
-        state = {k: v for k, v in self.object_decoder.state_dict().items() if not k.startswith(("norm.", "head."))}
-        self.him.load_state_dict(copy.deepcopy(state))
-
-    # ------------------------------------------------------------------ losses
-    def losses(self, batch: dict, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
-        x0 = self.pack(batch)
-        b = x0.shape[0]
-        t = torch.randint(0, self.schedule.steps, (b,), generator=generator, device=x0.device)
-        noise = torch.randn(x0.shape, generator=generator, device=x0.device)
-        pred = self(self.schedule.q_sample(x0, t, noise), t, self.encode(batch))
-        return self.loss_terms(pred, x0, batch, t)
-
-    def loss_terms(self, pred: torch.Tensor, x0: torch.Tensor, batch: dict,
-                   t: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
-        """Losses of the x0 estimate `pred` against `x0`; `t` (B,) weights L_consistency by alpha_bar_t."""
-        cfg = self.cfg
-        hs = cfg.human_stream_dim
-        if cfg.flags["contacts"] and cfg.contact_weight != 1.0:  # at weight 1: the plain MSE below
-            hd = feat.HUMAN_DIM
-            human = (F.mse_loss(pred[..., :hd], x0[..., :hd]) * hd
-                     + cfg.contact_weight * F.mse_loss(pred[..., hd:hs], x0[..., hd:hs]) * (hs - hd)) / hs
-        else:
-            human = F.mse_loss(pred[..., :hs], x0[..., :hs])
-        obj = F.mse_loss(pred[..., hs:], x0[..., hs:])
-        out = {"human": human, "object": obj}
-        total = cfg.lambda_human * human + cfg.lambda_object * obj
-        if cfg.flags["consistency"]:
-            weight = None if t is None else self.schedule.alphas_cumprod.to(pred.device, pred.dtype)[t]
-            out["consistency"] = self.consistency(pred, batch, weight)
-            total = total + cfg.lambda_consistency * out["consistency"]
-        out["total"] = total
-        return out
-
-    def object_contacts(self, x: torch.Tensor, anchors: torch.Tensor) -> torch.Tensor:
-        """C_O = R c + L: anchors (B, 22, S, 3) carried by the object state of x -> (B, T, 22, S, 3)."""
-        trans, rot6d = feat.split_object(self.split(x)["object"])
-        rot = sixd_to_matrix(rot6d)
-        return torch.einsum("btij,bnsj->btnsi", rot, anchors) + trans[:, :, None, None, :]
-
-    def consistency(self, x: torch.Tensor, batch: dict, weight: torch.Tensor | None = None) -> torch.Tensor:
-        """Masked squared distance between the human branch's and the object branch's contacts
-        of the absolute state x; `weight` (B,) scales each window's share."""
-        b, t = x.shape[:2]
-        s = self.cfg.points_per_region
-        c_h = self.split(x)["contacts"].reshape(b, t, NUM_JOINTS, s, 3)
-        c_o = self.object_contacts(x, batch["contact_anchors"])
-        err = ((c_h - c_o) ** 2).sum(-1).mean(dim=(1, 3))  # (B, 22)
-        mask = batch["contact_mask"].float()
-        if weight is not None:
-            err = err * weight[:, None]
-        return (err * mask).sum() / mask.sum().clamp(min=1.0)
-
-    def trainable_for_stage(self, stage: int) -> list[nn.Parameter]:
-        """Stage 1: branches (HIM off). Stage 2: HIM only. Stage 3: everything."""
-        him_params = [p for n, p in self.named_parameters() if n.startswith(("him.", "him_in.", "him_out."))]
-        if stage == 1:
-            self.use_him = False
-            ids = {id(p) for p in him_params}
-            params = [p for p in self.parameters() if id(p) not in ids]
-        elif stage == 2:
-            if not him_params:
-                raise ValueError(f"variant '{self.cfg.variant}' has no HIM: stage 2 does not apply")
-            self.use_him = True
-            params = him_params
-        elif stage == 3:
-            self.use_him = hasattr(self, "him")
-            params = list(self.parameters())
-        else:
-            raise ValueError(f"stage must be 1, 2 or 3, got {stage}")
-        chosen = {id(p) for p in params}
-        for p in self.parameters():
-            p.requires_grad_(id(p) in chosen)
-        return params
