@@ -141,10 +141,11 @@ class Skeleton:
                 for body, src in BODY_FROM[self.name].items()}
 
     def to_body(self, positions: np.ndarray, confidence: np.ndarray | None = None, min_confidence: float = 0.0,
-                previous: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+                previous: np.ndarray | None = None) -> tuple[np.ndarray, int, int]:
         """One frame of this layout's joints (J, 3) (NaN: missing), their confidences (J,) or None
-        (all 1) -> the 22 body joints (22, 3) and how many of them came from usable input (module
-        docstring). `previous` (22, 3) is the last frame's result, for filling."""
+        (all 1) -> the 22 body joints (22, 3), how many of them came from usable input (seen, or
+        derived from seen joints; module docstring), and how many of those the layout gives were
+        not seen. `previous` (22, 3) is the last frame's result, for filling."""
         positions = np.asarray(positions, dtype=np.float64)
         if positions.shape != (len(self.joint_names), 3):
             raise ValueError(f"{self.name} needs {len(self.joint_names)} joint positions, got {positions.shape[0]}")
@@ -156,13 +157,16 @@ class Skeleton:
                                  "joints")
             usable &= np.nan_to_num(confidence, nan=-1.0) >= min_confidence
         body = np.full((NUM_JOINTS, 3), np.nan)
+        unseen = 0
         for j, sources in self._sources.items():
             if usable[sources].all():
                 body[j] = positions[sources].mean(axis=0)
+            else:
+                unseen += 1
         _derive(body)
         got = np.all(np.isfinite(body), axis=-1)
         _fill(body, previous)
-        return body, int(got.sum())
+        return body, int(got.sum()), unseen
 
     def from_body(self, joints: np.ndarray) -> np.ndarray:
         """(..., 22, 3) body joints -> (..., J, 3) this layout's joints, each at the body joint it

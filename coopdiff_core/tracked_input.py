@@ -58,7 +58,7 @@ class TrackedInput:
         tracked[rng.random(tracked.shape[:2]) < self.missing] = np.nan
         joints, previous = [], None
         for frame in tracked:
-            body, _ = skeleton.to_body(frame, previous=previous)
+            body, _, _ = skeleton.to_body(frame, previous=previous)
             joints.append(body if np.isfinite(body).all() else previous)  # nothing usable: hold the last
             previous = joints[-1]
         first = next((j for j in joints if j is not None), None)

@@ -43,3 +43,14 @@ def test_targets_run_writes_every_target_and_prints_them(tmp_path, capsys):
     assert node["busy_core"] and node["parameters"]["correction"] == "true" and node["predictions"] > 0
     printed = capsys.readouterr().out
     assert "| k1_p50_ms | <= 5.0 |" in printed and "| node_history_resets | <= 0 |" in printed
+
+
+def test_recovery_run_times_each_class_and_counts_it(tmp_path, capsys):
+    out = tmp_path / "recovery.json"
+    bench_main(["--json", str(out), "--recovery", "--quick"])
+    result = json.loads(out.read_text())["recovery"]
+    rows = {r["class"]: r for r in result["classes"]}
+    assert set(rows) == {"NaN quaternion", "21 joints", "object stamp +1000 s", "jump of 1e6 m"}
+    assert result["all_recovered"] and result["all_running"]
+    assert "rejected" in rows["21 joints"]["counted"] and "jumps" in rows["jump of 1e6 m"]["counted"]
+    assert "| jump of 1e6 m |" in capsys.readouterr().out

@@ -43,7 +43,8 @@ def test_a_tracked_body_comes_back_close(name, mean_mm):
     collars, feet, head) at the built-in skeleton's proportions."""
     joints = posed_body()[0]
     skeleton = Skeleton(name)
-    body, usable = skeleton.to_body(skeleton.from_body(joints))
+    body, usable, unseen = skeleton.to_body(skeleton.from_body(joints))
+    assert unseen == 0
     assert usable == NUM_JOINTS
     error = 1000 * np.linalg.norm(body - joints, axis=-1)
     assert error.mean() <= mean_mm, error.round(1)
@@ -57,19 +58,19 @@ def test_missing_and_unconfident_joints_are_filled_and_counted():
     tracked = skeleton.from_body(now)
     wrist = skeleton.joint_names.index("left_wrist")
     tracked[wrist] = np.nan
-    body, usable = skeleton.to_body(tracked, previous=before)
-    assert usable == NUM_JOINTS - 1
+    body, usable, unseen = skeleton.to_body(tracked, previous=before)
+    assert usable == NUM_JOINTS - 1 and unseen == 1
     w, e = JOINT["left_wrist"], JOINT["left_elbow"]
     np.testing.assert_allclose(body[w], body[e] + before[w] - before[e])  # its last offset from its parent
     confidence = np.ones(17)
     confidence[skeleton.joint_names.index("right_knee")] = 0.1
-    body, usable = skeleton.to_body(skeleton.from_body(now), confidence, min_confidence=0.5, previous=before)
-    assert usable == NUM_JOINTS - 1 and np.isfinite(body).all()
+    body, usable, unseen = skeleton.to_body(skeleton.from_body(now), confidence, min_confidence=0.5, previous=before)
+    assert usable == NUM_JOINTS - 1 and unseen == 1 and np.isfinite(body).all()
     with pytest.raises(ValueError, match="joint_confidence has 16 values for 17 joints"):
         skeleton.to_body(skeleton.from_body(now), np.ones(16))
     with pytest.raises(ValueError, match="coco17 needs 17 joint positions, got 22"):
         skeleton.to_body(now)
-    body, usable = skeleton.to_body(np.full((17, 3), np.nan))
+    body, usable, _ = skeleton.to_body(np.full((17, 3), np.nan))
     assert usable == 0 and not np.isfinite(body).all()  # nothing to go on: the caller rejects it
 
 

@@ -116,7 +116,8 @@ class Anticipator(Node):
             template, _ = load_template(p["template_file"])
             self.buffer.set_template(template)
             self.object_id = template.name
-        self.counts = {"predictions": 0, "dropped": 0, "rejected": 0, "mixed_frames": 0, "jumps": 0}
+        self.counts = {"predictions": 0, "dropped": 0, "rejected": 0, "mixed_frames": 0, "jumps": 0,
+                       "unseen_joints": 0}
         self.recent_rejections: deque = deque(maxlen=200)  # (wall time, message type, why)
         self._last_logged: dict[tuple, float] = {}
         self.latencies = deque(maxlen=200)
@@ -328,7 +329,7 @@ class Anticipator(Node):
         self.arrivals["HumanPose"].append(self.last_human_arrival)
         try:
             arrays = conv.tracked_pose_arrays(msg, self.skeleton)
-            joints, usable = self.skeleton.to_body(arrays["positions"], arrays["confidence"],
+            joints, usable, unseen = self.skeleton.to_body(arrays["positions"], arrays["confidence"],
                                                    self.params["min_joint_confidence"], self.last_joints)
         except ValueError as exc:
             return self._reject("HumanPose", str(exc))
@@ -336,6 +337,7 @@ class Anticipator(Node):
             return self._reject("HumanPose", f"{usable} usable body joints of {NUM_JOINTS} (the others NaN, inf or "
                                              f"under min_joint_confidence), fewer than min_usable_joints "
                                              f"({self.params['min_usable_joints']})")
+        self.counts["unseen_joints"] += unseen
         rotations = arrays["local_rotations"]
         if rotations is None:  # positions only: rotations fitted on the built-in skeleton
             rotations = fit_rotations(joints[None])[0]

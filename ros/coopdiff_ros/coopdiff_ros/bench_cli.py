@@ -4,6 +4,7 @@
     coopdiff-bench --json out/bench.json              # the slower sweep: steps, samplers, the paper size
     coopdiff-bench --json out/bench.json --quick      # a few rows, a few repeats (a smoke run)
     coopdiff-bench --json out/soak.json --soak 600 --busy-core   # 10 minutes at 30 Hz, one core kept busy
+    coopdiff-bench --json out/recovery.json --recovery         # each class of bad input: recovery time
 
 --targets times, in one run: the eager torch reference and the ONNX Runtime
 path at K = 1 and K = 8 with the correction off and on (DDIM 5, the shipped
@@ -65,6 +66,7 @@ from coopdiff_ros.bagio import (HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT
 from coopdiff_ros.cli import fail
 from coopdiff_ros.datasets import load_sequences
 from coopdiff_ros.qos import LATCHED, STREAM
+from coopdiff_ros.recovery import recovery
 from coopdiff_ros.replay import BagPlayer, read_bag
 from coopdiff_ros.spinner import Spinner
 
@@ -194,6 +196,7 @@ class Probe(Node):
         super().__init__("coopdiff_bench_probe")
         self.arrived: dict[int, float] = {}
         self.diagnostics: dict[str, str] = {}
+        self.diagnostics_at = 0.0  # monotonic time of the last diagnostics message
         self.create_subscription(HOIPrediction, PREDICTION_TOPIC, self.on_prediction, 100, raw=True)
         self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 10)
 
@@ -204,6 +207,7 @@ class Probe(Node):
         for status in msg.status:
             if status.name.endswith("anticipator"):
                 self.diagnostics = {kv.key: kv.value for kv in status.values}
+                self.diagnostics_at = time.monotonic()
 
 
 def start_node(parameters: dict) -> subprocess.Popen:
@@ -363,6 +367,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--quick", action="store_true", help="few rows and repeats: checks the script, not the machine")
     p.add_argument("--soak", type=float, metavar="SECONDS", help="only a soak run of this length (module docstring)")
     p.add_argument("--targets", action="store_true", help="only the speed targets, in one run (module docstring)")
+    p.add_argument("--recovery", action="store_true",
+                   help="only the recovery from each class of bad input (coopdiff_ros/recovery.py)")
     p.add_argument("--node-seconds", type=float, default=90.0, help="with --targets: the node run's length")
     p.add_argument("--runtime", default="auto", choices=RUNTIMES, help="the sweep's network runtime")
     p.add_argument("--busy-core", action="store_true", help="with --soak: keep one core busy meanwhile")
@@ -388,6 +394,20 @@ def main(argv: list[str] | None = None) -> None:
                    **({"sampling_steps": args.node_steps} if args.node_steps else {}),
                    **({"checkpoint": str(Path(args.checkpoint).resolve())} if args.checkpoint else {}),
                    **({"correction": "true"} if args.node_correction else {})}
+    if args.recovery:
+        try:
+            result = {"machine": machine_info(), "recovery": recovery(bags[0], start_node, stop, Probe,
+                                                                      {"threads": args.threads, "fallback": "off"},
+                                                                      quick=args.quick)}
+        except RuntimeError as exc:
+            fail(f"recovery: {exc}")
+        write_text_atomic(out, json.dumps(result, indent=2))
+        print("| bad input | recovery ms | counted in | node running |\n|---|---|---|---|")
+        for row in result["recovery"]["classes"]:
+            print(f"| {row['class']} | {row['recovery_ms']} | {', '.join(row['counted']) or '-'} | "
+                  f"{'yes' if row['node_running'] else 'no'} |")
+        print(f"worst recovery: {result['recovery']['worst_recovery_ms']} ms; wrote {out}")
+        return
     if args.targets:
         histories = histories_with_contacts(sequences, shipped.cfg, 20)
         rows, difference = target_rows(shipped.method.model, shipped.cfg, histories, args.repeats)
