@@ -3,7 +3,7 @@ restarts the history, is counted in diagnostics, and predictions go on (the issu
 
 from __future__ import annotations
 
-import struct
+import threading
 import time
 
 import numpy as np
@@ -16,6 +16,7 @@ from coopdiff_core.skeletons import Skeleton
 from coopdiff_ros import conversions as conv
 from coopdiff_ros.bagio import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC
 from coopdiff_ros.qos import LATCHED, STREAM
+from coopdiff_ros.recovery import huge_mesh_cdr
 
 from .test_bags import handmade_sequence
 from .test_node import NodeProcess, Planner, wait_node_ready
@@ -26,13 +27,6 @@ def ros():
     rclpy.init()
     yield
     rclpy.shutdown()
-
-
-def huge_mesh_cdr(vertices: int) -> bytes:
-    """A serialised shape_msgs/Mesh of one triangle and `vertices` points, made with numpy."""
-    head = b"\x00\x01\x00\x00" + struct.pack("<I", 1) + struct.pack("<3I", 0, 1, 2) + struct.pack("<I", vertices)
-    pad = b"\x00" * (-(len(head) - 4) % 8)
-    return head + pad + np.random.default_rng(0).normal(size=(vertices, 3)).astype("<f8").tobytes()
 
 
 class Stream:
@@ -123,8 +117,11 @@ def test_bad_input_is_counted_and_predictions_go_on(ros, tmp_path):
 
         # a 2,000,000-vertex mesh: refused from its size, without stopping the predictions
         count, started = len(planner.predictions), time.monotonic()
-        stream.mesh.publish(huge_mesh_cdr(2_000_000))
+        # from another thread: publishing 48 MB takes a while, and the stream must go on meanwhile
+        sender = threading.Thread(target=stream.mesh.publish, args=(huge_mesh_cdr(2_000_000),))
+        sender.start()
         stream.frames(30)
+        sender.join()
         assert len(planner.predictions) >= count + 15, len(planner.predictions) - count
         assert "more than max_mesh_vertices" in node.text()
         # decoded as message objects it stalled the node for seconds; a loaded machine may still drop a

@@ -402,10 +402,11 @@ def main(argv: list[str] | None = None) -> None:
         except RuntimeError as exc:
             fail(f"recovery: {exc}")
         write_text_atomic(out, json.dumps(result, indent=2))
-        print("| bad input | recovery ms | counted in | node running |\n|---|---|---|---|")
+        print("| bad input | recovery ms | longest gap between predictions ms | counted in | node running |\n"
+              "|---|---|---|---|---|")
         for row in result["recovery"]["classes"]:
-            print(f"| {row['class']} | {row['recovery_ms']} | {', '.join(row['counted']) or '-'} | "
-                  f"{'yes' if row['node_running'] else 'no'} |")
+            print(f"| {row['class']} | {row['recovery_ms']} | {row['longest_gap_ms']} | "
+                  f"{', '.join(row['counted']) or '-'} | {'yes' if row['node_running'] else 'no'} |")
         print(f"worst recovery: {result['recovery']['worst_recovery_ms']} ms; wrote {out}")
         return
     if args.targets:

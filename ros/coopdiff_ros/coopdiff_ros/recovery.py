@@ -5,7 +5,8 @@ A bundled bag streams into the node (its own process, default parameters) at
 classes the reliability issue fuzzed. For each class this reports the
 recovery time, from the last bad message to the first prediction of a history
 that began after it, or, where the history had to restart, of the first
-history complete again (10 frames, 0.3 s, are then part of it). It also
+history complete again (10 frames, 0.3 s, are then part of it), and the
+longest wait between two predictions around it (a stall shows there). It also
 reports which of the node's diagnostics counters grew (rejected, resets,
 jumps, mixed frames, unseen joints), and whether the node was still running.
 """
@@ -14,6 +15,8 @@ from __future__ import annotations
 
 import copy
 import math
+import struct
+import threading
 import time
 from pathlib import Path
 
@@ -75,6 +78,13 @@ class Streamer:
         time.sleep(seconds)
         skipped = int(round(seconds / PERIOD))
         self.n += skipped
+
+
+def huge_mesh_cdr(vertices: int) -> bytes:
+    """A serialised shape_msgs/Mesh of one triangle and `vertices` points, made with numpy."""
+    head = b"\x00\x01\x00\x00" + struct.pack("<I", 1) + struct.pack("<3I", 0, 1, 2) + struct.pack("<I", vertices)
+    pad = b"\x00" * (-(len(head) - 4) % 8)
+    return head + pad + np.random.default_rng(0).normal(size=(vertices, 3)).astype("<f8").tobytes()
 
 
 def _spoiled(make, change):
@@ -162,6 +172,14 @@ def bad_inputs(s: Streamer) -> dict:
         msg = s.human_msg(stamp=s.stamp() - PERIOD)
         s.frames(1, human=lambda: msg)
 
+    def huge_mesh():
+        # sent from another thread: publishing 48 MB takes a while, and the stream must not wait for it
+        sender = threading.Thread(target=s.mesh.publish, args=(huge_mesh_cdr(2_000_000),))
+        sender.start()
+        s.frames(30)
+        sender.join()
+        s.mesh.publish(conv.mesh_msg(t, s.seq.template))
+
     def object_id():
         s.ident.publish(t("std_msgs/msg/String")(data="something_else"))
         s.frames(5)
@@ -184,7 +202,7 @@ def bad_inputs(s: Streamer) -> dict:
         "object NaN quaternion": lambda: s.frames(5, obj=object_nan),
         "object stream stops 1 s": lambda: s.frames(30, obj=lambda: None),
         "jump of 1e6 m": jump,
-        "empty mesh": mesh("empty"), "NaN mesh": mesh("nan"),
+        "empty mesh": mesh("empty"), "NaN mesh": mesh("nan"), "mesh of 2,000,000 vertices": huge_mesh,
         "object id change": object_id,
         "burst of 1000 poses": burst,
     }
@@ -216,13 +234,17 @@ def recovery(bag: Path, start_node, stop, probe_class, parameters: dict, quick: 
             if quick and name not in QUICK:
                 continue
             before = _fresh_counters(probe, s)
+            started = time.monotonic()
             send()
             ended, first_stamp = time.monotonic(), s.stamp()
             s.frames(45)  # 1.5 s of good frames
             after = _fresh_counters(probe, s)
             arrivals = [at for stamp, at in probe.arrived.items() if stamp >= int(round(first_stamp * 1e9))]
+            around = sorted(at for at in probe.arrived.values() if started - 0.5 <= at <= ended + 1.0)
             rows.append({"class": name,
                          "recovery_ms": round(1000 * (min(arrivals) - ended), 1) if arrivals else None,
+                         # the longest wait between two predictions from just before the bad input on
+                         "longest_gap_ms": round(1000 * float(np.diff(around).max()), 1) if len(around) > 1 else None,
                          "counted": sorted(k for k in COUNTERS if (after[k] or 0) > (before[k] or 0)),
                          "node_running": node.poll() is None})
             s.frames(15)
