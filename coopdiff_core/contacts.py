@@ -40,10 +40,14 @@ def extract_contacts(body, joints: np.ndarray, global_rotmats: np.ndarray, objec
     return out
 
 
-def nearest_joint(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
-    """Index of the nearest joint (..., J, 3) for every point (..., P, 3)."""
-    d = np.linalg.norm(points[..., :, None, :] - joints[..., None, :, :], axis=-1)
-    return np.argmin(d, axis=-1)
+def nearest(queries: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Index (..., Q) of the point (..., P, 3) nearest to each query (..., Q, 3) (e.g. the nearest
+    joint of every object point), from dot products relative to the points' mean: no
+    (..., Q, P, 3) temporary, and exact enough far from the origin too."""
+    centre = points.mean(axis=-2, keepdims=True)
+    q, p = queries - centre, points - centre
+    squared = np.einsum("...pj,...pj->...p", p, p)[..., None, :] - 2 * q @ np.swapaxes(p, -1, -2)
+    return squared.argmin(-1)
 
 
 def sampled_labels(body, joints: np.ndarray, global_rotmats: np.ndarray, object_rotation: np.ndarray,

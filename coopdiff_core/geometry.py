@@ -19,6 +19,11 @@ from scipy.spatial.transform import Rotation
 UP = np.array([0.0, 0.0, 1.0])  # REP-103: z up
 
 
+def unit(v: np.ndarray) -> np.ndarray:
+    """Vectors (..., 3) scaled to length 1 (a zero vector stays zero)."""
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
+
+
 def _scipy_apply(fn, x: np.ndarray, in_tail: tuple, out_tail: tuple) -> np.ndarray:
     """Run a scipy Rotation conversion over arbitrary leading dimensions."""
     x = np.asarray(x, dtype=np.float64)

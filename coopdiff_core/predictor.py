@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from coopdiff_core.body import JOINT, NUM_JOINTS, FreeBody, global_rotations
-from coopdiff_core.contacts import extract_contacts, sampled_labels
+from coopdiff_core.contacts import extract_contacts, nearest, sampled_labels
 from coopdiff_core.correction import InteractionCorrection
 from coopdiff_core.data.windows import WindowConfig, object_point_sample, window_arrays
 from coopdiff_core.geometry import CanonicalFrame, sixd_to_matrix
@@ -65,15 +65,6 @@ class Prediction:
     contact_labels: np.ndarray      # (K, Tf, 22) 1 where the predicted object touches the region
     frame_period: float
     canonical: dict = field(default_factory=dict)  # the same futures in the window's canonical frame
-
-
-def nearest_points(queries: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Index (..., Q) of the point (..., P, 3) nearest to each query (..., Q, 3), from dot products
-    relative to the points' mean (no (..., Q, P, 3) temporary; far from the origin too)."""
-    centre = points.mean(axis=-2, keepdims=True)
-    q, p = queries - centre, points - centre
-    squared = np.einsum("...pj,...pj->...p", p, p)[..., None, :] - 2 * q @ np.swapaxes(p, -1, -2)
-    return squared.argmin(-1)
 
 
 def history_frame(joints: np.ndarray) -> CanonicalFrame:
@@ -129,11 +120,11 @@ class DiffusionMethod:
 
 
 class BaselineMethod:
-    def __init__(self, name: str, past: int, future: int):
+    def __init__(self, name: str, past: int, future: int, num_samples: int = 1):
         if name not in BASELINES:
             raise ValueError(f"unknown baseline '{name}', expected one of {BASELINES}")
         self.name, self.past, self.future = name, past, future
-        self.sampling = SamplingConfig()
+        self.sampling = SamplingConfig(num_samples=num_samples)
 
     def configure(self, sampling: SamplingConfig, changed=()) -> None:
         """Only `num_samples` and `seed` apply; any sampling setting named in `changed` is refused
@@ -199,9 +190,7 @@ class Predictor:
 
     @classmethod
     def baseline(cls, name: str, window_cfg: WindowConfig = WindowConfig(), num_samples: int = 1) -> "Predictor":
-        method = BaselineMethod(name, window_cfg.past, window_cfg.future)
-        method.sampling = SamplingConfig(num_samples=num_samples)
-        return cls(method, window_cfg)
+        return cls(BaselineMethod(name, window_cfg.past, window_cfg.future, num_samples), window_cfg)
 
     @property
     def name(self) -> str:
@@ -292,7 +281,7 @@ class Predictor:
         if "contacts" in out:
             contact_points = frame.points_out(out["contacts"][i])
         else:  # no contact head: the predicted object point nearest to each joint
-            contact_points = np.take_along_axis(posed, nearest_points(joints, posed)[..., None], axis=2)
+            contact_points = np.take_along_axis(posed, nearest(joints, posed)[..., None], axis=2)
         canonical["contact_labels"] = labels
         return Prediction(joints=joints, local_rotations=local, global_rotations=glob, object_rotation=obj_rot,
                           object_translation=obj_trans, contact_points=contact_points,

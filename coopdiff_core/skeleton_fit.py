@@ -20,12 +20,9 @@ import roma
 import torch
 
 from coopdiff_core.body import FREE_REST_JOINTS, NUM_JOINTS, PARENTS, global_rotations
+from coopdiff_core.geometry import unit
 
 CHILDREN = tuple(tuple(c for c in range(NUM_JOINTS) if PARENTS[c] == j) for j in range(NUM_JOINTS))
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
 
 
 def _swing(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -70,9 +67,9 @@ def fit_rotations(joints: np.ndarray, rest: np.ndarray = FREE_REST_JOINTS) -> np
         for j in level:
             kids = CHILDREN[j]
             if len(kids) > 1:  # several child bones: the rotation that aligns them best
-                rest_dirs = torch.from_numpy(np.broadcast_to(_unit(rest[list(kids)] - rest[j]),
+                rest_dirs = torch.from_numpy(np.broadcast_to(unit(rest[list(kids)] - rest[j]),
                                                              (t, len(kids), 3)).copy())
-                data_dirs = torch.from_numpy(_unit(joints[:, list(kids)] - joints[:, j:j + 1]))
+                data_dirs = torch.from_numpy(unit(joints[:, list(kids)] - joints[:, j:j + 1]))
                 glob[:, j] = roma.rigid_vectors_registration(rest_dirs, data_dirs).numpy()
             elif not kids:  # a leaf: its parent's rotation
                 glob[:, j] = glob[:, PARENTS[j]]
@@ -80,8 +77,8 @@ def fit_rotations(joints: np.ndarray, rest: np.ndarray = FREE_REST_JOINTS) -> np
             kid = [CHILDREN[j][0] for j in chains]
             parents = [PARENTS[j] for j in chains]
             g_parent = glob[:, parents]  # the pelvis, the only joint without a parent, has three children
-            posed_rest = np.einsum("tnij,nj->tni", g_parent, _unit(rest[kid] - rest[chains]))
-            glob[:, chains] = _swing(posed_rest, _unit(joints[:, kid] - joints[:, chains])) @ g_parent
+            posed_rest = np.einsum("tnij,nj->tni", g_parent, unit(rest[kid] - rest[chains]))
+            glob[:, chains] = _swing(posed_rest, unit(joints[:, kid] - joints[:, chains])) @ g_parent
     local = glob.copy()
     for j in range(1, NUM_JOINTS):
         local[:, j] = np.swapaxes(glob[:, PARENTS[j]], -1, -2) @ glob[:, j]
@@ -96,7 +93,7 @@ def bone_direction_error_deg(joints: np.ndarray, local_rotations: np.ndarray,
     errors = []
     for c in range(1, NUM_JOINTS):
         p = PARENTS[c]
-        posed = _unit(np.einsum("tij,j->ti", glob[:, p], rest[c] - rest[p]))
-        data = _unit(joints[:, c] - joints[:, p])
+        posed = unit(np.einsum("tij,j->ti", glob[:, p], rest[c] - rest[p]))
+        data = unit(joints[:, c] - joints[:, p])
         errors.append(np.degrees(np.arccos(np.clip(np.einsum("td,td->t", posed, data), -1.0, 1.0))))
     return np.stack(errors, axis=1)

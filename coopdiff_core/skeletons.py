@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from coopdiff_core.body import FREE_REST_JOINTS, JOINT, JOINT_NAMES, NUM_JOINTS, PARENTS
+from coopdiff_core.geometry import unit
 
 COCO17 = ("nose", "left_eye", "right_eye", "left_ear", "right_ear", "left_shoulder", "right_shoulder",
           "left_elbow", "right_elbow", "left_wrist", "right_wrist", "left_hip", "right_hip", "left_knee",
@@ -101,15 +102,11 @@ TRACKER_JOINTS = {"coco17": COCO17, "blazepose33": BLAZEPOSE33, "azure_kinect32"
 SKELETONS = ("smplh", *TRACKER_JOINTS)  # smplh: the 22 body joints themselves
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-9)
-
-
 def body_frame(left_hip, right_hip, pelvis, neck) -> np.ndarray:
     """(3, 3) columns: left, up, forward of a body (up from the pelvis to the neck)."""
-    up = _unit(neck - pelvis)
-    left = _unit(left_hip - right_hip)
-    left = _unit(left - up * (left @ up))
+    up = unit(neck - pelvis)
+    left = unit(left_hip - right_hip)
+    left = unit(left - up * (left @ up))
     return np.stack([left, up, np.cross(left, up)], axis=1)
 
 

@@ -2,7 +2,7 @@ import numpy as np
 import trimesh
 
 from coopdiff_core.body import JOINT, FreeBody
-from coopdiff_core.contacts import extract_contacts, nearest_joint, region_labels
+from coopdiff_core.contacts import extract_contacts, nearest, region_labels
 
 
 def posed_rest(n=1):
@@ -37,11 +37,11 @@ def test_box_on_the_back_touches_the_torso():
     assert labels.shape == (1, 22) and labels[0, list(touched)].all() and labels.sum() == len(touched)
 
 
-def test_far_object_has_no_contact_and_nearest_joint():
+def test_far_object_has_no_contact_and_nearest():
     body, joints, glob = posed_rest(3)
     pts = np.full((3, 5, 3), 10.0)
     assert (extract_contacts(body, joints, glob, pts) == -1).all()
-    assert nearest_joint(joints[0, [5, 20]] + 1e-3, joints[0]).tolist() == [5, 20]
+    assert nearest(joints[0, [5, 20]] + 1e-3, joints[0]).tolist() == [5, 20]
 
 
 def test_culled_contacts_equal_the_brute_force_ones():
@@ -62,7 +62,7 @@ def test_culled_contacts_equal_the_brute_force_ones():
         posed = seq.template.posed(seq.object_rotation[frames], seq.object_translation[frames])
         fast = extract_contacts(body, joints, glob, posed)
         sdf = body.signed_distance(joints, glob, posed)  # every vertex to every capsule
-        brute = np.where(sdf < CONTACT_THRESHOLD_M, nearest_joint(posed, joints), -1)
+        brute = np.where(sdf < CONTACT_THRESHOLD_M, nearest(posed, joints), -1)
         np.testing.assert_array_equal(fast, brute)
         touching += (fast >= 0).sum()
     assert touching > 100  # the comparison covered real contacts

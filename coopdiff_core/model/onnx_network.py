@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from coopdiff_core.body import NUM_JOINTS
 from coopdiff_core.files import write_atomic
 from coopdiff_core.model.coopdiff import Condition, CoopDiff
 
@@ -63,10 +64,11 @@ def example_batch(model: CoopDiff, size: int = 2) -> dict[str, torch.Tensor]:
     """A history batch of the shapes the Predictor hands over (values do not matter for export)."""
     cfg, g = model.cfg, torch.Generator().manual_seed(0)
     p, s = cfg.past, cfg.points_per_region
-    shapes = {"joints": (size, p, 22, 3), "rot6d": (size, p, 22, 6), "obj_trans": (size, p, 3),
-              "obj_rot6d": (size, p, 6), "contact_points": (size, p, 22, s, 3), "object_points": (size, cfg.object_points, 3)}
+    j = NUM_JOINTS
+    shapes = {"joints": (size, p, j, 3), "rot6d": (size, p, j, 6), "obj_trans": (size, p, 3),
+              "obj_rot6d": (size, p, 6), "contact_points": (size, p, j, s, 3), "object_points": (size, cfg.object_points, 3)}
     batch = {k: torch.randn(v, generator=g) for k, v in shapes.items()}
-    batch["contact_labels"] = torch.rand((size, p, 22), generator=g) > 0.5
+    batch["contact_labels"] = torch.rand((size, p, j), generator=g) > 0.5
     return batch
 
 

@@ -66,7 +66,7 @@ from coopdiff_ros.bagio import (HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT
 from coopdiff_ros.cli import fail
 from coopdiff_ros.datasets import load_sequences
 from coopdiff_ros.qos import LATCHED, STREAM
-from coopdiff_ros.recovery import recovery
+from coopdiff_ros.recovery import number, recovery
 from coopdiff_ros.replay import BagPlayer, read_bag
 from coopdiff_ros.spinner import Spinner
 
@@ -268,9 +268,9 @@ def node_latency(bag: Path, parameters: dict) -> dict:
             # newest-wins hand-off: a slow model skips frames instead of queueing; both count as falling behind
             "backlog": bool(last > 2 * first + 10 or predicted < 0.95),
             # the node's own view: time inside Predictor.predict, histories superseded while it worked
-            "inference_p50_ms": _number(diagnostics.get("inference_latency_ms_p50")),
-            "inference_p95_ms": _number(diagnostics.get("inference_latency_ms_p95")),
-            "dropped": _number(diagnostics.get("dropped")),
+            "inference_p50_ms": number(diagnostics.get("inference_latency_ms_p50")),
+            "inference_p95_ms": number(diagnostics.get("inference_latency_ms_p95")),
+            "dropped": number(diagnostics.get("dropped")),
             "parameters": parameters}
 
 
@@ -338,16 +338,9 @@ def soak(bag: Path, seconds: float, parameters: dict, busy_core: bool) -> dict:
             "p99_ms": round(float(np.percentile(lat, 99)), 2), "max_ms": round(float(lat.max()), 2),
             "rss_mb": memory, "rss_growth_after_first_minute": None if growth is None else round(growth, 4),
             # the node's own counts, from its last diagnostics
-            **{f"node_{k}": _number(diagnostics.get(k)) for k in ("predictions", "rejected", "dropped",
+            **{f"node_{k}": number(diagnostics.get(k)) for k in ("predictions", "rejected", "dropped",
                                                                   "history_resets", "jumps", "mixed_frames")},
             "parameters": parameters}
-
-
-def _number(text: str | None) -> float | None:
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        return None
 
 
 def main(argv: list[str] | None = None) -> None:

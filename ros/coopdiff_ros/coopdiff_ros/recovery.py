@@ -262,10 +262,11 @@ def _fresh_counters(probe, s: Streamer) -> dict:
     asked = time.monotonic()
     while probe.diagnostics_at <= asked and time.monotonic() < asked + 3.0:
         s.frames(1)
-    return {k: _number(probe.diagnostics.get(k)) for k in COUNTERS}
+    return {k: number(probe.diagnostics.get(k)) for k in COUNTERS}
 
 
-def _number(text):
+def number(text):
+    """A diagnostics value as a float, or None when absent or not a number."""
     try:
         return float(text)
     except (TypeError, ValueError):
