@@ -7,8 +7,8 @@ maps one such frame onto the 22 joints the model reads:
      is the mean of its ears) is taken from it when it is usable, i.e. finite
      with a confidence of at least `min_confidence`;
   2. joints a tracker lacks are derived from the usable ones: the pelvis from
-     the hips, the neck from the shoulders, spine1-3 along the pelvis-neck
-     line, the collars along the neck-shoulder lines, the head above the neck
+     the hips, the neck from the shoulders, spine2 between spine1 and spine3
+     where both are given, else spine1-3 along the pelvis-neck line, the collars along the neck-shoulder lines, the head above the neck
      and the feet ahead of the ankles, at proportions measured on the real
      training clips (OFFSETS, ALONG);
   3. a joint still missing is filled from the previous frame (its offset from
@@ -22,7 +22,8 @@ one, its alias.
 
 Joint lists follow the trackers' documentation: COCO-17 keypoints, MediaPipe
 BlazePose's 33 pose landmarks, Azure Kinect (and Orbbec) body tracking's 32
-joints, Stereolabs ZED BODY_34 and BODY_38, OpenPose BODY_25.
+joints, Stereolabs ZED BODY_34 and BODY_38, OpenPose BODY_25, and the 21 joints of the
+Human-Object Interaction recordings of Wan et al. 2022 (`hoi21`, all but spine2).
 """
 
 from __future__ import annotations
@@ -60,6 +61,11 @@ ZED38 = ("PELVIS", "SPINE_1", "SPINE_2", "SPINE_3", "NECK", "NOSE", "LEFT_EYE", 
          "LEFT_HEEL", "RIGHT_HEEL", "LEFT_HAND_THUMB_4", "RIGHT_HAND_THUMB_4", "LEFT_HAND_INDEX_1",
          "RIGHT_HAND_INDEX_1", "LEFT_HAND_MIDDLE_4", "RIGHT_HAND_MIDDLE_4", "LEFT_HAND_PINKY_1",
          "RIGHT_HAND_PINKY_1")
+# Wan et al. 2022's Human-Object Interaction recordings (the paper's skeleton benchmark); the names are
+# ours, from the joint tree of the dataset's own code (its rest bone directions tell the sides)
+HOI21 = ("pelvis", "spine", "chest", "neck", "head", "left_clavicle", "left_shoulder", "left_elbow", "left_wrist",
+         "right_clavicle", "right_shoulder", "right_elbow", "right_wrist", "left_hip", "left_knee", "left_ankle",
+         "right_hip", "right_knee", "right_ankle", "left_foot", "right_foot")
 OPENPOSE25 = ("Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist", "MidHip", "RHip",
               "RKnee", "RAnkle", "LHip", "LKnee", "LAnkle", "REye", "LEye", "REar", "LEar", "LBigToe",
               "LSmallToe", "LHeel", "RBigToe", "RSmallToe", "RHeel")
@@ -93,12 +99,15 @@ BODY_FROM = {
               "spine3": "SPINE_3", "neck": "NECK", "left_collar": "LEFT_CLAVICLE", "right_collar": "RIGHT_CLAVICLE",
               "head": ("LEFT_EAR", "RIGHT_EAR"), "left_foot": ("LEFT_BIG_TOE", "LEFT_SMALL_TOE"),
               "right_foot": ("RIGHT_BIG_TOE", "RIGHT_SMALL_TOE")},
+    "hoi21": {**_sides("{side}_{part}"), "pelvis": "pelvis", "spine1": "spine", "spine3": "chest", "neck": "neck",
+              "head": "head", "left_collar": "left_clavicle", "right_collar": "right_clavicle",
+              "left_foot": "left_foot", "right_foot": "right_foot"},
     # OpenPose's Neck and MidHip are the shoulders' and hips' midpoints, not SMPL's neck and pelvis
     "openpose25": {**_sides("{S}{Part}"), "head": ("LEar", "REar"),
                    "left_foot": ("LBigToe", "LSmallToe"), "right_foot": ("RBigToe", "RSmallToe")},
 }
 TRACKER_JOINTS = {"coco17": COCO17, "blazepose33": BLAZEPOSE33, "azure_kinect32": AZURE_KINECT32, "zed34": ZED34,
-                  "zed38": ZED38, "openpose25": OPENPOSE25}
+                  "zed38": ZED38, "openpose25": OPENPOSE25, "hoi21": HOI21}
 SKELETONS = ("smplh", *TRACKER_JOINTS)  # smplh: the 22 body joints themselves
 
 
@@ -207,6 +216,8 @@ ALONG = {"spine1": (0.1567, (0.0028, 0.0019, -0.0677)),   # pelvis -> neck
          "spine3": (0.7608, (0.0070, 0.0048, -0.0292)),
          "collar": (0.3362, (-0.0280, -0.0765, -0.0155))}  # neck -> shoulder
 MIRROR = np.array([-1.0, 1.0, 1.0])
+_S1, _S2, _S3 = (REST[JOINT[n]] for n in ("spine1", "spine2", "spine3"))
+SPINE2_BETWEEN = float(np.linalg.norm(_S2 - _S1) / (np.linalg.norm(_S2 - _S1) + np.linalg.norm(_S3 - _S2)))
 
 
 def _derive(body: np.ndarray) -> None:
@@ -237,6 +248,8 @@ def _derive(body: np.ndarray) -> None:
     def turned(vector, side="left"):  # a body-frame offset in the world (none without a frame)
         return np.zeros(3) if frame is None else frame @ (np.asarray(vector) * (MIRROR if side == "right" else 1))
 
+    if have("spine1", "spine3"):  # between them, as in the rest skeleton (hoi21 has both, not spine2)
+        put("spine2", at("spine1") + SPINE2_BETWEEN * (at("spine3") - at("spine1")))
     if have("pelvis", "neck"):
         for name in ("spine1", "spine2", "spine3"):
             fraction, rest = ALONG[name]

@@ -19,7 +19,7 @@ import numpy as np
 from coopdiff_core.body import NUM_JOINTS, PARENTS
 from coopdiff_core.data.interact import contact_flag
 from coopdiff_core.skeleton_fit import CHILDREN, bone_direction_error_deg
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.io.datasets import load_sequences
 
 MULTI = [c - 1 for c in range(1, NUM_JOINTS) if len(CHILDREN[PARENTS[c]]) > 1]  # bone columns from such joints
 

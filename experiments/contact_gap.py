@@ -21,7 +21,7 @@ from coopdiff_core.body import FreeBody, global_rotations
 from coopdiff_core.evaluate import evaluation_windows, ground_truth, predict_windows
 from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import Predictor
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.io.datasets import load_sequences
 
 THRESHOLD_MM = 20.0
 

@@ -20,7 +20,7 @@ from coopdiff_core.correction import CorrectionConfig
 from coopdiff_core.evaluate import evaluate
 from coopdiff_core.model.sampler import DEFAULT_DDIM_STEPS, SamplingConfig
 from coopdiff_core.predictor import Predictor
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.io.datasets import load_sequences
 
 FULL = CorrectionConfig(strength=1.0)
 SETTINGS = {

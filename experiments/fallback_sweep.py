@@ -24,7 +24,7 @@ from coopdiff_core.evaluate import ground_truth, monitored, stream_predictions
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import Predictor
 from coopdiff_core.quality import Fallback
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.io.datasets import load_sequences
 
 KEYS = ("mpjpe_h_mm", "trans_mm")
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from coopdiff_core.body import JOINT
 from coopdiff_core.skeletons import body_frame
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.io.datasets import load_sequences
 
 REAL = ["out/real/bags/OMOMO", "out/real/bags/BallPlay-M", "out/real/bags/ParaHome"]
 

@@ -17,7 +17,7 @@ import torch
 
 from coopdiff_core.data.windows import WindowConfig, WindowDataset, long_enough
 from coopdiff_core.model import baselines
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.io.datasets import load_sequences
 
 
 def arrays(seqs, cfg: WindowConfig, test: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -22,7 +22,7 @@ from coopdiff_core.evaluate import evaluation_windows, ground_truth, predict_win
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import BaselineMethod, Predictor
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.io.datasets import load_sequences
 
 GROUPS = {"object": -2, "action": -1}  # position in the name split at "_"
 

@@ -19,7 +19,7 @@ from torch.utils.data import DataLoader
 from coopdiff_core.data.windows import WindowDataset
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import load_checkpoint
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.io.datasets import load_sequences
 
 STEPS = (0, 100, 500, 999)
 

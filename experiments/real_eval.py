@@ -19,7 +19,7 @@ from coopdiff_core.evaluate import evaluate
 from coopdiff_core.files import write_text_atomic
 from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import BASELINES, Predictor
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.io.datasets import load_sequences
 
 REAL = ["out/real/bags/OMOMO", "out/real/bags/BallPlay-M", "out/real/bags/ParaHome"]
 

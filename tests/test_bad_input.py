@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from coopdiff_ros.convert import main as convert_main
+from coopdiff_core.cli.convert_behave import main as convert_main
 
 from .conftest import SAMPLE_NAME
 
@@ -90,7 +90,7 @@ def test_unwritable_output(small_behave, tmp_path, capsys):
 def test_failed_write_leaves_nothing(small_behave, tmp_path, monkeypatch):
     """A crash in the middle of writing a bag leaves neither the bag nor a temporary folder."""
     from coopdiff_core.data.behave import read_sequence
-    from coopdiff_ros import bagio
+    from coopdiff_core.io import bags as bagio
 
     seq = read_sequence(small_behave, SAMPLE_NAME)
     calls = {"n": 0}

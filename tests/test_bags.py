@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.sequence import build_sequence
-from coopdiff_ros import bagio
+from coopdiff_core.io import bags as bagio
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -115,7 +115,7 @@ def test_prediction_stamp_is_read_from_the_raw_message():
 
 
 def test_joint_name_errors_say_what_is_wrong():
-    from coopdiff_ros import conversions as conv
+    from coopdiff_core.io import messages as conv
 
     seq = handmade_sequence(3)
     msg = conv.human_pose_msg(bagio.bag_types, seq.stamps[0], "map", seq.body_model, seq.local_rotations[0],

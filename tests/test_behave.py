@@ -7,8 +7,8 @@ from coopdiff_core.body import JOINT, FreeBody
 from coopdiff_core.contacts import region_labels
 from coopdiff_core.data import behave
 from coopdiff_core.geometry import axis_angle_to_matrix
-from coopdiff_ros.bagio import HUMAN_TOPIC, read_sequence_bag
-from coopdiff_ros.convert import main as convert_main
+from coopdiff_core.io.bags import HUMAN_TOPIC, read_sequence_bag
+from coopdiff_core.cli.convert_behave import main as convert_main
 
 from .conftest import SAMPLE_NAME
 

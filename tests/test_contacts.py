@@ -50,7 +50,7 @@ def test_culled_contacts_equal_the_brute_force_ones():
 
     from coopdiff_core.body import FreeBody
     from coopdiff_core.contacts import CONTACT_THRESHOLD_M
-    from coopdiff_ros.datasets import load_sequences
+    from coopdiff_core.io.datasets import load_sequences
 
     body = FreeBody()
     bags = Path(__file__).resolve().parent.parent / "bags" / "synthetic" / "test"

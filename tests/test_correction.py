@@ -17,7 +17,7 @@ from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 from coopdiff_core.model.sampler import SamplingConfig, sample
 from coopdiff_core.model.schedule import CosineSchedule
 from coopdiff_core.predictor import Predictor
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.io.datasets import load_sequences
 
 from .test_bags import handmade_sequence
 from .test_model import TINY

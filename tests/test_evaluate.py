@@ -11,9 +11,9 @@ from coopdiff_core.data.windows import WindowConfig
 from coopdiff_core.metrics import aggregate, window_metrics
 from coopdiff_core.model.checkpoint import save_checkpoint
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
-from coopdiff_ros.bagio import write_sequence_bag
+from coopdiff_core.io.bags import write_sequence_bag
 from coopdiff_ros.evaluate_bag import run, score_recording
-from coopdiff_ros.evaluate_cli import main as evaluate_main
+from coopdiff_core.cli.evaluate import main as evaluate_main
 
 from .test_bags import handmade_sequence
 

@@ -12,14 +12,15 @@ import rclpy
 from rclpy.serialization import deserialize_message, serialize_message
 
 from coopdiff_msgs.msg import ContactSet, HOIPrediction, HumanPose, PredictionQuality
-from coopdiff_ros import bagio, conversions as conv
+from coopdiff_core.io import bags as bagio, messages as conv
+from coopdiff_ros.message_types import live_types
 
 from .test_bags import handmade_sequence
 
 
 def test_live_and_bag_types_share_one_wire_format():
     seq = handmade_sequence(5)
-    live = conv.human_pose_msg(conv.live_types, seq.stamps[3], "map", seq.body_model, seq.local_rotations[3],
+    live = conv.human_pose_msg(live_types, seq.stamps[3], "map", seq.body_model, seq.local_rotations[3],
                                seq.pelvis[3], seq.joints[3], seq.betas)
     assert isinstance(live, HumanPose)
     raw = serialize_message(live)
@@ -47,17 +48,18 @@ def test_every_msg_field_is_known_to_both():
 PUBLISHER = textwrap.dedent("""
     import sys, time, rclpy
     from rclpy.qos import qos_profile_sensor_data
-    from coopdiff_ros import conversions as conv
+    from coopdiff_core.io import messages as conv
+    from coopdiff_ros.message_types import live_types
     from tests.test_bags import handmade_sequence
     seq = handmade_sequence(10)
     rclpy.init()
     node = rclpy.create_node("test_pose_publisher")
-    pub = node.create_publisher(conv.live_types("coopdiff_msgs/msg/HumanPose"), "/hoi/human/pose",
+    pub = node.create_publisher(live_types("coopdiff_msgs/msg/HumanPose"), "/hoi/human/pose",
                                 qos_profile_sensor_data)
     deadline = time.monotonic() + 20
     while time.monotonic() < deadline:
         for i in range(10):
-            pub.publish(conv.human_pose_msg(conv.live_types, seq.stamps[i], "map", seq.body_model,
+            pub.publish(conv.human_pose_msg(live_types, seq.stamps[i], "map", seq.body_model,
                                             seq.local_rotations[i], seq.pelvis[i], seq.joints[i], seq.betas))
             time.sleep(0.02)
     node.destroy_node()
@@ -103,7 +105,7 @@ def test_predictions_keep_millimetres_far_from_the_world_origin():
     seq.joints, seq.pelvis, seq.object_translation = seq.joints + far, seq.pelvis + far, seq.object_translation + far
     predictor = Predictor.baseline("constant_velocity", num_samples=2)
     pred = predictor.predict(history_of(seq, 0, predictor.cfg))
-    msg = deserialize_message(serialize_message(conv.prediction_msg(conv.live_types, 1.0, "map", "box", pred)),
+    msg = deserialize_message(serialize_message(conv.prediction_msg(live_types, 1.0, "map", "box", pred)),
                               HOIPrediction)
     back = conv.prediction_arrays(msg)
     assert np.abs(back["joints"] - pred.joints).max() < 1e-3

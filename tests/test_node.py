@@ -14,8 +14,9 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 
 from coopdiff_msgs.msg import HOIPrediction, HumanPose
-from coopdiff_ros import conversions as conv
-from coopdiff_ros.bagio import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, write_sequence_bag
+from coopdiff_core.io import messages as conv
+from coopdiff_ros.message_types import live_types
+from coopdiff_core.io.bags import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, write_sequence_bag
 from coopdiff_ros.bench_cli import rss_mb
 from coopdiff_ros.qos import LATCHED, STREAM
 from coopdiff_ros.replay import BagPlayer, read_bag
@@ -137,11 +138,11 @@ def test_bad_messages_are_dropped_and_the_node_keeps_running(ros, bag, tmp_path)
     try:
         wait_node_ready(planner, node)
         human = pub_node.create_publisher(HumanPose, HUMAN_TOPIC, STREAM)
-        obj = pub_node.create_publisher(conv.live_types("geometry_msgs/msg/PoseStamped"), OBJECT_TOPIC, STREAM)
-        mesh = pub_node.create_publisher(conv.live_types("shape_msgs/msg/Mesh"), MESH_TOPIC, LATCHED)
-        ident = pub_node.create_publisher(conv.live_types("std_msgs/msg/String"), OBJECT_ID_TOPIC, LATCHED)
+        obj = pub_node.create_publisher(live_types("geometry_msgs/msg/PoseStamped"), OBJECT_TOPIC, STREAM)
+        mesh = pub_node.create_publisher(live_types("shape_msgs/msg/Mesh"), MESH_TOPIC, LATCHED)
+        ident = pub_node.create_publisher(live_types("std_msgs/msg/String"), OBJECT_ID_TOPIC, LATCHED)
         seq = handmade_sequence(45)
-        t = conv.live_types
+        t = live_types
         deadline = time.monotonic() + 20
         while human.get_subscription_count() == 0 and time.monotonic() < deadline:
             time.sleep(0.05)

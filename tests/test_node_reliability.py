@@ -13,8 +13,9 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from coopdiff_core.body import JOINT_NAMES
 from coopdiff_core.skeletons import Skeleton
-from coopdiff_ros import conversions as conv
-from coopdiff_ros.bagio import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC
+from coopdiff_core.io import messages as conv
+from coopdiff_ros.message_types import live_types
+from coopdiff_core.io.bags import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC
 from coopdiff_ros.qos import LATCHED, STREAM
 from coopdiff_ros.recovery import huge_mesh_cdr
 
@@ -33,7 +34,7 @@ class Stream:
     """Publishes the handmade sequence at 30 Hz, frame by frame, with a hook to spoil a frame."""
 
     def __init__(self, node):
-        t = conv.live_types
+        t = live_types
         self.t, self.seq = t, handmade_sequence(300)
         self.human = node.create_publisher(t("coopdiff_msgs/msg/HumanPose"), HUMAN_TOPIC, STREAM)
         self.obj = node.create_publisher(t("geometry_msgs/msg/PoseStamped"), OBJECT_TOPIC, STREAM)

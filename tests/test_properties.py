@@ -14,9 +14,10 @@ from coopdiff_core.body import JOINT_NAMES, NUM_JOINTS
 from coopdiff_core.data import skillmimic
 from coopdiff_core.history import HistoryBuffer
 from coopdiff_core.objects import ObjectTemplate
-from coopdiff_ros import conversions as conv
+from coopdiff_core.io import messages as conv
+from coopdiff_ros.message_types import live_types
 
-T = conv.live_types
+T = live_types
 anything = st.floats(allow_nan=True, allow_infinity=True, width=64)
 finite = st.floats(-1e3, 1e3, allow_nan=False)
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])

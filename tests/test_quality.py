@@ -11,7 +11,7 @@ from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import Predictor
 from coopdiff_core.history import Frame
 from coopdiff_core.quality import Fallback, QualityMonitor, calibration
-from coopdiff_ros.bagio import read_sequence_bag
+from coopdiff_core.io.bags import read_sequence_bag
 
 from .test_bags import handmade_sequence
 

@@ -11,9 +11,9 @@ from scipy.spatial.transform import Rotation
 from coopdiff_core.body import FREE_REST_JOINTS, JOINT, forward_kinematics
 from coopdiff_core.data import interact, skillmimic
 from coopdiff_core.skeleton_fit import bone_direction_error_deg, fit_rotations
-from coopdiff_ros import bagio
-from coopdiff_ros.convert_interact import main as convert_interact
-from coopdiff_ros.convert_skillmimic import main as convert_skillmimic
+from coopdiff_core.io import bags as bagio
+from coopdiff_core.cli.convert_interact import main as convert_interact
+from coopdiff_core.cli.convert_skillmimic import main as convert_skillmimic
 
 
 def test_fitted_rotations_reproduce_positions_of_the_rest_skeleton():

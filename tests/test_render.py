@@ -10,8 +10,8 @@ from coopdiff_core.data.windows import WindowConfig
 from coopdiff_core.model.checkpoint import save_checkpoint
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 from coopdiff_core.render import GREY, HUMAN
-from coopdiff_ros.bagio import write_sequence_bag
-from coopdiff_ros.render_cli import main
+from coopdiff_core.io.bags import write_sequence_bag
+from coopdiff_core.cli.render import main
 
 from .test_bags import handmade_sequence
 

@@ -15,7 +15,7 @@ import torch
 from coopdiff_core.evaluate import evaluation_windows, history_of
 from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import Predictor
-from coopdiff_ros.bagio import read_sequence_bag
+from coopdiff_core.io.bags import read_sequence_bag
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -12,7 +12,7 @@ from coopdiff_core.tracked_input import TrackedInput
 
 from .test_bags import handmade_sequence
 
-SIZES = {"coco17": 17, "blazepose33": 33, "azure_kinect32": 32, "zed34": 34, "zed38": 38, "openpose25": 25}
+SIZES = {"coco17": 17, "blazepose33": 33, "azure_kinect32": 32, "zed34": 34, "zed38": 38, "openpose25": 25, "hoi21": 21}
 
 
 def posed_body(seed: int = 0, frames: int = 1) -> np.ndarray:
@@ -35,7 +35,7 @@ def test_every_layout_has_its_documented_joints_and_maps_each_one():
         Skeleton("kinect_v1")
 
 
-@pytest.mark.parametrize("name, mean_mm", [("smplh", 1e-6), ("zed38", 1e-6), ("azure_kinect32", 5.0),
+@pytest.mark.parametrize("name, mean_mm", [("smplh", 1e-6), ("zed38", 1e-6), ("hoi21", 2.0), ("azure_kinect32", 5.0),
                                            ("zed34", 5.0), ("blazepose33", 30.0), ("openpose25", 30.0),
                                            ("coco17", 30.0)])
 def test_a_tracked_body_comes_back_close(name, mean_mm):

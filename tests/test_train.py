@@ -11,8 +11,8 @@ import pytest
 import torch
 
 from coopdiff_core.model.checkpoint import load_checkpoint
-from coopdiff_ros.bagio import write_sequence_bag
-from coopdiff_ros.train_cli import main as train_main
+from coopdiff_core.io.bags import write_sequence_bag
+from coopdiff_core.cli.train import main as train_main
 
 from .test_bags import handmade_sequence
 
@@ -91,7 +91,7 @@ def test_distributed_data_parallel_two_processes(bags, tmp_path):
     run = tmp_path / "ddp"
     env = dict(os.environ, OMP_NUM_THREADS="1")
     cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
-           "-m", "coopdiff_ros.train_cli", str(bags), "--out", str(run), "--model-config", TINY,
+           "-m", "coopdiff_core.cli.train", str(bags), "--out", str(run), "--model-config", TINY,
            "--steps", "3", "2", "2", "--batch-size", "2"]
     proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)  # its own process group, so a hang kills the workers too

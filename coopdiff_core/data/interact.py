@@ -34,19 +34,6 @@ SMPL_FROM_BODY = ("Pelvis", "L_Hip", "R_Hip", "Torso", "L_Knee", "R_Knee", "Spin
 JOINT_INDEX = np.array([_BODY[n] for n in SMPL_FROM_BODY])
 
 
-def list_clips(paths) -> list[Path]:
-    """Clip files: each path is a `.pt` file or a folder searched for `<dataset>/<clip>.pt` and `<clip>.pt`."""
-    clips = []
-    for p in map(Path, paths):
-        if p.is_file():
-            clips.append(p)
-        elif p.is_dir():
-            clips += sorted(set(p.glob("*.pt")) | set(p.glob("*/*.pt")))
-        else:
-            raise ClipFormatError(f"{p}: no such file or folder")
-    return clips
-
-
 def object_name(clip: Path) -> str:
     """`sub2_largetable_000` -> `largetable` (subject first, take number last)."""
     parts = clip.stem.split("_")

@@ -26,6 +26,19 @@ class ClipFormatError(ValueError):
     """A clip file is missing, unreadable or not of the expected layout; the message names it."""
 
 
+def list_clip_files(paths, suffix: str) -> list[Path]:
+    """Clip files: each path is a file or a folder searched for `*<suffix>` and `*/*<suffix>`."""
+    clips = []
+    for p in map(Path, paths):
+        if p.is_file():
+            clips.append(p)
+        elif p.is_dir():
+            clips += sorted(set(p.glob(f"*{suffix}")) | set(p.glob(f"*/*{suffix}")))
+        else:
+            raise ClipFormatError(f"{p}: no such file or folder")
+    return clips
+
+
 # Positions beyond this are not a capture of a person in a room; float32 messages keep 6 cm there.
 MAX_COORDINATE_M = 1e4
 

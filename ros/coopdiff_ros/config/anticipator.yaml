@@ -10,7 +10,7 @@
     threads: 1                # torch CPU threads; 0: torch's default
     anchor: true
     template_file: ""         # object mesh used until hoi/object/mesh arrives
-    skeleton: smplh           # HumanPose layout: smplh, coco17, blazepose33, azure_kinect32, zed34, zed38, openpose25
+    skeleton: smplh           # HumanPose layout: smplh, coco17, blazepose33, azure_kinect32, zed34, zed38, openpose25, hoi21
     min_joint_confidence: 0.0 # run-time: a joint less confident (tracker's scale) counts as not seen
     min_usable_joints: 8      # run-time: a pose with fewer body joints seen is rejected
     stamp_tolerance: 0.010    # s, to pair a human and an object pose

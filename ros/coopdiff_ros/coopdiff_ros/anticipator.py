@@ -52,7 +52,8 @@ from coopdiff_core.skeletons import SKELETONS, Skeleton
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S, FALLBACK_MODES, SCORED,
                                    SPREAD_QUANTILE, Fallback, QualityMonitor)
 from coopdiff_msgs.msg import HOIPrediction, HumanPose, PredictionQuality
-from coopdiff_ros import conversions as conv
+from coopdiff_core.io import messages as conv
+from coopdiff_ros.message_types import live_types
 from coopdiff_ros.markers import prediction_markers
 from coopdiff_ros.qos import LATCHED, SENSOR
 
@@ -465,10 +466,10 @@ class Anticipator(Node):
                 continue
             # the fallback state as of the previous history: scoring comes after publishing, off the latency
             published, method = (cv, "constant_velocity") if self.fallback.active else (pred, self.predictor.name)
-            self.pub_prediction.publish(conv.prediction_msg(conv.live_types, stamp, frame_id, object_id, published,
+            self.pub_prediction.publish(conv.prediction_msg(live_types, stamp, frame_id, object_id, published,
                                                             method))
             if self.pub_markers.get_subscription_count():  # markers cost time: only when someone looks
-                self.pub_markers.publish(prediction_markers(conv.live_types, stamp, frame_id, published, template))
+                self.pub_markers.publish(prediction_markers(stamp, frame_id, published, template))
             self.counts["predictions"] += 1
             self.last_prediction_wall = time.monotonic()
             try:
@@ -541,8 +542,8 @@ class Anticipator(Node):
         stamp = q["stamp"] if q["stamp"] == q["stamp"] else self._now()
         fields = {f"{side}_{k}": q[f"{side}_{k}"] for side in ("model", "model_best", "cv") for k in SCORED}
         msg = PredictionQuality(
-            header=conv.header_msg(conv.live_types, stamp, self.frame_id or self.input_frame),
-            window=conv.duration_msg(conv.live_types, self.monitor.window_s),
+            header=conv.header_msg(live_types, stamp, self.frame_id or self.input_frame),
+            window=conv.duration_msg(live_types, self.monitor.window_s),
             method="constant_velocity" if self.fallback.active else self.predictor.name,
             model=self.predictor.name, fallback=self.fallback.mode, fallback_active=self.fallback.active,
             fallback_switches=self.fallback.switches, scored=q["scored"], unscored=q["unscored"],
@@ -568,7 +569,7 @@ class Anticipator(Node):
         status = DiagnosticStatus(level=level, name="coopdiff_ros: anticipator", message=message,
                                   hardware_id=self.get_fully_qualified_name(),
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        self.pub_diag.publish(DiagnosticArray(header=conv.header_msg(conv.live_types, self._now(), ""),
+        self.pub_diag.publish(DiagnosticArray(header=conv.header_msg(live_types, self._now(), ""),
                                               status=[status]))
 
     def _now(self) -> float:

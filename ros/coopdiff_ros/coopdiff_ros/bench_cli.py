@@ -60,11 +60,12 @@ from coopdiff_core.correction import CorrectionConfig
 from coopdiff_core.model.sampler import DEFAULT_DDIM_STEPS, RUNTIMES, SamplingConfig
 from coopdiff_core.predictor import DiffusionMethod, Predictor
 from coopdiff_msgs.msg import HOIPrediction
-from coopdiff_ros import conversions as conv
-from coopdiff_ros.bagio import (HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, PREDICTION_TOPIC, BagError,
+from coopdiff_core.io import messages as conv
+from coopdiff_ros.message_types import live_types
+from coopdiff_core.io.bags import (HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, PREDICTION_TOPIC, BagError,
                                 find_bags, header_stamp_ns, read_sequence_bag)
-from coopdiff_ros.cli import fail
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.cli.common import fail
+from coopdiff_core.io.datasets import load_sequences
 from coopdiff_ros.qos import LATCHED, STREAM
 from coopdiff_ros.recovery import number, recovery
 from coopdiff_ros.replay import BagPlayer, read_bag
@@ -288,7 +289,7 @@ def soak(bag: Path, seconds: float, parameters: dict, busy_core: bool) -> dict:
     node = start_node(parameters)
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if busy_core else None
     rclpy.init()
-    t = conv.live_types
+    t = live_types
     try:
         probe = Probe()
         pub_human = probe.create_publisher(t("coopdiff_msgs/msg/HumanPose"), HUMAN_TOPIC, STREAM)

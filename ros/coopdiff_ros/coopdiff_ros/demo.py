@@ -27,8 +27,8 @@ from coopdiff_core.evaluate import evaluate, evaluation_windows, history_of
 from coopdiff_core.predictor import Predictor
 from coopdiff_core.files import REPOSITORY
 from coopdiff_core.render import render_window
-from coopdiff_ros.bagio import BagError, find_bags, read_sequence_bag, write_sequence_bag
-from coopdiff_ros.cli import fail, writable_dir
+from coopdiff_core.io.bags import BagError, find_bags, read_sequence_bag, write_sequence_bag
+from coopdiff_core.cli.common import fail, writable_dir
 from coopdiff_ros.evaluate_bag import run, score_recording
 
 REPO = REPOSITORY

@@ -27,13 +27,13 @@ from rclpy.parameter import Parameter
 from coopdiff_core.evaluate import evaluation_windows, ground_truth, score
 from coopdiff_core.geometry import CanonicalFrame, quaternion_to_matrix
 from coopdiff_msgs.msg import HOIPrediction
-from coopdiff_ros import conversions as conv
+from coopdiff_core.io import messages as conv
 from coopdiff_ros.anticipator import Anticipator
-from coopdiff_ros.bagio import PREDICTION_TOPIC, BagError, header_stamp_ns, read_raw, read_sequence_bag, typestore
-from coopdiff_ros.cli import add_sampling_arguments, fail, sampling_from_args
+from coopdiff_core.io.bags import PREDICTION_TOPIC, BagError, header_stamp_ns, read_raw, read_sequence_bag, typestore
+from coopdiff_core.cli.common import add_sampling_arguments, fail, sampling_from_args
 from coopdiff_ros.replay import BagPlayer, read_bag
 from coopdiff_ros.spinner import Spinner
-from coopdiff_ros.rosbag2_writer import Rosbag2Writer, qos_profile
+from coopdiff_core.io.rosbag2_writer import Rosbag2Writer, qos_profile
 
 PREDICTION_TYPE = "coopdiff_msgs/msg/HOIPrediction"
 

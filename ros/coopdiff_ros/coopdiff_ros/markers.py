@@ -1,22 +1,23 @@
-"""RViz / Foxglove markers of a prediction: skeleton lines, the object mesh,
-contact spheres; one namespace per sample."""
+"""RViz / Foxglove markers of a prediction (visualization_msgs/MarkerArray): skeleton lines, the
+object mesh, contact spheres; one namespace per sample."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from coopdiff_core.body import PARENTS
-from coopdiff_ros.conversions import TypeLookup, header_msg, point_msgs, pose_msg
+from coopdiff_core.io.messages import header_msg, point_msgs, pose_msg
+from coopdiff_ros.message_types import live_types as types
 
 SKELETON_FRAMES = (4, 14, 24)   # future frames drawn (0.17, 0.5, 0.83 s ahead)
 LIFETIME_S = 1.0                 # stale markers vanish when predictions stop
 
 
-def _color(types: TypeLookup, rgb, alpha: float):
+def _color(rgb, alpha: float):
     return types("std_msgs/msg/ColorRGBA")(r=float(rgb[0]), g=float(rgb[1]), b=float(rgb[2]), a=float(alpha))
 
 
-def prediction_markers(types: TypeLookup, seconds: float, frame_id: str, pred, template) -> object:
+def prediction_markers(seconds: float, frame_id: str, pred, template) -> object:
     marker_cls = types("visualization_msgs/msg/Marker")
     header = header_msg(types, seconds, frame_id)
     lifetime = types("builtin_interfaces/msg/Duration")(sec=int(LIFETIME_S), nanosec=0)
@@ -31,7 +32,7 @@ def prediction_markers(types: TypeLookup, seconds: float, frame_id: str, pred, t
         segs = np.array([[pred.joints[k, f, j], pred.joints[k, f, p]] for f in frames for j, p in bones])
         markers.append(marker_cls(header=header, ns=ns, id=0, type=marker_cls.LINE_LIST, action=marker_cls.ADD,
                                   pose=identity, scale=types("geometry_msgs/msg/Vector3")(x=0.02, y=0.0, z=0.0),
-                                  color=_color(types, (0.15, 0.4, 0.9), alpha), lifetime=lifetime,
+                                  color=_color((0.15, 0.4, 0.9), alpha), lifetime=lifetime,
                                   points=point_msgs(types, segs.reshape(-1, 3))))
         last = pred.joints.shape[1] - 1
         mesh = len(template.faces) > 0
@@ -41,11 +42,11 @@ def prediction_markers(types: TypeLookup, seconds: float, frame_id: str, pred, t
                                   action=marker_cls.ADD,
                                   pose=pose_msg(types, pred.object_rotation[k, last], pred.object_translation[k, last]),
                                   scale=types("geometry_msgs/msg/Vector3")(x=size, y=size, z=size),
-                                  color=_color(types, (0.95, 0.55, 0.1), 0.8 * alpha), lifetime=lifetime,
+                                  color=_color((0.95, 0.55, 0.1), 0.8 * alpha), lifetime=lifetime,
                                   points=point_msgs(types, tris)))
         touching = pred.contact_points[k][pred.contact_labels[k] > 0.5]
         markers.append(marker_cls(header=header, ns=ns, id=2, type=marker_cls.SPHERE_LIST, action=marker_cls.ADD,
                                   pose=identity, scale=types("geometry_msgs/msg/Vector3")(x=0.04, y=0.04, z=0.04),
-                                  color=_color(types, (0.85, 0.1, 0.1), alpha), lifetime=lifetime,
+                                  color=_color((0.85, 0.1, 0.1), alpha), lifetime=lifetime,
                                   points=point_msgs(types, touching.reshape(-1, 3))))
     return types("visualization_msgs/msg/MarkerArray")(markers=markers)

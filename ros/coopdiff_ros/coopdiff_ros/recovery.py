@@ -23,8 +23,9 @@ from pathlib import Path
 import numpy as np
 import rclpy
 
-from coopdiff_ros import conversions as conv
-from coopdiff_ros.bagio import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, PREDICTION_TOPIC, read_sequence_bag
+from coopdiff_core.io import messages as conv
+from coopdiff_ros.message_types import live_types
+from coopdiff_core.io.bags import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, PREDICTION_TOPIC, read_sequence_bag
 from coopdiff_ros.qos import LATCHED, STREAM
 from coopdiff_ros.spinner import Spinner
 
@@ -36,7 +37,7 @@ class Streamer:
     """Good frames of a sequence, forwards then backwards, with continuous stamps."""
 
     def __init__(self, probe, seq):
-        t = conv.live_types
+        t = live_types
         self.t, self.seq, self.probe = t, seq, probe
         self.order = np.concatenate([np.arange(len(seq.stamps)), np.arange(len(seq.stamps) - 2, 0, -1)])
         self.human = probe.create_publisher(t("coopdiff_msgs/msg/HumanPose"), HUMAN_TOPIC, STREAM)

@@ -21,9 +21,10 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from coopdiff_ros import conversions as conv
-from coopdiff_ros.bagio import CONTACT_TOPIC, LATCHED_TOPICS, TOPIC_TYPES, BagError, read_raw
-from coopdiff_ros.cli import fail
+from coopdiff_core.io import messages as conv
+from coopdiff_ros.message_types import live_types
+from coopdiff_core.io.bags import CONTACT_TOPIC, LATCHED_TOPICS, TOPIC_TYPES, BagError, read_raw
+from coopdiff_core.cli.common import fail
 from coopdiff_ros.qos import LATCHED, STREAM
 from coopdiff_ros.spinner import Spinner
 
@@ -46,7 +47,7 @@ class BagPlayer(Node):
             if topic not in self.publishers_:
                 qos = LATCHED if topic in LATCHED_TOPICS else STREAM
                 # relative: in a namespace (`__ns`) the bag's topics move with the node's
-                self.publishers_[topic] = self.create_publisher(conv.live_types(msgtype), topic.lstrip("/"), qos)
+                self.publishers_[topic] = self.create_publisher(live_types(msgtype), topic.lstrip("/"), qos)
         self.clock_pub = self.create_publisher(Clock, "/clock", 10) if clock else None
         self.stop = threading.Event()
         self.published = 0
@@ -73,7 +74,7 @@ class BagPlayer(Node):
                 if delay > 0 and self.stop.wait(delay):
                     return
                 if self.clock_pub is not None:
-                    self.clock_pub.publish(Clock(clock=conv.stamp_msg(conv.live_types, ts * 1e-9)))
+                    self.clock_pub.publish(Clock(clock=conv.stamp_msg(live_types, ts * 1e-9)))
                 self.publishers_[topic].publish(raw)
                 self.sent_at[(topic, ts)] = time.monotonic()
                 self.published += 1

@@ -10,8 +10,8 @@ from tqdm import tqdm
 
 from coopdiff_core.data.measured import ClipFormatError
 from coopdiff_core.sequence import Sequence
-from coopdiff_ros.bagio import write_sequence_bag
-from coopdiff_ros.cli import fail, writable_dir
+from coopdiff_core.io.bags import write_sequence_bag
+from coopdiff_core.cli.common import fail, writable_dir
 
 
 def clip_arguments(parser: argparse.ArgumentParser, objects_help: str) -> None:
@@ -47,9 +47,11 @@ def select(clips: list[Path], names: list[str] | None, where: str) -> list[Path]
     return [by_name[n] for n in names]
 
 
-def convert(clips: list[Path], read: Callable[[Path], Sequence], out_dir: str, overwrite: bool) -> None:
-    """Read each clip and write it as `out_dir/<clip>`; one error line and exit code 2 on a bad clip."""
-    names = [c.stem for c in clips]
+def convert(clips: list, read: Callable[[object], Sequence], out_dir: str, overwrite: bool,
+            names: list[str] | None = None) -> None:
+    """Read each clip and write it as `out_dir/<name>` (`names`, default the clip files' stems; the
+    sequence `read` returns carries the same name); one error line and exit code 2 on a bad clip."""
+    names = names or [c.stem for c in clips]
     if len(set(names)) != len(names):
         dup = sorted({n for n in names if names.count(n) > 1})
         fail(f"clips of the same name in different folders: {dup}")

@@ -7,8 +7,8 @@ import argparse
 from tqdm import tqdm
 
 from coopdiff_core.data.synthetic import generate_sequence
-from coopdiff_ros.bagio import write_sequence_bag
-from coopdiff_ros.cli import fail, writable_dir
+from coopdiff_core.io.bags import write_sequence_bag
+from coopdiff_core.cli.common import fail, writable_dir
 
 
 def main(argv: list[str] | None = None) -> None:

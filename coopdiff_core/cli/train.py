@@ -3,7 +3,7 @@
     coopdiff-train bags/synthetic --out runs/coopdiff                 # all stages
     coopdiff-train bags/synthetic --out runs/x --variant baseline
     coopdiff-train bags/synthetic --out runs/coopdiff --stages 2 3    # resume with stages 2 and 3
-    torchrun --nproc_per_node=2 -m coopdiff_ros.train_cli ...         # DistributedDataParallel
+    torchrun --nproc_per_node=2 -m coopdiff_core.cli.train ...         # DistributedDataParallel
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ import sys
 from coopdiff_core.data.windows import WindowConfig, WindowDataset, WindowError, long_enough
 from coopdiff_core.model.coopdiff import VARIANTS, ModelConfig
 from coopdiff_core.train import TrainConfig, train
-from coopdiff_ros.bagio import BagError
-from coopdiff_ros.cli import fail
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.io.bags import BagError
+from coopdiff_core.cli.common import fail
+from coopdiff_core.io.datasets import load_sequences
 
 SIZES = {"cpu": ModelConfig.cpu, "paper": ModelConfig.paper}
 

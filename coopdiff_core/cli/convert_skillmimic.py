@@ -9,10 +9,9 @@ from __future__ import annotations
 import argparse
 
 from coopdiff_core.data import skillmimic
-from coopdiff_core.data.interact import list_clips
-from coopdiff_core.data.measured import ClipFormatError
-from coopdiff_ros.cli import fail
-from coopdiff_ros.clip_conversion import clip_arguments, convert, objects_folder, select
+from coopdiff_core.data.measured import ClipFormatError, list_clip_files
+from coopdiff_core.cli.common import fail
+from coopdiff_core.cli.clips import clip_arguments, convert, objects_folder, select
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -22,7 +21,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     objects = objects_folder(args)
     try:
-        clips = select(list_clips(args.src), args.clips, ", ".join(args.src))
+        clips = select(list_clip_files(args.src, ".pt"), args.clips, ", ".join(args.src))
     except ClipFormatError as exc:
         fail(str(exc))
     convert(clips, lambda clip: skillmimic.read_clip(clip, objects), args.out_dir, args.overwrite)

@@ -6,9 +6,9 @@ import argparse
 from pathlib import Path
 
 from coopdiff_core.data import interact
-from coopdiff_core.data.measured import ClipFormatError
-from coopdiff_ros.cli import fail
-from coopdiff_ros.clip_conversion import clip_arguments, convert, objects_folder, select
+from coopdiff_core.data.measured import ClipFormatError, list_clip_files
+from coopdiff_core.cli.common import fail
+from coopdiff_core.cli.clips import clip_arguments, convert, objects_folder, select
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -19,7 +19,7 @@ def main(argv: list[str] | None = None) -> None:
     if not objects.is_dir():
         fail(f"{objects}: no such objects folder (give --objects DIR)")
     try:
-        clips = select(interact.list_clips(args.src), args.clips, ", ".join(args.src))
+        clips = select(list_clip_files(args.src, ".pt"), args.clips, ", ".join(args.src))
     except ClipFormatError as exc:
         fail(str(exc))
     templates: dict[str, tuple] = {}

@@ -6,7 +6,7 @@ from tqdm import tqdm
 
 from coopdiff_core.data.splits import SPLITS, split_of
 from coopdiff_core.sequence import Sequence
-from coopdiff_ros.bagio import BagError, find_bags, read_sequence_bag
+from coopdiff_core.io.bags import BagError, find_bags, read_sequence_bag
 
 
 def load_sequences(paths, split: str | None = None, progress: bool = True,

@@ -9,9 +9,9 @@ from tqdm import tqdm
 
 from coopdiff_core.body import load_body_model
 from coopdiff_core.data.behave import BehaveFormatError, list_sequences, read_sequence
-from coopdiff_ros.bagio import write_sequence_bag
-from coopdiff_ros.cli import fail, writable_dir
-from coopdiff_ros.clip_conversion import summary
+from coopdiff_core.io.bags import write_sequence_bag
+from coopdiff_core.cli.common import fail, writable_dir
+from coopdiff_core.cli.clips import summary
 
 
 def main(argv: list[str] | None = None) -> None:

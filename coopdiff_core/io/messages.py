@@ -2,13 +2,12 @@
 
 Both libraries build messages from keyword arguments with the same field
 names, so every function here takes `types`: a callable mapping a ROS type
-name ('geometry_msgs/msg/Point') to its class. `bag_types()` (bagio) and
-`live_types()` (rclpy) provide one.
+name ('geometry_msgs/msg/Point') to its class. `bag_types()` (coopdiff_core.io.bags) and
+`live_types()` (coopdiff_ros.message_types, rclpy) provide one.
 """
 
 from __future__ import annotations
 
-import importlib
 from typing import Callable
 
 import numpy as np
@@ -19,12 +18,6 @@ from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.skeletons import Skeleton
 
 TypeLookup = Callable[[str], type]
-
-
-def live_types(name: str) -> type:
-    """rclpy message classes by ROS type name ('pkg/msg/Type')."""
-    pkg, kind, cls = name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), cls)
 
 
 def stamp_msg(types: TypeLookup, seconds: float):

@@ -31,9 +31,9 @@ from coopdiff_core.skeletons import SKELETONS
 from coopdiff_core.tracked_input import INPUTS, TrackedInput
 from coopdiff_core.quality import DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S
 from coopdiff_core.report import markdown_table, plot_curves
-from coopdiff_ros.bagio import BagError
-from coopdiff_ros.cli import add_sampling_arguments, fail, sampling_from_args
-from coopdiff_ros.datasets import load_sequences
+from coopdiff_core.io.bags import BagError
+from coopdiff_core.cli.common import add_sampling_arguments, fail, sampling_from_args
+from coopdiff_core.io.datasets import load_sequences
 
 
 def build_predictors(specs: list[str], sampling: SamplingConfig, both_corrections: bool = False,

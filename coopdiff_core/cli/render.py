@@ -20,8 +20,8 @@ from coopdiff_core.evaluate import history_of
 from coopdiff_core.model.checkpoint import CheckpointError
 from coopdiff_core.predictor import Predictor
 from coopdiff_core.render import FORMATS, render_window, window_frames
-from coopdiff_ros.bagio import BagError, read_sequence_bag
-from coopdiff_ros.cli import add_sampling_arguments, fail, sampling_from_args, writable_dir
+from coopdiff_core.io.bags import BagError, read_sequence_bag
+from coopdiff_core.cli.common import add_sampling_arguments, fail, sampling_from_args, writable_dir
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -2,7 +2,7 @@
 (rosbag2_writer), read with rosbags.
 
 The coopdiff_msgs types are registered in the typestore from the same .msg
-files that build the live interface package (coopdiff_ros/msg links to
+files that build the live interface package (coopdiff_core/io/msg links to
 msg_schemas/coopdiff_msgs/msg), so bag schemas and live types cannot drift.
 
 Bag layout (one bag per sequence, all stamps from the sequence's frame times):
@@ -24,8 +24,8 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from coopdiff_core.sequence import Sequence
-from coopdiff_ros import conversions as conv
-from coopdiff_ros.rosbag2_writer import Rosbag2Writer, qos_profile
+from coopdiff_core.io import messages as conv
+from coopdiff_core.io.rosbag2_writer import Rosbag2Writer, qos_profile
 
 MSG_DIR = Path(__file__).resolve().parent / "msg"
 CUSTOM_TYPES = ("HumanPose", "ContactSet", "HOIPrediction", "PredictionQuality")

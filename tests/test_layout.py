@@ -1,0 +1,44 @@
+"""The house rules of the package layout: coopdiff_core never imports ROS, and coopdiff_ros holds only
+what touches ROS (each of its modules imports rclpy or ROS messages, or another module that does)."""
+
+import ast
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+ROS_MODULES = ("rclpy", "coopdiff_msgs", "coopdiff_ros", "geometry_msgs", "std_msgs", "shape_msgs", "diagnostic_msgs",
+               "visualization_msgs", "builtin_interfaces", "rosgraph_msgs", "rcl_interfaces", "rosidl_runtime_py", "launch", "launch_ros")
+
+
+def imported(path: Path) -> set[str]:
+    """Top-level module names a file imports (import x.y / from x.y import z -> x), and coopdiff_ros.* in full."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            full = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            full = [node.module]
+        else:
+            continue
+        for name in full:
+            names.add(name.split(".")[0])
+            if name.startswith("coopdiff_ros."):
+                names.add(name)
+    return names
+
+
+def test_core_never_imports_ros():
+    offenders = {str(p.relative_to(REPO)): sorted(imported(p) & set(ROS_MODULES))
+                 for p in (REPO / "coopdiff_core").rglob("*.py")}
+    assert not {k: v for k, v in offenders.items() if v}
+
+
+def test_every_ros_module_touches_ros():
+    package = REPO / "ros" / "coopdiff_ros" / "coopdiff_ros"
+    modules = {p.stem: imported(p) for p in package.glob("*.py") if p.stem != "__init__"}
+    touching = {m for m, names in modules.items() if names & (set(ROS_MODULES) - {"coopdiff_ros"})}
+    grew = True
+    while grew:  # a module built on one that touches ROS (the demo runs the node) counts too
+        more = {m for m, names in modules.items() if any(f"coopdiff_ros.{t}" in names for t in touching)}
+        grew = not more <= touching
+        touching |= more
+    assert set(modules) - touching == set(), "modules in coopdiff_ros that do not touch ROS"
