@@ -108,7 +108,7 @@ class DiffusionMethod:
     def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
         s = self.sampling
         x = sample(self.model, batch, num_samples, s.sampler, s.sampling_steps, generator, self.correction,
-                   s.anchor, self.network)[:, :, self.model.cfg.past:]
+                   s.anchor, self.network)[:, :, self.model.cfg.window.past:]
         parts = self.model.split(x)
         joints, rot6d = feat.split_human(parts["human"])
         trans, obj6d = feat.split_object(parts["object"])

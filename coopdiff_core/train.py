@@ -28,7 +28,6 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset, DistributedSampler, RandomSampler, Sampler
 from tqdm import tqdm
 
-from coopdiff_core.data.windows import WindowConfig
 from coopdiff_core.model.checkpoint import load_checkpoint, save_checkpoint
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 from coopdiff_core.model.losses import losses
@@ -116,7 +115,7 @@ def _distributed() -> tuple[int, int]:
     return (dist.get_rank(), world) if world > 1 else (0, 1)
 
 
-def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, dataset: Dataset, out_dir: str | Path,
+def train(model_cfg: ModelConfig, cfg: TrainConfig, dataset: Dataset, out_dir: str | Path,
           stages: list[int] | None = None, info: dict | None = None, init: str | Path | None = None) -> Path:
     """Train and write `out_dir/model.safetensors`; returns its path.
 
@@ -200,7 +199,7 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
                                           "seconds": round(time.time() - t0, 2)}) + "\n")
                     log.flush()
                 if rank == 0 and cfg.snapshot_every and done % cfg.snapshot_every == 0 and done < total:
-                    save_checkpoint(out_dir / f"model_stage{stage}_step{done}.safetensors", model, window_cfg,
+                    save_checkpoint(out_dir / f"model_stage{stage}_step{done}.safetensors", model,
                                     {"train_config": asdict(cfg), "stages": stages, "windows": len(dataset),
                                      "snapshot": {"stage": stage, "step": done}, **(info or {})})
                 if rank == 0 and (done % cfg.save_every == 0 or done == total):
@@ -210,7 +209,7 @@ def train(model_cfg: ModelConfig, window_cfg: WindowConfig, cfg: TrainConfig, da
         if rank == 0:
             meta = {"train_config": asdict(cfg), "stages": stages, "windows": len(dataset), "world_size": world,
                     **(info or {})}
-            return save_checkpoint(out_dir / "model.safetensors", model, window_cfg, meta)
+            return save_checkpoint(out_dir / "model.safetensors", model, meta)
         return out_dir / "model.safetensors"
     finally:
         if log:

@@ -39,7 +39,7 @@ def main() -> None:
         loader = DataLoader(WindowDataset(sequences, window_cfg), batch_size=64, shuffle=True,
                             generator=torch.Generator().manual_seed(0))
         batch = next(iter(loader))
-        past = model.cfg.past
+        past = model.cfg.window.past
         with torch.no_grad():
             state = model.pack(batch)
             ref = model.reference_path(state[:, :past])

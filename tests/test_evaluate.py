@@ -72,8 +72,8 @@ def test_penetration_contact_distance_and_best_of_k():
 @pytest.fixture(scope="module")
 def tiny_checkpoint(tmp_path_factory):
     path = tmp_path_factory.mktemp("ckpt") / "tiny.safetensors"
-    cfg = ModelConfig(width=32, heads=2, encoder_layers=1, decoder_layers=1, contact_tokens=4, object_points=32)
-    return save_checkpoint(path, CoopDiff(cfg).eval(), WindowConfig(object_points=32))
+    cfg = ModelConfig(width=32, heads=2, encoder_layers=1, decoder_layers=1, contact_tokens=4, window=WindowConfig(object_points=32))
+    return save_checkpoint(path, CoopDiff(cfg).eval())
 
 
 @pytest.fixture(scope="module")

@@ -8,16 +8,17 @@ from torch.utils.data import DataLoader
 
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.model import features as feat
-from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from coopdiff_core.model.coopdiff import VARIANTS, CoopDiff, ModelConfig
+from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, read_metadata, save_checkpoint
+from coopdiff_core.model.coopdiff import VARIANTS, WINDOW_FIELDS, CoopDiff, ModelConfig
 from coopdiff_core.model.losses import consistency, loss_terms, losses
 from coopdiff_core.model.sampler import sample
 from coopdiff_core.train import init_him_from_object_branch, trainable_for_stage
 from coopdiff_core.model.schedule import CosineSchedule
+from coopdiff_core.predictor import EMBEDDED_CHECKPOINT
 
 from .test_bags import handmade_sequence
 
-TINY = dict(width=32, heads=2, encoder_layers=1, decoder_layers=2, contact_tokens=4, object_points=32)
+TINY = dict(width=32, heads=2, encoder_layers=1, decoder_layers=2, contact_tokens=4, window=WindowConfig(object_points=32))
 
 
 @pytest.fixture(scope="module")
@@ -137,15 +138,15 @@ def test_inpainting_keeps_the_past_exact(batch, sampler):
     cfg = ModelConfig(**{**TINY, "diffusion_steps": 50})
     model = CoopDiff(cfg).eval()
     out = sample(model, batch, num_samples=2, sampler=sampler, sampling_steps=5, generator=torch.Generator().manual_seed(1))
-    past = model.pack(batch)[:, : cfg.past]
-    assert torch.equal(out[:, 0, : cfg.past], past) and torch.equal(out[:, 1, : cfg.past], past)
-    assert not torch.equal(out[:, 0, cfg.past:], out[:, 1, cfg.past:])  # K samples differ
+    past = model.pack(batch)[:, : cfg.window.past]
+    assert torch.equal(out[:, 0, : cfg.window.past], past) and torch.equal(out[:, 1, : cfg.window.past], past)
+    assert not torch.equal(out[:, 0, cfg.window.past:], out[:, 1, cfg.window.past:])  # K samples differ
 
 
 @pytest.mark.parametrize("variant", ["baseline", "coopdiff"])
 def test_anchoring_moves_the_body_joints_and_object_by_the_estimates_error_on_the_last_past_frame(batch, variant):
     model = CoopDiff(ModelConfig(variant=variant, **TINY)).eval()
-    p, hs, j = model.cfg.past, model.cfg.human_stream_dim, 3 * 22
+    p, hs, j = model.cfg.window.past, model.cfg.human_stream_dim, 3 * 22
     # one DDIM step returns the x0 estimate at t = 999 itself: the shift is visible exactly
     on, off = (sample(model, batch, sampling_steps=1, generator=torch.Generator().manual_seed(3), anchor=a)[:, 0]
                for a in (True, False))
@@ -155,7 +156,7 @@ def test_anchoring_moves_the_body_joints_and_object_by_the_estimates_error_on_th
     assert error.abs().min() > 1e-4  # an untrained network is off, so the test can fail
     for cols in (slice(0, j), slice(hs, None)):  # the joint positions and the object stream move
         torch.testing.assert_close(off[:, p:, cols] - on[:, p:, cols],
-                                   error[:, None, cols].expand(-1, model.cfg.future, -1))
+                                   error[:, None, cols].expand(-1, model.cfg.window.future, -1))
     assert torch.equal(on[..., j:hs], off[..., j:hs])  # joint rotations (and contacts) are left alone
     assert torch.equal(on[:, :p], off[:, :p])
     # the first predicted frame continues from the last seen one instead of jumping
@@ -192,8 +193,8 @@ def test_tiny_model_overfits_one_window(batch):
         loss.backward()
         opt.step()
     model.eval()
-    out = sample(model, one, sampling_steps=10, generator=torch.Generator().manual_seed(0))[0, 0, cfg.past:]
-    target = model.pack(one)[0, cfg.past:]
+    out = sample(model, one, sampling_steps=10, generator=torch.Generator().manual_seed(0))[0, 0, cfg.window.past:]
+    target = model.pack(one)[0, cfg.window.past:]
     err = (out - target).abs().mean().item()
     assert loss.item() < 0.1 * first
     assert err < 0.05, f"mean abs error {err:.3f} after overfitting"
@@ -203,7 +204,7 @@ def test_checkpoint_round_trip_and_errors(tmp_path, batch):
     cfg = ModelConfig(**TINY)
     model = CoopDiff(cfg).eval()
     trainable_for_stage(model, 3)
-    path = save_checkpoint(tmp_path / "m.safetensors", model, WindowConfig(object_points=32), {"note": "test"})
+    path = save_checkpoint(tmp_path / "m.safetensors", model, {"note": "test"})
     back, wcfg, info = load_checkpoint(path)
     assert back.cfg == cfg and wcfg.object_points == 32 and info == {"note": "test"} and back.use_him
     cond_a, cond_b = model.encode(batch), back.encode(batch)
@@ -261,3 +262,20 @@ def test_cached_memory_keys_and_values_change_nothing(batch):
         cond.cache = {}
         first, second = model(x, t, cond), model(x, t, cond)
     assert torch.equal(plain, first) and torch.equal(first, second) and cond.cache
+
+
+def test_the_model_config_owns_its_window(tmp_path):
+    cfg = ModelConfig(**TINY)
+    path = save_checkpoint(tmp_path / "m.safetensors", CoopDiff(cfg))
+    meta = read_metadata(path)
+    assert "window_config" not in meta and json.loads(meta["model_config"])["window"]["object_points"] == 32
+    # the layout before: the window fields flat in the model config and the window beside it, folded together
+    old = cfg.to_dict()
+    window = old.pop("window")
+    flat = {k: window[k] for k in WINDOW_FIELDS}
+    assert ModelConfig.from_dict({**old, **flat}, window=window) == cfg
+    with pytest.raises(ValueError, match="disagree"):
+        ModelConfig.from_dict({**old, **flat, "past": 12}, window=window)
+    assert "window_config" in read_metadata(EMBEDDED_CHECKPOINT)  # the shipped checkpoint is of that layout
+    model, window_cfg, _ = load_checkpoint(EMBEDDED_CHECKPOINT)
+    assert window_cfg is model.cfg.window and window_cfg.length == 35

@@ -18,7 +18,7 @@ from coopdiff_core.model.sampler import sample
 
 from .test_bags import handmade_sequence
 
-TINY = dict(width=32, heads=2, encoder_layers=1, decoder_layers=2, contact_tokens=4, object_points=32,
+TINY = dict(width=32, heads=2, encoder_layers=1, decoder_layers=2, contact_tokens=4, window=WindowConfig(object_points=32),
             diffusion_steps=50)
 
 

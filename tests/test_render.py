@@ -29,9 +29,8 @@ def bags(tmp_path_factory):
 def tiny_checkpoint(tmp_path_factory):
     """An untrained model: enough to exercise the diffusion path, nothing about its quality."""
     model = CoopDiff(ModelConfig(width=32, heads=2, encoder_layers=1, decoder_layers=1, contact_tokens=4,
-                                 object_points=32))
-    return save_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.safetensors", model,
-                           WindowConfig(object_points=32))
+                                 window=WindowConfig(object_points=32)))
+    return save_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.safetensors", model)
 
 
 def colour_pixels(rgb: np.ndarray, hex_colour: str, tolerance: int = 30) -> int:

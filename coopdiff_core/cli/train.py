@@ -14,8 +14,8 @@ import os
 import shlex
 import sys
 
-from coopdiff_core.data.windows import WindowConfig, WindowDataset, WindowError, long_enough
-from coopdiff_core.model.coopdiff import VARIANTS, ModelConfig
+from coopdiff_core.data.windows import WindowDataset, WindowError, long_enough
+from coopdiff_core.model.coopdiff import VARIANTS, WINDOW_FIELDS, ModelConfig
 from coopdiff_core.train import TrainConfig, train
 from coopdiff_core.io.bags import BagError
 from coopdiff_core.cli.common import fail
@@ -55,11 +55,15 @@ def main(argv: list[str] | None = None) -> None:
     args = p.parse_args(argv)
     try:
         overrides = json.loads(args.model_config) if args.model_config else {}
-        model_cfg = SIZES[args.size](variant=args.variant, **overrides)
+        if not isinstance(overrides, dict):
+            raise ValueError("expected a JSON object of ModelConfig fields")
+        base = SIZES[args.size](variant=args.variant).to_dict()
+        window = {**base.pop("window"), **overrides.pop("window", {}),
+                  **{k: overrides.pop(k) for k in WINDOW_FIELDS if k in overrides}}
+        model_cfg = ModelConfig.from_dict({**base, **overrides, "window": window})
     except (ValueError, TypeError) as exc:
         fail(f"--model-config: {exc}")
-    window_cfg = WindowConfig(past=model_cfg.past, future=model_cfg.future, points_per_region=model_cfg.points_per_region,
-                              object_points=model_cfg.object_points)
+    window_cfg = model_cfg.window
     train_cfg = TrainConfig(stage_steps=tuple(args.steps), batch_size=args.batch_size, lr=args.lr, seed=args.seed,
                             device=args.device, threads=args.threads, snapshot_every=args.snapshot_every)
     try:
@@ -84,7 +88,7 @@ def main(argv: list[str] | None = None) -> None:
         fail(str(exc))
     info = {"command": "coopdiff-train " + shlex.join(argv), "sequences": len(seqs)}
     try:
-        path = train(model_cfg, window_cfg, train_cfg, dataset, args.out, stages=args.stages, info=info,
+        path = train(model_cfg, train_cfg, dataset, args.out, stages=args.stages, info=info,
                      init=args.init)
     except ValueError as exc:
         fail(str(exc))

@@ -1,14 +1,13 @@
 """Checkpoints: weights as safetensors, configs as JSON in the file's metadata.
 
 A checkpoint alone rebuilds its model: `load_checkpoint(path)` reads the model
-and window configs from the metadata, builds the network and loads the
-weights strictly. Nothing is unpickled.
+config (which owns the window config) from the metadata, builds the network
+and loads the weights strictly. Nothing is unpickled.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict
 from pathlib import Path
 
 import torch
@@ -26,7 +25,7 @@ class CheckpointError(ValueError):
     """The file is not a usable CoopDiff checkpoint; the message names it and why."""
 
 
-def save_checkpoint(path: str | Path, model: CoopDiff, window_cfg: WindowConfig, info: dict | None = None,
+def save_checkpoint(path: str | Path, model: CoopDiff, info: dict | None = None,
                     dtype: torch.dtype = torch.float32) -> Path:
     """Write atomically (temporary name, then rename)."""
     path = Path(path)
@@ -34,8 +33,7 @@ def save_checkpoint(path: str | Path, model: CoopDiff, window_cfg: WindowConfig,
     tensors = {k: v.detach().to("cpu", dtype if v.is_floating_point() else v.dtype).contiguous()
                for k, v in model.state_dict().items()}
     meta = {"format": FORMAT, "model_config": json.dumps(model.cfg.to_dict()),
-            "window_config": json.dumps(asdict(window_cfg)), "use_him": json.dumps(bool(model.use_him)),
-            "info": json.dumps(info or {})}
+            "use_him": json.dumps(bool(model.use_him)), "info": json.dumps(info or {})}
     return write_atomic(path, lambda tmp: save_file(tensors, tmp, metadata=meta))
 
 
@@ -67,8 +65,9 @@ def load_checkpoint(path: str | Path, expect_network: ModelConfig | None = None,
         raise ValueError(f"device '{device}': this torch build sees no CUDA device")
     meta = read_metadata(path)
     try:
-        cfg = ModelConfig.from_dict(json.loads(meta["model_config"]))
-        window_cfg = WindowConfig.from_dict(json.loads(meta["window_config"]))
+        # checkpoints before the model config owned its window kept it beside, as window_config
+        old_window = json.loads(meta["window_config"]) if "window_config" in meta else None
+        cfg = ModelConfig.from_dict(json.loads(meta["model_config"]), window=old_window)
         info = json.loads(meta.get("info", "{}"))
         use_him = json.loads(meta.get("use_him", "false"))
     except (KeyError, TypeError, ValueError) as exc:
@@ -91,4 +90,4 @@ def load_checkpoint(path: str | Path, expect_network: ModelConfig | None = None,
     model.load_state_dict({k: v.to(ref[k].dtype) for k, v in tensors.items()})
     model.use_him = bool(use_him)
     model.eval()
-    return model, window_cfg, info
+    return model, cfg.window, info

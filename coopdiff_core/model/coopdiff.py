@@ -27,12 +27,13 @@ is listed, with its run, in docs/experiments.md, "Options tried and not adopted"
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 
 import torch
 from torch import nn
 
 from coopdiff_core.body import NUM_JOINTS
+from coopdiff_core.data.windows import WindowConfig
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.layers import (ContactTokens, DecoderBlock, Encoder, SetEncoder, keys_values,
                                         timestep_embedding, zero_linear)
@@ -63,16 +64,15 @@ RETIRED_FIELDS = {"reference": "none", "consistency_weighting": "signal", "past_
 # Checkpoints written before contact_weight existed weighted every column alike.
 LEGACY_DEFAULTS = {"contact_weight": 1.0}
 # Fields that change only the training loss, not the network: a fine-tune (`--init`) may change them.
+# The window fields checkpoints before the config owned its window held flat in the model config.
+WINDOW_FIELDS = ("past", "future", "points_per_region", "object_points")
 LOSS_FIELDS = ("lambda_human", "lambda_object", "lambda_consistency", "contact_weight", "dropout")
 
 
 @dataclass
 class ModelConfig:
     variant: str = "coopdiff"
-    past: int = 10
-    future: int = 25
-    points_per_region: int = 1
-    object_points: int = 128
+    window: WindowConfig = field(default_factory=WindowConfig)  # frames, contact subsets, object points
     width: int = 96
     heads: int = 4
     encoder_layers: int = 2
@@ -88,6 +88,8 @@ class ModelConfig:
     contact_weight: float = 1.0             # the contacts' weight in L_human (see the module docstring)
 
     def __post_init__(self):
+        if isinstance(self.window, dict):
+            self.window = WindowConfig.from_dict(self.window)
         if self.variant not in VARIANTS:
             raise ValueError(f"unknown variant '{self.variant}', expected one of {sorted(VARIANTS)}")
         if not self.contact_weight >= 0:
@@ -106,8 +108,20 @@ class ModelConfig:
         return cls(**overrides)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "ModelConfig":
+    def from_dict(cls, data: dict, window: dict | None = None) -> "ModelConfig":
+        """From a checkpoint's (or --model-config's) JSON. Checkpoints before the config owned its
+        window held the window fields flat here and the window in a `window` dict of their own
+        beside it: they are folded together, and must agree."""
         data = dict(data)
+        flat = {k: data.pop(k) for k in WINDOW_FIELDS if k in data}
+        if "window" not in data and (flat or window is not None):
+            joined = {**(window or {}), **flat}
+            clash = {k: (v, window[k]) for k, v in flat.items() if window is not None and k in window and window[k] != v}
+            if clash:
+                raise ValueError(f"model config and window config disagree (model, window): {clash}")
+            data["window"] = joined
+        elif flat:
+            raise ValueError(f"model config sets {sorted(flat)} both flat and in its window")
         for name, kept in RETIRED_FIELDS.items():
             if name in data and data.pop(name) != kept:
                 raise ValueError(f"model config sets {name}, an option tried and not adopted and since removed "
@@ -122,21 +136,20 @@ class ModelConfig:
         return asdict(self)
 
     def network_differences(self, other: "ModelConfig") -> dict:
-        """{field: (self's, other's)} of the fields that shape the network (all but LOSS_FIELDS)."""
-        return {k: (v, getattr(other, k)) for k, v in self.to_dict().items()
-                if k not in LOSS_FIELDS and getattr(other, k) != v}
+        """{field: (self's, other's)} of the fields that shape the network or what it reads (all but
+        LOSS_FIELDS and the window's train_stride)."""
+        mine, theirs = self.to_dict(), other.to_dict()
+        for d in (mine, theirs):
+            d["window"].pop("train_stride")
+        return {k: (v, theirs[k]) for k, v in mine.items() if k not in LOSS_FIELDS and theirs[k] != v}
 
     @property
     def flags(self) -> dict:
         return {"human_contacts": "encoder", "object_contacts": "tokens", **VARIANTS[self.variant]}
 
     @property
-    def frames(self) -> int:
-        return self.past + self.future
-
-    @property
     def human_stream_dim(self) -> int:
-        return feat.HUMAN_DIM + (feat.contact_dim(self.points_per_region) if self.flags["contacts"] else 0)
+        return feat.HUMAN_DIM + (feat.contact_dim(self.window.points_per_region) if self.flags["contacts"] else 0)
 
     @property
     def state_dim(self) -> int:
@@ -168,7 +181,7 @@ class StreamDecoder(nn.Module):
         super().__init__()
         w = cfg.width
         self.proj = nn.Linear(dim, w)
-        self.pos = nn.Parameter(torch.zeros(1, cfg.frames, w))
+        self.pos = nn.Parameter(torch.zeros(1, cfg.window.length, w))
         self.time = nn.Sequential(nn.Linear(w, w), nn.SiLU(), nn.Linear(w, w))
         self.blocks = nn.ModuleList(DecoderBlock(w, cfg.heads, cfg.ff_mult, cfg.dropout, second_cross)
                                     for _ in range(cfg.decoder_layers))
@@ -186,7 +199,7 @@ class CoopDiff(nn.Module):
         self.cfg = cfg
         self.schedule = CosineSchedule(cfg.diffusion_steps)
         f = cfg.flags
-        w, c = cfg.width, feat.contact_dim(cfg.points_per_region)
+        w, c = cfg.width, feat.contact_dim(cfg.window.points_per_region)
         hist_dim = feat.HUMAN_DIM + feat.OBJECT_DIM
         contact_hist_dim = c + NUM_JOINTS  # contact positions + labels per history frame
         enc = dict(width=w, heads=cfg.heads, layers=cfg.encoder_layers, ff_mult=cfg.ff_mult, dropout=cfg.dropout)
@@ -194,7 +207,7 @@ class CoopDiff(nn.Module):
                    ff_mult=cfg.ff_mult, dropout=cfg.dropout)
         self.shape = SetEncoder(w)
         if not f["decoupled"]:
-            self.encoder = Encoder(hist_dim, cfg.past, **enc)
+            self.encoder = Encoder(hist_dim, cfg.window.past, **enc)
             self.decoder = StreamDecoder(cfg, cfg.state_dim, second_cross=False)
             return
         use = f["contacts"]
@@ -202,8 +215,8 @@ class CoopDiff(nn.Module):
         self.human_tok = use and f["human_contacts"] == "tokens"
         self.object_raw = use and f["object_contacts"] == "encoder"
         self.object_tok = use and f["object_contacts"] == "tokens"
-        self.human_encoder = Encoder(hist_dim + (contact_hist_dim if self.human_raw else 0), cfg.past, **enc)
-        self.object_encoder = Encoder(hist_dim + (contact_hist_dim if self.object_raw else 0), cfg.past, **enc)
+        self.human_encoder = Encoder(hist_dim + (contact_hist_dim if self.human_raw else 0), cfg.window.past, **enc)
+        self.object_encoder = Encoder(hist_dim + (contact_hist_dim if self.object_raw else 0), cfg.window.past, **enc)
         self.human_tokens = ContactTokens(contact_hist_dim, **tok) if self.human_tok else None
         self.object_tokens = ContactTokens(contact_hist_dim, **tok) if self.object_tok else None
         self.human_decoder = StreamDecoder(cfg, cfg.human_stream_dim, second_cross=self.human_tok)
@@ -242,7 +255,7 @@ class CoopDiff(nn.Module):
     # ------------------------------------------------------------------ conditioning
     def encode(self, batch: dict) -> Condition:
         """Encode the history (first `past` frames of the batch) once."""
-        p = self.cfg.past
+        p = self.cfg.window.past
         hist = torch.cat([feat.human(batch), feat.object_(batch)], dim=-1)[:, :p]
         shape = self.shape(batch["object_points"])
         if not self.cfg.flags["decoupled"]:

@@ -65,7 +65,7 @@ def consistency(model, x: torch.Tensor, batch: dict, weight: torch.Tensor | None
     """Masked squared distance between the human branch's and the object branch's contacts
     of the absolute state x; `weight` (B,) scales each window's share."""
     b, t = x.shape[:2]
-    s = model.cfg.points_per_region
+    s = model.cfg.window.points_per_region
     c_h = model.split(x)["contacts"].reshape(b, t, NUM_JOINTS, s, 3)
     c_o = object_contacts(model, x, batch["contact_anchors"])
     err = ((c_h - c_o) ** 2).sum(-1).mean(dim=(1, 3))  # (B, 22)

@@ -63,10 +63,10 @@ def model_digest(model: CoopDiff) -> str:
 def example_batch(model: CoopDiff, size: int = 2) -> dict[str, torch.Tensor]:
     """A history batch of the shapes the Predictor hands over (values do not matter for export)."""
     cfg, g = model.cfg, torch.Generator().manual_seed(0)
-    p, s = cfg.past, cfg.points_per_region
+    p, s = cfg.window.past, cfg.window.points_per_region
     j = NUM_JOINTS
     shapes = {"joints": (size, p, j, 3), "rot6d": (size, p, j, 6), "obj_trans": (size, p, 3),
-              "obj_rot6d": (size, p, 6), "contact_points": (size, p, j, s, 3), "object_points": (size, cfg.object_points, 3)}
+              "obj_rot6d": (size, p, 6), "contact_points": (size, p, j, s, 3), "object_points": (size, cfg.window.object_points, 3)}
     batch = {k: torch.randn(v, generator=g) for k, v in shapes.items()}
     batch["contact_labels"] = torch.rand((size, p, j), generator=g) > 0.5
     return batch
@@ -130,7 +130,7 @@ def export_graphs(model: CoopDiff, root: Path | None = None) -> dict[str, Path]:
     names = [f"{kind}{i}" for i in range(len(kv) // 2) for kind in ("k", "v")]
     # history batches of one size and denoising batches of another, so the export keeps both free
     rows = 3
-    x_t = torch.randn(rows, model.cfg.frames, model.cfg.state_dim)
+    x_t = torch.randn(rows, model.cfg.window.length, model.cfg.state_dim)
     t = torch.full((rows,), 500, dtype=torch.long)
     kv_rows = tuple(x[:1].expand(rows, *x.shape[1:]).contiguous() for x in kv)
     try:

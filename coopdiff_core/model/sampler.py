@@ -83,7 +83,7 @@ def sample(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", samp
     cfg, schedule = model.cfg, model.schedule
     cond = network.encode(batch).repeat(num_samples)
     cond.cache = {}
-    p = cfg.past
+    p = cfg.window.past
     past = model.pack(batch)[:, :p].repeat_interleave(num_samples, dim=0)
     visited = schedule.ddim_timesteps(sampling_steps) if sampler == "ddim" else list(range(schedule.steps - 1, -1, -1))
     corrected = correction_steps(visited, correction.cfg) if correction is not None else set()
@@ -103,7 +103,7 @@ def sample(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", samp
         return x0
 
     b = batch["joints"].shape[0]
-    shape = (b * num_samples, cfg.frames, cfg.state_dim)
+    shape = (b * num_samples, cfg.window.length, cfg.state_dim)
     device = past.device
     if isinstance(generator, (list, tuple)):
         if len(generator) != b:
@@ -131,8 +131,8 @@ def corrected_object(model, x: torch.Tensor, correction: InteractionCorrection, 
     obj = parts["object"].numpy()
     contacts = None if parts["contacts"] is None else parts["contacts"].numpy()
     if contacts is not None:
-        contacts = contacts.reshape(*contacts.shape[:2], NUM_JOINTS, cfg.points_per_region, 3)
+        contacts = contacts.reshape(*contacts.shape[:2], NUM_JOINTS, cfg.window.points_per_region, 3)
     trans, rot = correction(joints, rot6d, obj[..., :3], obj[..., 3:9], scene["contact_anchors"],
-                            scene["contact_mask"] > 0, scene["object_points"], cfg.past, step, contacts)
+                            scene["contact_mask"] > 0, scene["object_points"], cfg.window.past, step, contacts)
     new_obj = torch.from_numpy(np.concatenate([trans, rot], -1)).to(x)
     return torch.cat([x[..., : cfg.human_stream_dim], new_obj], dim=-1)
