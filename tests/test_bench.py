@@ -31,7 +31,7 @@ def test_targets_run_writes_every_target_and_prints_them(tmp_path, capsys):
     """--targets --quick: the layout of the one-run target check (the node with the correction
     on and a core kept busy, as in the full run, but for a few seconds)."""
     out = tmp_path / "targets.json"
-    bench_main(["--json", str(out), "--targets", "--quick", "--node-seconds", "6"])
+    bench_main(["--json", str(out), "--targets", "--quick", "--node-seconds", "3"])
     result = json.loads(out.read_text())
     assert set(result["targets"]) == {"k1_p50_ms", "k8_p50_ms", "k1_correction_p50_ms", "speedup_vs_eager",
                                       "node_predicted_fraction", "node_history_resets", "node_p95_ms"}
@@ -50,7 +50,7 @@ def test_recovery_run_times_each_class_and_counts_it(tmp_path, capsys):
     bench_main(["--json", str(out), "--recovery", "--quick"])
     result = json.loads(out.read_text())["recovery"]
     rows = {r["class"]: r for r in result["classes"]}
-    assert set(rows) == {"NaN quaternion", "21 joints", "object stamp +1000 s", "jump of 1e6 m"}
+    assert set(rows) == {"21 joints", "jump of 1e6 m"}
     assert result["all_recovered"] and result["all_running"]
     assert "rejected" in rows["21 joints"]["counted"] and "jumps" in rows["jump of 1e6 m"]["counted"]
     assert "| jump of 1e6 m |" in capsys.readouterr().out

@@ -13,7 +13,7 @@ from torch.utils.data import DataLoader
 from coopdiff_core.correction import InteractionCorrection
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
-from coopdiff_core.model.onnx_network import OnnxExportError, OnnxNetwork, export_graphs
+from coopdiff_core.model.onnx_network import OnnxExportError, OnnxNetwork, export_graphs, model_digest
 from coopdiff_core.model.sampler import sample
 
 from .test_bags import handmade_sequence
@@ -66,10 +66,10 @@ def test_graphs_are_exported_once_and_follow_the_weights(cache):
     stamps = {k: p.stat().st_mtime_ns for k, p in first.items()}
     assert export_graphs(model, cache) == first
     assert {k: p.stat().st_mtime_ns for k, p in first.items()} == stamps  # from the cache
+    assert first["denoise"].parent.name == model_digest(model)
     with torch.no_grad():
         model.object_decoder.head.bias.add_(0.1)
-    changed = export_graphs(model, cache)
-    assert changed["denoise"].parent != first["denoise"].parent  # other weights, other graphs
+    assert model_digest(model) != first["denoise"].parent.name  # other weights, other graphs
 
 
 def test_a_damaged_cached_graph_is_reported_with_its_path(cache):

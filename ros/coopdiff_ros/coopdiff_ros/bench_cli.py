@@ -234,10 +234,15 @@ def matched_latencies_ms(sent: dict, arrived: dict, run: str) -> tuple[list, np.
     return matched, np.array([1000 * (arrived[s] - sent[s]) for s in matched])
 
 
-def node_latency(bag: Path, parameters: dict) -> dict:
-    """Replay `bag` at 30 Hz into the node (its own process, default parameters
-    except `parameters`) and time every prediction from its input frame."""
+QUICK_NODE_SECONDS = 3.0  # --quick: the node replays this much of the bag
+
+
+def node_latency(bag: Path, parameters: dict, seconds: float | None = None) -> dict:
+    """Replay `bag` (its first `seconds`, all when None) at 30 Hz into the node (its own process,
+    default parameters except `parameters`) and time every prediction from its input frame."""
     messages = read_bag(bag)
+    if seconds is not None:
+        messages = [m for m in messages if m[0] <= messages[0][0] + seconds * 1e9]
     node = start_node(parameters)
     rclpy.init()
     try:
@@ -439,7 +444,7 @@ def main(argv: list[str] | None = None) -> None:
                                                 / result["peak_gflops"], 5)
     if not args.skip_node:
         try:
-            result["node"] = node_latency(bags[0], node_params)
+            result["node"] = node_latency(bags[0], node_params, QUICK_NODE_SECONDS if args.quick else None)
         except RuntimeError as exc:
             fail(f"node run: {exc}")
     write_text_atomic(out, json.dumps(result, indent=2))

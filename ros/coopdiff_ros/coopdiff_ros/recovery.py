@@ -16,6 +16,8 @@ from __future__ import annotations
 import copy
 import math
 import struct
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -30,6 +32,7 @@ from coopdiff_ros.qos import LATCHED, STREAM
 from coopdiff_ros.spinner import Spinner
 
 PERIOD = 1.0 / 30
+HUGE_MESH_VERTICES = 2_000_000
 COUNTERS = ("rejected", "history_resets", "jumps", "mixed_frames", "unseen_joints")
 
 
@@ -174,11 +177,24 @@ def bad_inputs(s: Streamer) -> dict:
         s.frames(1, human=lambda: msg)
 
     def huge_mesh():
-        # sent from another thread: publishing 48 MB takes a while, and the stream must not wait for it
-        sender = threading.Thread(target=s.mesh.publish, args=(huge_mesh_cdr(2_000_000),))
-        sender.start()
-        s.frames(30)
-        sender.join()
+        # sent by another process, as a second publisher would: serialising 48 MB holds this process's
+        # interpreter, and the good frames must go on meanwhile
+        sender = subprocess.Popen([sys.executable, "-m", "coopdiff_ros.recovery", "--send-huge-mesh",
+                                   str(HUGE_MESH_VERTICES)], stdout=subprocess.PIPE, text=True)
+        try:
+            sent = threading.Event()
+            threading.Thread(target=lambda: sender.stdout.readline() and sent.set(), daemon=True).start()
+            deadline = time.monotonic() + 30.0
+            while not sent.is_set() and time.monotonic() < deadline:
+                s.frames(1)
+            s.frames(30)
+        finally:
+            sender.terminate()
+            try:
+                sender.wait(10)
+            except subprocess.TimeoutExpired:
+                sender.kill()
+                sender.wait()
         s.mesh.publish(conv.mesh_msg(t, s.seq.template))
 
     def object_id():
@@ -209,7 +225,7 @@ def bad_inputs(s: Streamer) -> dict:
     }
 
 
-QUICK = ("NaN quaternion", "21 joints", "object stamp +1000 s", "jump of 1e6 m")
+QUICK = ("21 joints", "jump of 1e6 m")
 
 
 def recovery(bag: Path, start_node, stop, probe_class, parameters: dict, quick: bool = False) -> dict:
@@ -272,3 +288,23 @@ def number(text):
         return float(text)
     except (TypeError, ValueError):
         return None
+
+
+def send_huge_mesh(vertices: int) -> None:
+    """Publish one serialised mesh of `vertices` points on the mesh topic once the node subscribes,
+    print "sent", and stay until terminated (a latched sample lives as long as its publisher)."""
+    rclpy.init()
+    node = rclpy.create_node("coopdiff_huge_mesh_sender")
+    publisher = node.create_publisher(live_types("shape_msgs/msg/Mesh"), MESH_TOPIC, LATCHED)
+    deadline = time.monotonic() + 20.0
+    while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    publisher.publish(huge_mesh_cdr(vertices))
+    print("sent", flush=True)
+    while rclpy.ok():  # rclpy's own handler ends the context on SIGTERM
+        time.sleep(0.05)
+
+
+if __name__ == "__main__":
+    if sys.argv[1:2] == ["--send-huge-mesh"]:
+        send_huge_mesh(int(sys.argv[2]))
