@@ -1,8 +1,20 @@
 """coopdiff-bench runs end to end and writes the documented JSON layout (no timing is asserted)."""
 
 import json
+import os
+
+import pytest
 
 from coopdiff_ros.bench_cli import main as bench_main
+
+
+@pytest.fixture(autouse=True)
+def own_domain(monkeypatch):
+    """The bench's nodes in a DDS domain of their own: a stopped node stays in the graph's discovery
+    for its lease, and must not meet the nodes of the tests that follow."""
+    # scripts/test.sh takes the run's domain from 10-99; this one is another of those (below 102, clear
+    # of Linux's ephemeral ports)
+    monkeypatch.setenv("ROS_DOMAIN_ID", str((int(os.environ.get("ROS_DOMAIN_ID", "10")) - 10 + 45) % 90 + 10))
 
 
 def test_quick_bench_writes_the_documented_layout(tmp_path):
