@@ -95,8 +95,9 @@ def load_recording(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def keypoint_template(name: str, keypoints: np.ndarray, pose: np.ndarray, path: Path) -> tuple[ObjectTemplate, np.ndarray]:
-    """The template (12 keypoints as vertices, centred, faced by their hull) from the first frame's
-    keypoints and pose, and the centre taken off it (in the frame the poses map from)."""
+    """The template (centred: the 12 keypoints as its first vertices, more covering their convex hull)
+    from the first frame's keypoints and pose, and the centre taken off it (in the frame the poses
+    map from)."""
     rotation = quaternion_to_matrix(pose[3:])
     zero = (keypoints - pose[:3]) @ rotation  # R^T (p - t), row-wise
     centre = zero.mean(axis=0)
