@@ -31,10 +31,11 @@ if _OWN_CACHE:
 # tests write and read files (bags, checkpoints, converted data, training runs), system tests run ROS 2
 # over DDS, colcon or the benchmark. A module's tier is its default; a test may mark itself otherwise.
 TIERS = {
-    "system": ("test_node", "test_node_startup", "test_colcon", "test_ros2_cli", "test_bench", "test_live_types",
-               "test_spinner"),
-    "integration": ("test_bad_input", "test_bags", "test_behave", "test_properties", "test_train", "test_evaluate", "test_realdata", "test_hoi_skeleton", "test_render",
-                    "test_synthetic", "test_correction", "test_onnx_network", "test_shipped_samples"),
+    "system": ("test_node", "test_node_reliability", "test_node_startup", "test_colcon", "test_ros2_cli", "test_bench",
+               "test_live_types", "test_spinner"),
+    "integration": ("test_bad_input", "test_bags", "test_behave", "test_properties", "test_train", "test_evaluate",
+                    "test_realdata", "test_hoi_skeleton", "test_render", "test_synthetic", "test_correction",
+                    "test_onnx_network", "test_shipped_samples"),
 }
 
 

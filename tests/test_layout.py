@@ -42,3 +42,11 @@ def test_every_ros_module_touches_ros():
         grew = not more <= touching
         touching |= more
     assert set(modules) - touching == set(), "modules in coopdiff_ros that do not touch ROS"
+
+
+def test_tests_that_run_ros_are_not_in_the_unit_tier():
+    from .conftest import TIERS
+
+    for path in (REPO / "tests").glob("test_*.py"):
+        if {"rclpy", "coopdiff_ros"} & imported(path) and path.stem != "test_layout":
+            assert path.stem in TIERS["system"] + TIERS["integration"], f"{path.name} runs ROS: not a unit test"
