@@ -90,11 +90,11 @@ def test_unwritable_output(small_behave, tmp_path, capsys):
 def test_failed_write_leaves_nothing(small_behave, tmp_path, monkeypatch):
     """A crash in the middle of writing a bag leaves neither the bag nor a temporary folder."""
     from coopdiff_core.data.behave import read_sequence
-    from coopdiff_core.io import bags as bagio
+    from coopdiff_core.io import bags
 
     seq = read_sequence(small_behave, SAMPLE_NAME)
     calls = {"n": 0}
-    real = bagio.conv.human_pose_msg
+    real = bags.conv.human_pose_msg
 
     def failing(*args, **kwargs):
         calls["n"] += 1
@@ -102,9 +102,9 @@ def test_failed_write_leaves_nothing(small_behave, tmp_path, monkeypatch):
             raise OSError("disk full")
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(bagio.conv, "human_pose_msg", failing)
+    monkeypatch.setattr(bags.conv, "human_pose_msg", failing)
     with pytest.raises(OSError, match="disk full"):
-        bagio.write_sequence_bag(seq, tmp_path / "out" / "bag")
+        bags.write_sequence_bag(seq, tmp_path / "out" / "bag")
     assert list((tmp_path / "out").iterdir()) == []
 
 

@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.sequence import build_sequence
-from coopdiff_core.io import bags as bagio
+from coopdiff_core.io import bags
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -35,13 +35,13 @@ def handmade_sequence(frames=40):
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory):
     seq = handmade_sequence()
-    path = bagio.write_sequence_bag(seq, tmp_path_factory.mktemp("bags") / "handmade")
+    path = bags.write_sequence_bag(seq, tmp_path_factory.mktemp("bags") / "handmade")
     return seq, path
 
 
 def test_round_trip(bag):
     seq, path = bag
-    back = bagio.read_sequence_bag(path)
+    back = bags.read_sequence_bag(path)
     for key in ("stamps", "local_rotations", "pelvis", "joints", "object_rotation", "object_translation",
                 "contact_regions", "betas"):
         np.testing.assert_allclose(np.asarray(getattr(back, key), float), np.asarray(getattr(seq, key), float),
@@ -59,11 +59,11 @@ def test_bag_readable_by_the_mcap_library(bag):
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
-            if channel.topic == bagio.HUMAN_TOPIC:
+            if channel.topic == bags.HUMAN_TOPIC:
                 humans.append(decoded)
                 assert schema.name == "coopdiff_msgs/msg/HumanPose" and schema.encoding == "ros2msg"
-    assert counts == {bagio.HUMAN_TOPIC: 40, bagio.OBJECT_TOPIC: 40, bagio.CONTACT_TOPIC: 40,
-                      bagio.MESH_TOPIC: 1, bagio.OBJECT_ID_TOPIC: 1}
+    assert counts == {bags.HUMAN_TOPIC: 40, bags.OBJECT_TOPIC: 40, bags.CONTACT_TOPIC: 40,
+                      bags.MESH_TOPIC: 1, bags.OBJECT_ID_TOPIC: 1}
     p = humans[7].joint_positions[20]
     np.testing.assert_allclose([p.x, p.y, p.z], seq.joints[7, 20])
     assert humans[7].header.stamp.sec == 12 and humans[7].header.frame_id == "map"
@@ -71,7 +71,7 @@ def test_bag_readable_by_the_mcap_library(bag):
 
 def test_schemas_come_from_msg_schemas(bag):
     _, path = bag
-    text = (bagio.MSG_DIR / "HumanPose.msg").read_text()
+    text = (bags.MSG_DIR / "HumanPose.msg").read_text()
     with open(next(path.glob("*.mcap")), "rb") as f:
         schemas = {s.name: s.data.decode() for s in make_reader(f).get_summary().schemas.values()}
     assert "geometry_msgs/Point[] joint_positions" in text
@@ -80,26 +80,26 @@ def test_schemas_come_from_msg_schemas(bag):
 
 
 def test_bad_bags(tmp_path, bag):
-    with pytest.raises(bagio.BagError, match="no metadata.yaml"):
-        bagio.read_sequence_bag(tmp_path)
+    with pytest.raises(bags.BagError, match="no metadata.yaml"):
+        bags.read_sequence_bag(tmp_path)
     _, path = bag
     broken = tmp_path / "broken"
     broken.mkdir()
     (broken / "metadata.yaml").write_text((path / "metadata.yaml").read_text())
     (broken / "broken.mcap").write_bytes((next(path.glob("*.mcap"))).read_bytes()[:300])
-    with pytest.raises(bagio.BagError, match="broken"):
-        bagio.read_sequence_bag(broken)
-    with pytest.raises(bagio.BagError, match="no such bag"):
-        bagio.find_bags([tmp_path / "nothing"])
-    assert bagio.find_bags([path.parent]) == [path]
+    with pytest.raises(bags.BagError, match="broken"):
+        bags.read_sequence_bag(broken)
+    with pytest.raises(bags.BagError, match="no such bag"):
+        bags.find_bags([tmp_path / "nothing"])
+    assert bags.find_bags([path.parent]) == [path]
     garbage = tmp_path / "garbage"
     garbage.mkdir()
     (garbage / "metadata.yaml").write_text("rosbag2_bagfile_information: [\n  {: : :\n\tnot yaml\n")
-    with pytest.raises(bagio.BagError) as exc:
-        bagio.read_sequence_bag(garbage)
+    with pytest.raises(bags.BagError) as exc:
+        bags.read_sequence_bag(garbage)
     assert "garbage" in str(exc.value) and "\n" not in str(exc.value)
-    with pytest.raises(bagio.BagError, match="not its .mcap file"):
-        bagio.find_bags([next(path.glob("*.mcap"))])
+    with pytest.raises(bags.BagError, match="not its .mcap file"):
+        bags.find_bags([next(path.glob("*.mcap"))])
 
 
 def test_prediction_stamp_is_read_from_the_raw_message():
@@ -109,16 +109,16 @@ def test_prediction_stamp_is_read_from_the_raw_message():
 
     msg = HOIPrediction()
     msg.header.stamp.sec, msg.header.stamp.nanosec = 1_700_000_123, 456_789
-    assert bagio.header_stamp_ns(serialize_message(msg)) == 1_700_000_123_000_456_789
+    assert bags.header_stamp_ns(serialize_message(msg)) == 1_700_000_123_000_456_789
     with pytest.raises(ValueError, match="CDR"):
-        bagio.header_stamp_ns(b"\x00\x00" + serialize_message(msg)[2:])  # big-endian encapsulation
+        bags.header_stamp_ns(b"\x00\x00" + serialize_message(msg)[2:])  # big-endian encapsulation
 
 
 def test_joint_name_errors_say_what_is_wrong():
     from coopdiff_core.io import messages as conv
 
     seq = handmade_sequence(3)
-    msg = conv.human_pose_msg(bagio.bag_types, seq.stamps[0], "map", seq.body_model, seq.local_rotations[0],
+    msg = conv.human_pose_msg(bags.bag_types, seq.stamps[0], "map", seq.body_model, seq.local_rotations[0],
                               seq.pelvis[0], seq.joints[0], seq.betas)
     names = list(msg.joint_names)
     msg.joint_names = [names[1], names[0]] + names[2:]
@@ -145,13 +145,13 @@ def test_bags_carry_what_rosbag2_writes(bag):
         channels = {c.topic: c for c in summary.channels.values()}
         compressions = {c.compression for c in summary.chunk_indexes}
     assert compressions == {"zstd"}
-    store = bagio.typestore()
-    for topic, msgtype in bagio.TOPIC_TYPES.items():
+    store = bags.typestore()
+    for topic, msgtype in bags.TOPIC_TYPES.items():
         metadata = channels[topic].metadata
         assert metadata["topic_type_hash"] == store.hash_rihs01(msgtype) == hashes[topic]
         assert metadata["topic_type_hash"].startswith("RIHS01_")
         (qos,) = yaml.safe_load(metadata["offered_qos_profiles"])
-        assert qos["durability"] == ("transient_local" if topic in bagio.LATCHED_TOPICS else "volatile")
+        assert qos["durability"] == ("transient_local" if topic in bags.LATCHED_TOPICS else "volatile")
         assert qos["reliability"] == "reliable"
     assert meta["starting_time"]["nanoseconds_since_epoch"] == 12_500_000_000  # the sequence's first stamp
 
@@ -163,9 +163,9 @@ def test_bags_written_before_a_message_field_was_added_are_read_in_todays_defini
 
     bag = sorted((REPO / "bags" / "synthetic" / "test").iterdir())[0]
     with Reader(bag) as reader:
-        schema = next(c.msgdef.data for c in reader.connections if c.topic == bagio.HUMAN_TOPIC)
+        schema = next(c.msgdef.data for c in reader.connections if c.topic == bags.HUMAN_TOPIC)
     assert "joint_confidence" not in schema.split("\n=")[0]
-    (_, _, msgtype, raw), *_ = bagio.read_raw(bag, [bagio.HUMAN_TOPIC])
-    msg = bagio.typestore().deserialize_cdr(raw, msgtype)
+    (_, _, msgtype, raw), *_ = bags.read_raw(bag, [bags.HUMAN_TOPIC])
+    msg = bags.typestore().deserialize_cdr(raw, msgtype)
     assert len(msg.joint_confidence) == 0 and len(msg.joint_names) == 22
-    assert bagio._upgrader(msgtype, (bagio.MSG_DIR / "HumanPose.msg").read_text()) is None  # today's: as is
+    assert bags._upgrader(msgtype, (bags.MSG_DIR / "HumanPose.msg").read_text()) is None  # today's: as is

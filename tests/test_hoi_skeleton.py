@@ -13,7 +13,7 @@ from coopdiff_core.body import JOINT
 from coopdiff_core.cli.convert_hoi_skeleton import main as convert
 from coopdiff_core.data import hoi_skeleton
 from coopdiff_core.data.measured import ClipFormatError
-from coopdiff_core.io import bags as bagio
+from coopdiff_core.io import bags
 from coopdiff_core.skeletons import Skeleton
 
 from .test_skeletons import posed_body
@@ -116,7 +116,7 @@ def test_the_real_recordings(realdata, tmp_path):
     src = realdata / "hoi_skeleton"
     convert([str(src), str(tmp_path / "bags")])
     for name, frames, obj in (("actor5_table_push_001", 439, "table"), ("actor7_chair2_l1s_l_001", 557, "chair2")):
-        seq = bagio.read_sequence_bag(tmp_path / "bags" / name)
+        seq = bags.read_sequence_bag(tmp_path / "bags" / name)
         raw = hoi_skeleton.load_recording(src / f"{name}.data")
         assert len(raw["joints"]) == frames and len(seq) == (frames + 3) // 4 and seq.template.name == obj
         skeleton = raw["joints"][::4] @ hoi_skeleton.Y_UP_TO_Z_UP.T

@@ -12,7 +12,7 @@ import rclpy
 from rclpy.serialization import deserialize_message, serialize_message
 
 from coopdiff_msgs.msg import ContactSet, HOIPrediction, HumanPose, PredictionQuality
-from coopdiff_core.io import bags as bagio, messages as conv
+from coopdiff_core.io import bags, messages as conv
 from coopdiff_ros.message_types import live_types
 
 from .test_bags import handmade_sequence
@@ -24,14 +24,14 @@ def test_live_and_bag_types_share_one_wire_format():
                                seq.pelvis[3], seq.joints[3], seq.betas)
     assert isinstance(live, HumanPose)
     raw = serialize_message(live)
-    from_bag_side = bagio.typestore().deserialize_cdr(raw, "coopdiff_msgs/msg/HumanPose")
+    from_bag_side = bags.typestore().deserialize_cdr(raw, "coopdiff_msgs/msg/HumanPose")
     back = conv.human_pose_arrays(from_bag_side)
     np.testing.assert_allclose(back["joints"], seq.joints[3])
     np.testing.assert_allclose(back["local_rotations"], seq.local_rotations[3], atol=1e-12)
     # and the other way: bag bytes decode as live messages
-    bag_msg = conv.contact_set_msg(bagio.bag_types, seq.stamps[4], "map", "box", 0.02, seq.contact_regions[4],
+    bag_msg = conv.contact_set_msg(bags.bag_types, seq.stamps[4], "map", "box", 0.02, seq.contact_regions[4],
                                    seq.object_vertices()[4])
-    raw_bag = bytes(bagio.typestore().serialize_cdr(bag_msg, "coopdiff_msgs/msg/ContactSet"))
+    raw_bag = bytes(bags.typestore().serialize_cdr(bag_msg, "coopdiff_msgs/msg/ContactSet"))
     live_contact = deserialize_message(raw_bag, ContactSet)
     assert list(live_contact.template_indices) == list(bag_msg.template_indices)
     assert list(live_contact.region_names) == list(bag_msg.region_names)
@@ -41,7 +41,7 @@ def test_every_msg_field_is_known_to_both():
     for cls, name in ((HumanPose, "HumanPose"), (ContactSet, "ContactSet"), (HOIPrediction, "HOIPrediction"),
                       (PredictionQuality, "PredictionQuality")):
         live_fields = list(cls.get_fields_and_field_types())
-        bag_fields = [f[0] for f in bagio.typestore().fielddefs[f"coopdiff_msgs/msg/{name}"][1]]
+        bag_fields = [f[0] for f in bags.typestore().fielddefs[f"coopdiff_msgs/msg/{name}"][1]]
         assert live_fields == bag_fields, name
 
 

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 from coopdiff_core.body import FREE_REST_JOINTS, JOINT, forward_kinematics
 from coopdiff_core.data import interact, skillmimic
 from coopdiff_core.skeleton_fit import bone_direction_error_deg, fit_rotations
-from coopdiff_core.io import bags as bagio
+from coopdiff_core.io import bags
 from coopdiff_core.cli.convert_interact import main as convert_interact
 from coopdiff_core.cli.convert_skillmimic import main as convert_skillmimic
 
@@ -51,7 +51,7 @@ def test_interact_clips(realdata, tmp_path):
     names = ["sub2_largetable_000", "sub2_woodchair_007"]
     convert_interact([str(src), str(tmp_path / "bags"), "--clips", *names])
     for name in names:
-        seq = bagio.read_sequence_bag(tmp_path / "bags" / name)
+        seq = bags.read_sequence_bag(tmp_path / "bags" / name)
         raw = torch.load(src / f"{name}.pt", weights_only=True, map_location="cpu").detach().numpy()
         assert len(seq) == len(raw) and abs(seq.fps - 30.0) < 1e-6
         assert np.allclose(seq.joints, raw[:, 162:318].reshape(-1, 52, 3)[:, interact.JOINT_INDEX], atol=1e-5)
@@ -76,7 +76,7 @@ def test_interact_object_without_a_mesh_is_its_points_hull(realdata, tmp_path, c
     torch.save(raw.clone(), clip)
     convert_interact([str(clip), str(tmp_path / "bags"), "--objects", str(realdata / "interact" / "objects")])
     assert "convex hull" in capsys.readouterr().out
-    seq = bagio.read_sequence_bag(tmp_path / "bags" / "sub9_monitor_001")
+    seq = bags.read_sequence_bag(tmp_path / "bags" / "sub9_monitor_001")
     assert seq.template.name == "monitor" and len(seq) == 40
 
 
@@ -85,13 +85,13 @@ def test_skillmimic_clips(realdata, tmp_path):
     home = realdata / "skillmimic" / "ParaHome" / "place_kettle" / "003_s10_place_kettle_2580_2680.pt"
     convert_skillmimic([str(ball), str(home), str(tmp_path / "bags"), "--objects",
                         str(realdata / "skillmimic" / "objects")])
-    seq = bagio.read_sequence_bag(tmp_path / "bags" / ball.stem)
+    seq = bags.read_sequence_bag(tmp_path / "bags" / ball.stem)
     raw = torch.load(ball, weights_only=True, map_location="cpu").detach().numpy()
     assert len(seq) == (len(raw) + 1) // 2 and abs(seq.fps - 30.0) < 1e-6  # 60 -> 30 fps
     assert seq.template.name == "ball"
     flag = raw[::2, 336] > 0.5
     assert np.median(hand_object_distance(seq)[flag]) < 0.15
-    kettle = bagio.read_sequence_bag(tmp_path / "bags" / home.stem)
+    kettle = bags.read_sequence_bag(tmp_path / "bags" / home.stem)
     assert kettle.template.name == "kettle" and np.all(np.isfinite(kettle.joints))
     assert (kettle.contact_regions >= 0).any(1).mean() > 0.3
     assert decodable_by_mcap(tmp_path / "bags" / ball.stem) == 3 * len(seq) + 2
