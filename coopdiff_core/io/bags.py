@@ -64,7 +64,7 @@ def typestore():
 
 
 def bag_types(name: str) -> type:
-    """rosbags message classes by ROS type name, for `conversions`."""
+    """rosbags message classes by ROS type name, for `coopdiff_core.io.messages`."""
     return typestore().types[name]
 
 
