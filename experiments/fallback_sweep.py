@@ -4,9 +4,7 @@ For each sequence the model and constant velocity predict at every frame once; t
 the node would see (quality.QualityMonitor) and the evaluation windows' metrics are computed
 once; then each setting replays only the fallback's decisions (quality.Fallback), as
 `coopdiff-evaluate --methods guarded` does. Prints, per setting, the guarded method's
-mpjpe_h_mm and trans_mm against the better of the model and constant velocity. With
---per-part the body and the object fall back apart (a body fallback on mpjpe_h_mm, an object
-fallback on trans_mm), a variant the node does not have.
+mpjpe_h_mm and trans_mm against the better of the model and constant velocity.
 
     .venv/bin/python experiments/fallback_sweep.py out/real/bags/* --split val
     .venv/bin/python experiments/fallback_sweep.py out/real/behave --split all
@@ -47,15 +45,6 @@ def sequence_timeline(seq, model: Predictor, cv: Predictor, cfg: WindowConfig, w
     return summaries, windows
 
 
-def only(summary: dict, judged: tuple[str, ...]) -> dict:
-    """The summary with the metrics not in `judged` made equal for the model and constant velocity
-    (a fallback then decides on `judged` alone)."""
-    out = dict(summary)
-    for k in set(KEYS) - set(judged):
-        out[f"model_{k}"] = out[f"cv_{k}"]
-    return out
-
-
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("bags", nargs="+")
@@ -65,7 +54,6 @@ def main() -> None:
     p.add_argument("--holds", nargs="+", type=float, default=[0.5, 1.0, 2.0])
     p.add_argument("--windows", nargs="+", type=float, default=[3.0, 10.0])
     p.add_argument("--min-scored", nargs="+", type=int, default=[10], help="scores needed before a decision")
-    p.add_argument("--per-part", action="store_true", help="the body and the object fall back apart")
     args = p.parse_args()
     torch.set_num_threads(1)
     cfg = WindowConfig()
@@ -82,18 +70,15 @@ def main() -> None:
     for margin, hold, window_s, min_scored in itertools.product(args.margins, args.holds, args.windows,
                                                                 args.min_scored):
         picked, on_cv = {k: [] for k in KEYS}, 0
-        parts = {k: (k,) for k in KEYS} if args.per_part else {"both": KEYS}
         for summaries, windows in timelines:
-            states = {}
-            for part, judged in parts.items():
-                fallback, states[part] = Fallback("auto", margin, hold, min_scored), []
-                for stamp, summary in summaries[window_s]:
-                    states[part].append(fallback.active)  # published before this frame's scores, as the node does
-                    fallback.update(stamp, only(summary, judged))
+            fallback, states = Fallback("auto", margin, hold, min_scored), []
+            for stamp, summary in summaries[window_s]:
+                states.append(fallback.active)  # published before this frame's scores, as the node does
+                fallback.update(stamp, summary)
             for k_end, m, c in windows:
-                on_cv += any(states[part][k_end] for part in parts)
+                use_cv = states[k_end]
+                on_cv += use_cv
                 for k in KEYS:
-                    use_cv = states[k if args.per_part else "both"][k_end]
                     picked[k].append((c if use_cv else m)[k][0])
         row = [f"{np.mean(picked[k]):.1f} | {100 * (np.mean(picked[k]) / better[k] - 1):+.1f}%" for k in KEYS]
         print(f"| {margin:g} | {hold:g} | {window_s:g} | {min_scored} | {row[0]} | {row[1]} | {on_cv}/{n} |")
