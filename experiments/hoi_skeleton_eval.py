@@ -15,16 +15,17 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from coopdiff_core.data.hoi_skeleton import NUM_KEYPOINTS
-from coopdiff_core.data.windows import WindowConfig
+from coopdiff_core.data.windows import WindowConfig, window_starts
 from coopdiff_core.evaluate import history_of
 from coopdiff_core.geometry import matrix_to_quaternion, quaternion_distance_l1
-from coopdiff_core.io.bags import find_bags, read_sequence_bag
+from coopdiff_core.io.datasets import load_sequences
 from coopdiff_core.predictor import Predictor
 from coopdiff_core.skeletons import Skeleton
 
@@ -32,7 +33,9 @@ METRICS = ("mpjpe_h21_mm", "mpjpe_o_kp_mm", "trans_mm", "rot_q1e3")
 
 
 def windows(sequences, cfg: WindowConfig, stride: int):
-    return [(seq, s) for seq in sequences for s in range(0, len(seq) - cfg.length + 1, stride)]
+    """(sequence, first frame) of every window, one every `stride` frames."""
+    strided = replace(cfg, train_stride=stride)
+    return [(seq, int(s)) for seq in sequences for s in window_starts(seq, strided, test=False)]
 
 
 def score(prediction, seq, start: int, cfg: WindowConfig) -> dict[str, float]:
@@ -60,10 +63,7 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", required=True)
     args = p.parse_args()
-    sequences = []
-    for bag in find_bags([args.bags]):
-        seq = read_sequence_bag(bag)
-        sequences.append(seq.slice(int(round(args.frames[0] * len(seq))), int(round(args.frames[1] * len(seq)))))
+    sequences = load_sequences([args.bags], None, progress=False, frames=tuple(args.frames))
     cfg = WindowConfig()
     todo = windows(sequences, cfg, args.stride)
     result = {"bags": args.bags, "frames": list(args.frames), "stride": args.stride, "windows": len(todo),

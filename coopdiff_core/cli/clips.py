@@ -49,8 +49,9 @@ def select(clips: list[Path], names: list[str] | None, where: str) -> list[Path]
 
 def convert(clips: list, read: Callable[[object], Sequence], out_dir: str, overwrite: bool,
             names: list[str] | None = None) -> None:
-    """Read each clip and write it as `out_dir/<name>` (`names`, default the clip files' stems; the
-    sequence `read` returns carries the same name); one error line and exit code 2 on a bad clip."""
+    """Read each clip (a file, or whatever `read` takes) and write it as `out_dir/<name>` (`names`,
+    default the clip files' stems; the sequence `read` returns carries the same name); one error
+    line and exit code 2 on a bad clip."""
     names = names or [c.stem for c in clips]
     if len(set(names)) != len(names):
         dup = sorted({n for n in names if names.count(n) > 1})
@@ -68,6 +69,8 @@ def convert(clips: list, read: Callable[[object], Sequence], out_dir: str, overw
         out = writable_dir(out_dir)  # only once a clip has been read: a bad first clip leaves no folder
         try:
             write_sequence_bag(seq, out / seq.name, overwrite=overwrite)
+        except ValueError as exc:  # a value the bag's messages cannot hold
+            fail(str(exc))
         except OSError as exc:
             fail(f"{out / seq.name}: cannot write bag ({exc})")
         total += len(seq)

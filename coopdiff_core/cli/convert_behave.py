@@ -3,15 +3,11 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
-
-from tqdm import tqdm
 
 from coopdiff_core.body import load_body_model
 from coopdiff_core.data.behave import BehaveFormatError, list_sequences, read_sequence
-from coopdiff_core.io.bags import write_sequence_bag
-from coopdiff_core.cli.common import fail, writable_dir
-from coopdiff_core.cli.clips import summary
+from coopdiff_core.cli.common import fail
+from coopdiff_core.cli.clips import convert
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -35,27 +31,8 @@ def main(argv: list[str] | None = None) -> None:
         fail(f"{args.behave_root}: no such sequences {unknown}")
     if not names:
         fail(f"{args.behave_root}: no sequences found")
-    out = Path(args.out_dir)
-    existing = [n for n in names if (out / n).exists()]
-    if existing and not args.overwrite:
-        fail(f"{out / existing[0]}: already exists (use --overwrite to replace it)")
-
-    total = 0
-    for name in tqdm(names, desc="converting", unit="seq"):
-        try:
-            seq = read_sequence(args.behave_root, name, body)
-        except (BehaveFormatError, ValueError) as exc:
-            fail(str(exc))
-        out = writable_dir(args.out_dir)  # only once a sequence has been read: bad input leaves no folder
-        try:
-            write_sequence_bag(seq, out / name, overwrite=args.overwrite)
-        except ValueError as exc:
-            fail(str(exc))
-        except OSError as exc:
-            fail(f"{out / name}: cannot write bag ({exc})")
-        total += len(seq)
-        tqdm.write(summary(seq, out / name))
-    print(f"wrote {len(names)} bag(s), {total} frames, to {out}")
+    convert(names, lambda name: read_sequence(args.behave_root, name, body), args.out_dir, args.overwrite,
+            names=names)
 
 
 if __name__ == "__main__":

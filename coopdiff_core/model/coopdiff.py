@@ -63,9 +63,9 @@ RETIRED_FIELDS = {"reference": "none", "consistency_weighting": "signal", "past_
                   "human_sees_object": False}
 # Checkpoints written before contact_weight existed weighted every column alike.
 LEGACY_DEFAULTS = {"contact_weight": 1.0}
-# Fields that change only the training loss, not the network: a fine-tune (`--init`) may change them.
 # The window fields checkpoints before the config owned its window held flat in the model config.
 WINDOW_FIELDS = ("past", "future", "points_per_region", "object_points")
+# Fields that change only the training loss, not the network: a fine-tune (`--init`) may change them.
 LOSS_FIELDS = ("lambda_human", "lambda_object", "lambda_consistency", "contact_weight", "dropout")
 
 
@@ -114,14 +114,15 @@ class ModelConfig:
         beside it: they are folded together, and must agree."""
         data = dict(data)
         flat = {k: data.pop(k) for k in WINDOW_FIELDS if k in data}
-        if "window" not in data and (flat or window is not None):
-            joined = {**(window or {}), **flat}
-            clash = {k: (v, window[k]) for k, v in flat.items() if window is not None and k in window and window[k] != v}
+        if "window" in data:
+            if flat:
+                raise ValueError(f"model config sets {sorted(flat)} both flat and in its window")
+        elif flat or window is not None:
+            window = window or {}
+            clash = {k: (v, window[k]) for k, v in flat.items() if k in window and window[k] != v}
             if clash:
                 raise ValueError(f"model config and window config disagree (model, window): {clash}")
-            data["window"] = joined
-        elif flat:
-            raise ValueError(f"model config sets {sorted(flat)} both flat and in its window")
+            data["window"] = {**window, **flat}
         for name, kept in RETIRED_FIELDS.items():
             if name in data and data.pop(name) != kept:
                 raise ValueError(f"model config sets {name}, an option tried and not adopted and since removed "
