@@ -20,6 +20,7 @@ from coopdiff_core.files import write_text_atomic
 from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_core.io.datasets import load_sequences
+from coopdiff_core.tracked_input import INPUTS, TrackedInput
 
 REAL = ["out/real/bags/OMOMO", "out/real/bags/BallPlay-M", "out/real/bags/ParaHome"]
 
@@ -30,7 +31,9 @@ def main() -> None:
     p.add_argument("--split", required=True, choices=["val", "test", "behave"])
     p.add_argument("--out", required=True)
     p.add_argument("--num-samples", nargs="+", type=int, default=[1])
-    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="sampling seeds (K > 1 only: sample 0, "
+                   "all of K = 1, does not depend on the seed)")
+    p.add_argument("--input", choices=INPUTS, default="full", help="as coopdiff-evaluate's --input")
     args = p.parse_args()
     torch.set_num_threads(1)
     bags, split = (["out/real/behave"], None) if args.split == "behave" else (REAL, args.split)
@@ -40,7 +43,7 @@ def main() -> None:
     for spec in args.methods:
         name, _, path = spec.partition("=")
         for k in args.num_samples:
-            for seed in ([0] if name in BASELINES else args.seeds):
+            for seed in ([0] if name in BASELINES or k == 1 else args.seeds):
                 target = out / (f"{name}.json" if name in BASELINES else f"{name}_k{k}_seed{seed}.json")
                 if target.exists() or (name in BASELINES and k > 1):
                     continue
@@ -49,9 +52,10 @@ def main() -> None:
                                                        SamplingConfig(num_samples=k)))
                 if seqs is None:
                     seqs, short = long_enough(load_sequences(bags, split, progress=False), predictor.cfg)
-                result = evaluate({name: predictor}, seqs, predictor.cfg, seed=seed, progress=False)
-                result["config"] = {"bags": bags, "split": args.split, "samples": k, "sampler": "ddim", "steps": 5,
-                                    "seed": seed, "sequences": [s.name for s in seqs], "left_out_short": short}
+                result = evaluate({name: predictor}, seqs, predictor.cfg, seed=seed, progress=False,
+                                  tracked=TrackedInput(input=args.input))
+                result["config"] = {"bags": bags, "split": args.split, "num_samples": k, "sampler": "ddim", "sampling_steps": 5,
+                                    "seed": seed, "input": args.input, "sequences": [s.name for s in seqs], "left_out_short": short}
                 write_text_atomic(target, json.dumps(result, indent=2))
                 m = result["methods"][name]
                 print(f"{target.name}: human {m['mpjpe_h_mm']:.1f} trans {m['trans_mm']:.1f} rot {m['rot_q1e3']:.1f}",

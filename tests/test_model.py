@@ -11,9 +11,9 @@ from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, read_metadata, save_checkpoint
 from coopdiff_core.model.coopdiff import VARIANTS, WINDOW_FIELDS, CoopDiff, ModelConfig
 from coopdiff_core.model.losses import consistency, loss_terms, losses
-from coopdiff_core.model.sampler import sample
+from coopdiff_core.model.sampler import central_first, sample
 from coopdiff_core.train import init_him_from_object_branch, trainable_for_stage
-from coopdiff_core.model.schedule import CosineSchedule
+from coopdiff_core.model.schedule import CosineSchedule, gaussian
 from coopdiff_core.predictor import EMBEDDED_CHECKPOINT
 
 from .test_bags import handmade_sequence
@@ -143,6 +143,18 @@ def test_inpainting_keeps_the_past_exact(batch, sampler):
     assert not torch.equal(out[:, 0, cfg.window.past:], out[:, 1, cfg.window.past:])  # K samples differ
 
 
+def test_sample_zero_is_central_and_the_others_are_random_draws(batch):
+    model = CoopDiff(ModelConfig(**{**TINY, "diffusion_steps": 50})).eval()
+    a, b = (sample(model, batch, num_samples=3, sampling_steps=5, generator=torch.Generator().manual_seed(s))
+            for s in (1, 2))
+    assert torch.equal(a[:, 0], b[:, 0])  # sample 0 does not depend on the draw
+    assert not torch.equal(a[:, 1:], b[:, 1:]) and not torch.equal(a[:, 1], a[:, 2])
+    draws = central_first(gaussian(torch.Generator().manual_seed(1)), 3)((6, 4, 2))
+    plain = gaussian(torch.Generator().manual_seed(1))((6, 4, 2))
+    assert torch.equal(draws[0::3], torch.zeros(2, 4, 2))
+    assert torch.equal(draws[1::3], plain[1::3]) and torch.equal(draws[2::3], plain[2::3])
+
+
 @pytest.mark.parametrize("variant", ["baseline", "coopdiff"])
 def test_anchoring_moves_the_body_joints_and_object_by_the_estimates_error_on_the_last_past_frame(batch, variant):
     model = CoopDiff(ModelConfig(variant=variant, **TINY)).eval()
@@ -150,7 +162,7 @@ def test_anchoring_moves_the_body_joints_and_object_by_the_estimates_error_on_th
     # one DDIM step returns the x0 estimate at t = 999 itself: the shift is visible exactly
     on, off = (sample(model, batch, sampling_steps=1, generator=torch.Generator().manual_seed(3), anchor=a)[:, 0]
                for a in (True, False))
-    noise = torch.randn(on.shape, generator=torch.Generator().manual_seed(3))
+    noise = torch.zeros(on.shape)  # sample 0 starts from zero noise (central_first)
     est = model(noise, torch.full((on.shape[0],), 999), model.encode(batch))
     error = est[:, p - 1] - model.pack(batch)[:, p - 1]
     assert error.abs().min() > 1e-4  # an untrained network is off, so the test can fail

@@ -1,8 +1,8 @@
 """The shipped checkpoint's samples, pinned: a refactor of the model, the sampler or the
 Predictor must leave them unchanged. tests/fixtures/shipped_samples.npz holds what the code
-produced once anchored in-painting took in the body's joints (DDIM 5, K = 2, seed 0, the first
-two test windows of a bundled bag); the pruning of the unadopted options before it left the
-samples of commit d51d12b unchanged. A deliberate change of the samples remakes the file.
+produced once sample 0 started from zero noise (DDIM 5, K = 2, seed 0, the first two test
+windows of a bundled bag); sample 1 stayed as it was since anchored in-painting took in the
+body's joints, within 3e-7. A deliberate change of the samples remakes the file.
 The eager torch network is the reference; the ONNX Runtime path must give the same samples
 within 1e-4 (the same noise: each history is seeded by its stamp)."""
 

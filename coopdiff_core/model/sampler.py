@@ -73,6 +73,9 @@ def sample(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", samp
     seen instead of from where the network thinks they were; see "Anchored
     in-painting" in docs/results.md.
 
+    Sample 0 of each history starts from zero noise, the prior's mode (`central_first`): it is the
+    model's central estimate, the point prediction a planner reads; samples 1..K-1 are random draws.
+
     `generator` may be one generator for the batch, or one per history, which
     makes each history's samples independent of what else is in the batch.
     `correction` refines the object's x0 estimate at its steps (coopdiff_core.correction).
@@ -114,12 +117,24 @@ def sample(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", samp
                               for g in generator])
     else:
         noise = gaussian(generator, device)
+    noise = central_first(noise, num_samples)
     if sampler == "ddim":
         x = schedule.ddim_sample(denoise, shape, sampling_steps, noise=noise, device=device)
     else:
         x = schedule.ddpm_sample(denoise, shape, noise=noise, device=device)
     x = torch.cat([past, x[:, p:]], dim=1)  # past bit-exact
     return x.reshape(b, num_samples, *x.shape[1:])
+
+
+def central_first(noise, num_samples: int):
+    """`noise` with sample 0 of every history (rows 0, K, 2K, ...) set to zero. A sample drawn from
+    the prior's mode follows the sampler's deterministic path to a central future: closer on average
+    to the true one than a random draw (docs/results.md, "Sample 0"). The other rows keep their draws."""
+    def draw(shape):
+        x = noise(shape)
+        x.view(-1, num_samples, *x.shape[1:])[:, 0] = 0.0
+        return x
+    return draw
 
 
 def corrected_object(model, x: torch.Tensor, correction: InteractionCorrection, scene: dict,

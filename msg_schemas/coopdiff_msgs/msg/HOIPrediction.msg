@@ -8,7 +8,7 @@
 std_msgs/Header header
 builtin_interfaces/Duration frame_period
 uint32 horizon                         # T_f, future frames per sample
-uint32 num_samples                     # K
+uint32 num_samples                     # K; sample 0 is the central estimate (from zero noise), 1..K-1 random draws
 string object_id
 string method                          # what predicted these futures: the model (e.g. coopdiff), or
                                        # constant_velocity while the node's fallback is active
