@@ -62,7 +62,9 @@ def test_recovery_run_times_each_class_and_counts_it(tmp_path, capsys):
     bench_main(["--json", str(out), "--recovery", "--quick"])
     result = json.loads(out.read_text())["recovery"]
     rows = {r["class"]: r for r in result["classes"]}
-    assert set(rows) == {"21 joints", "jump of 1e6 m"}
+    assert set(rows) == {"jump of 1e6 m", "mesh of 2,000,000 vertices"}
     assert result["all_recovered"] and result["all_running"]
-    assert "rejected" in rows["21 joints"]["counted"] and "jumps" in rows["jump of 1e6 m"]["counted"]
+    mesh = rows["mesh of 2,000,000 vertices"]
+    assert mesh["counted"] == ["rejected"]  # refused from its size, and the history goes on
+    assert "jumps" in rows["jump of 1e6 m"]["counted"]
     assert "| jump of 1e6 m |" in capsys.readouterr().out

@@ -91,6 +91,51 @@ def huge_mesh_cdr(vertices: int) -> bytes:
     return head + pad + np.random.default_rng(0).normal(size=(vertices, 3)).astype("<f8").tobytes()
 
 
+class HugeMeshSender:
+    """Another process that publishes a serialised mesh of HUGE_MESH_VERTICES points when told, as a second
+    publisher would. It is started, has built the 48 MB and has found the node before the classes are
+    timed: its interpreter's start would otherwise take a core of the two from the node, and that
+    pause would be the start's, not the mesh's."""
+
+    def __init__(self):
+        self.process = subprocess.Popen([sys.executable, "-m", "coopdiff_ros.recovery", "--send-huge-mesh",
+                                         str(HUGE_MESH_VERTICES)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                        text=True)
+        self.lines: list[str] = []
+        self.changed = threading.Condition()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        for line in self.process.stdout:
+            with self.changed:
+                self.lines.append(line.strip())
+                self.changed.notify_all()
+
+    def _stream_until(self, s: Streamer, word: str, timeout: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout
+        while word not in self.lines and time.monotonic() < deadline:
+            s.frames(1)  # good frames go on meanwhile
+        if word not in self.lines:
+            raise RuntimeError(f"the huge-mesh sender did not say '{word}' within {timeout:g} s")
+
+    def ready(self, s: Streamer) -> None:
+        self._stream_until(s, "ready")
+
+    def send(self, s: Streamer) -> None:
+        self.process.stdin.write("go\n")
+        self.process.stdin.flush()
+        self._stream_until(s, "sent")
+        s.frames(30)
+
+    def close(self) -> None:
+        self.process.terminate()
+        try:
+            self.process.wait(10)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+
+
 def _spoiled(make, change):
     def build():
         msg = make()
@@ -99,7 +144,7 @@ def _spoiled(make, change):
     return build
 
 
-def bad_inputs(s: Streamer) -> dict:
+def bad_inputs(s: Streamer, mesh_sender: HugeMeshSender) -> dict:
     """class name -> a function that sends that bad input (and only that)."""
     t = s.t
 
@@ -177,25 +222,8 @@ def bad_inputs(s: Streamer) -> dict:
         s.frames(1, human=lambda: msg)
 
     def huge_mesh():
-        # sent by another process, as a second publisher would: serialising 48 MB holds this process's
-        # interpreter, and the good frames must go on meanwhile
-        sender = subprocess.Popen([sys.executable, "-m", "coopdiff_ros.recovery", "--send-huge-mesh",
-                                   str(HUGE_MESH_VERTICES)], stdout=subprocess.PIPE, text=True)
-        try:
-            sent = threading.Event()
-            threading.Thread(target=lambda: sender.stdout.readline() and sent.set(), daemon=True).start()
-            deadline = time.monotonic() + 30.0
-            while not sent.is_set() and time.monotonic() < deadline:
-                s.frames(1)
-            s.frames(30)
-        finally:
-            sender.terminate()
-            try:
-                sender.wait(10)
-            except subprocess.TimeoutExpired:
-                sender.kill()
-                sender.wait()
-        s.mesh.publish(conv.mesh_msg(t, s.seq.template))
+        mesh_sender.send(s)
+        s.mesh.publish(conv.mesh_msg(t, s.seq.template))  # the good mesh back
 
     def object_id():
         s.ident.publish(t("std_msgs/msg/String")(data="something_else"))
@@ -225,7 +253,7 @@ def bad_inputs(s: Streamer) -> dict:
     }
 
 
-QUICK = ("21 joints", "jump of 1e6 m")
+QUICK = ("jump of 1e6 m", "mesh of 2,000,000 vertices")
 
 
 def recovery(bag: Path, start_node, stop, probe_class, parameters: dict, quick: bool = False) -> dict:
@@ -234,6 +262,7 @@ def recovery(bag: Path, start_node, stop, probe_class, parameters: dict, quick: 
     seq = read_sequence_bag(bag)
     node = start_node(parameters)
     rclpy.init()
+    mesh_sender = None
     try:
         probe = probe_class()
         s = Streamer(probe, seq)
@@ -245,9 +274,11 @@ def recovery(bag: Path, start_node, stop, probe_class, parameters: dict, quick: 
         s.mesh.publish(conv.mesh_msg(s.t, seq.template))
         s.ident.publish(s.t("std_msgs/msg/String")(data=seq.template.name))
         time.sleep(1.0)
+        mesh_sender = HugeMeshSender()
+        mesh_sender.ready(s)
         s.frames(90)  # 3 s of good frames first
         rows = []
-        for name, send in bad_inputs(s).items():
+        for name, send in bad_inputs(s, mesh_sender).items():
             if quick and name not in QUICK:
                 continue
             before = _fresh_counters(probe, s)
@@ -267,6 +298,8 @@ def recovery(bag: Path, start_node, stop, probe_class, parameters: dict, quick: 
             s.frames(15)
         spinner.shutdown()
     finally:
+        if mesh_sender:
+            mesh_sender.close()
         stop(node)
     worst = max((r["recovery_ms"] for r in rows if r["recovery_ms"] is not None), default=None)
     return {"bag": str(bag), "classes": rows, "worst_recovery_ms": worst,
@@ -291,16 +324,20 @@ def number(text):
 
 
 def send_huge_mesh(vertices: int) -> None:
-    """Publish one serialised mesh of `vertices` points on the mesh topic once the node subscribes,
-    print "sent", and stay until terminated (a latched sample lives as long as its publisher)."""
+    """Build one serialised mesh of `vertices` points, print "ready" once the node subscribes to the mesh
+    topic, publish it on a line "go" from stdin, print "sent", and stay until terminated (a latched sample
+    lives as long as its publisher)."""
+    raw = huge_mesh_cdr(vertices)
     rclpy.init()
     node = rclpy.create_node("coopdiff_huge_mesh_sender")
     publisher = node.create_publisher(live_types("shape_msgs/msg/Mesh"), MESH_TOPIC, LATCHED)
     deadline = time.monotonic() + 20.0
     while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
         time.sleep(0.02)
-    publisher.publish(huge_mesh_cdr(vertices))
-    print("sent", flush=True)
+    print("ready", flush=True)
+    if sys.stdin.readline().strip() == "go":
+        publisher.publish(raw)
+        print("sent", flush=True)
     while rclpy.ok():  # rclpy's own handler ends the context on SIGTERM
         time.sleep(0.05)
 
