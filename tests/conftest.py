@@ -20,6 +20,11 @@ SAMPLE_NAME = "Date01_Sub01_backpack_back"
 # thread, so it fires even while the main thread waits for the GIL (a node test once hung so).
 WATCHDOG_S = float(os.environ.get("COOPDIFF_TEST_WATCHDOG_S", 600))
 _real_stderr = None
+# Each pytest-xdist worker talks DDS in a domain of its own (scripts/test.sh picks the run's), so a node
+# one worker starts never hears another worker's replay.
+if os.environ.get("PYTEST_XDIST_WORKER", "gw0") != "gw0":
+    _worker = int(os.environ["PYTEST_XDIST_WORKER"][2:])
+    os.environ["ROS_DOMAIN_ID"] = str((int(os.environ.get("ROS_DOMAIN_ID", "10")) - 10 + 23 * _worker) % 90 + 10)
 # The ONNX graphs of the run's models (coopdiff_core.model.onnx_network) go to a cache of this run
 # only, shared with the nodes the tests start: a test never reads a graph an earlier run left.
 _OWN_CACHE = None if "COOPDIFF_CACHE" in os.environ else tempfile.mkdtemp(prefix="coopdiff-test-cache-")
@@ -38,14 +43,20 @@ TIERS = {
                     "test_onnx_network", "test_shipped_samples"),
 }
 
+# Under pytest-xdist (`-n 2 --dist loadgroup`, the README's test command) the tests that stream into a running
+# node run one after another on one worker: two of them side by side would share the CPU their nodes keep
+# time on. The other tests (start-up errors, colcon, the rest) share the second worker.
+STREAMING = ("test_node", "test_node_reliability", "test_bench", "test_ros2_cli")
+
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if any(item.get_closest_marker(t) for t in ("unit", "integration", "system")):
-            continue
-        module = item.module.__name__.rsplit(".", 1)[-1]
-        tier = next((t for t, modules in TIERS.items() if module in modules), "unit")
-        item.add_marker(getattr(pytest.mark, tier))
+        if not any(item.get_closest_marker(t) for t in ("unit", "integration", "system")):
+            module = item.module.__name__.rsplit(".", 1)[-1]
+            tier = next((t for t, modules in TIERS.items() if module in modules), "unit")
+            item.add_marker(getattr(pytest.mark, tier))
+        if item.module.__name__.rsplit(".", 1)[-1] in STREAMING:
+            item.add_marker(pytest.mark.xdist_group("streaming"))
 
 
 def pytest_unconfigure(config):
