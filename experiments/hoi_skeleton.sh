@@ -3,7 +3,8 @@
 # convert them (all four 30 fps phases of the 120 fps recordings), fine-tune the shipped model on the
 # first 60% of each recording's frames, score on the last 40% (and the shipped model, never trained on
 # them, on all frames), with constant velocity beside. No validation part fits a window: every snapshot
-# is reported, none chosen. Results: out/hoi/{all,test}[_seed1,2].json; docs/results.md quotes them.
+# is reported, none chosen. K = 1: sample 0, which no sampling seed changes. Results: out/hoi/{all,test}.json;
+# docs/results.md quotes them.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 BIN=.venv/bin
@@ -18,8 +19,3 @@ EVAL="$BIN/python experiments/hoi_skeleton_eval.py $BAGS"
 snaps=(); for s in 300 600 900; do snaps+=("ft_step$s=runs/hoi/ft/model_stage3_step$s.safetensors"); done
 [[ -f out/hoi/test.json ]] || $EVAL --frames 0.6 1 --methods zero_velocity constant_velocity embedded "${snaps[@]}" \
   ft_step1200=runs/hoi/ft/model.safetensors --json out/hoi/test.json
-for seed in 1 2; do  # the spread over sampling seeds (the baselines are deterministic)
-  [[ -f out/hoi/all_seed$seed.json ]] || $EVAL --seed $seed --methods embedded --json out/hoi/all_seed$seed.json
-  [[ -f out/hoi/test_seed$seed.json ]] || $EVAL --frames 0.6 1 --seed $seed --methods embedded "${snaps[@]}" \
-    ft_step1200=runs/hoi/ft/model.safetensors --json out/hoi/test_seed$seed.json
-done
