@@ -12,7 +12,8 @@ from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, ma
 from coopdiff_core.metrics import aggregate, window_metrics
 from coopdiff_core.predictor import History, Prediction, Predictor, canonical_of, history_frame
 from coopdiff_core.history import Frame
-from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S, SPREAD_QUANTILE, Fallback,
+from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S,
+                                   SPREAD_QUANTILE, Fallback,
                                    QualityMonitor, calibration, correlation, truth_from_window)
 from coopdiff_core.sequence import Sequence
 from coopdiff_core.tracked_input import TrackedInput
@@ -131,8 +132,9 @@ class Guarded:
     run over each sequence in stream order with a prediction at every frame, as the node does."""
 
     def __init__(self, model: Predictor, margin: float = DEFAULT_MARGIN, hold_s: float = DEFAULT_HOLD_S,
-                 window_s: float = DEFAULT_WINDOW_S):
+                 window_s: float = DEFAULT_WINDOW_S, min_scored: int = DEFAULT_MIN_SCORED):
         self.model, self.margin, self.hold_s, self.window_s = model, margin, hold_s, window_s
+        self.min_scored = min_scored
         self.cv = Predictor.baseline("constant_velocity", model.cfg)  # one sample, as the node
         self.cfg, self.name = model.cfg, f"guarded {model.name}"
 
@@ -174,7 +176,7 @@ def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], c
     sequences = list({id(seq): seq for seq, _ in windows}.values())
     for seq in tqdm(sequences, desc=guarded.name, disable=not progress, leave=False):
         preds = stream_predictions(seq, guarded.model, guarded.cv, cfg, batch_size)
-        fallback = Fallback("auto", guarded.margin, guarded.hold_s)
+        fallback = Fallback("auto", guarded.margin, guarded.hold_s, guarded.min_scored)
         for (end, _, model_pred, cv_pred), (stamp, summary) in zip(preds, monitored(seq, preds, cfg,
                                                                                      guarded.window_s)):
             # the node's order: publish by the state so far, then update it with what this frame completes

@@ -35,9 +35,10 @@ SPREAD_QUANTILE = 0.9
 # and it keeps float32 messages (the live path) and float64 arrays (offline) from disagreeing
 COVERAGE_TOLERANCE_M = 0.001
 FALLBACK_MODES = ("off", "auto", "always")
-# The fallback's defaults (node and `guarded`), chosen on the validation split (docs/results.md,
-# experiments/fallback_sweep.py)
-DEFAULT_MARGIN, DEFAULT_HOLD_S, DEFAULT_WINDOW_S = 0.1, 3.0, 10.0
+# The fallback's defaults (node and `guarded`), chosen on the validation split with the shipped model and
+# with a model no better than constant velocity (docs/results.md "Trust", experiments/fallback_sweep.py).
+# 60 scores are 2 s of predictions at 30 Hz: the first scores of a stream are too few to tell the two apart.
+DEFAULT_MARGIN, DEFAULT_HOLD_S, DEFAULT_WINDOW_S, DEFAULT_MIN_SCORED = 0.1, 0.5, 10.0, 60
 
 
 def truth_from_window(w: dict, cfg: WindowConfig) -> tuple[dict, np.ndarray]:
@@ -189,24 +190,25 @@ class Fallback:
 
     auto: switch to constant velocity once the model's running mpjpe_h_mm or trans_mm has
     exceeded constant velocity's by more than `margin` (a fraction) for `hold_s` of stream
-    time, with at least `min_scored` predictions in the window; switch back once the model
+    time, with at least `min_scored` scored predictions in the window; switch back once the model
     has been no worse than constant velocity on both for `hold_s` (the gap between the two
     thresholds is the hysteresis). always: constant velocity throughout; off: the model."""
 
     def __init__(self, mode: str = "off", margin: float = DEFAULT_MARGIN, hold_s: float = DEFAULT_HOLD_S,
-                 min_scored: int = 10):
-        self.set(mode, margin, hold_s)
-        self.min_scored = min_scored
+                 min_scored: int = DEFAULT_MIN_SCORED):
+        self.set(mode, margin, hold_s, min_scored)
         self.active = mode == "always"
         self.switches = 0
         self._since: float | None = None  # when the condition for switching began to hold
 
-    def set(self, mode: str, margin: float, hold_s: float) -> None:
+    def set(self, mode: str, margin: float, hold_s: float, min_scored: int = DEFAULT_MIN_SCORED) -> None:
         if mode not in FALLBACK_MODES:
             raise ValueError(f"fallback must be one of {', '.join(FALLBACK_MODES)}, got '{mode}'")
         if margin < 0 or hold_s < 0:
             raise ValueError(f"fallback margin and hold must be >= 0, got {margin} and {hold_s}")
-        self.mode, self.margin, self.hold_s = mode, margin, hold_s
+        if min_scored < 1:
+            raise ValueError(f"fallback min_scored must be at least 1, got {min_scored}")
+        self.mode, self.margin, self.hold_s, self.min_scored = mode, margin, hold_s, min_scored
         if mode != "auto":
             self.active, self._since = mode == "always", None
 

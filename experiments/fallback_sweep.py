@@ -23,7 +23,7 @@ from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, wi
 from coopdiff_core.evaluate import ground_truth, monitored, stream_predictions
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import Predictor
-from coopdiff_core.quality import Fallback
+from coopdiff_core.quality import DEFAULT_MIN_SCORED, Fallback
 from coopdiff_core.io.datasets import load_sequences
 
 KEYS = ("mpjpe_h_mm", "trans_mm")
@@ -53,7 +53,8 @@ def main() -> None:
     p.add_argument("--margins", nargs="+", type=float, default=[0.0, 0.1, 0.2, 0.3])
     p.add_argument("--holds", nargs="+", type=float, default=[0.5, 1.0, 2.0])
     p.add_argument("--windows", nargs="+", type=float, default=[3.0, 10.0])
-    p.add_argument("--min-scored", nargs="+", type=int, default=[10], help="scores needed before a decision")
+    p.add_argument("--min-scored", nargs="+", type=int, default=[DEFAULT_MIN_SCORED],
+                   help="scores needed before a decision")
     args = p.parse_args()
     torch.set_num_threads(1)
     cfg = WindowConfig()

@@ -73,7 +73,7 @@ def summaries(model, cv, scored=50):
 
 
 def test_the_fallback_switches_after_the_hold_and_back_with_hysteresis():
-    fb = Fallback("auto", margin=0.1, hold_s=1.0)
+    fb = Fallback("auto", margin=0.1, hold_s=1.0, min_scored=10)
     t = np.arange(0, 10, 0.1)
     assert not any(fb.update(s, summaries(105, 100)) for s in t[:30])       # worse, but within the margin
     states = [fb.update(s, summaries(130, 100)) for s in t[30:60]]
@@ -81,10 +81,13 @@ def test_the_fallback_switches_after_the_hold_and_back_with_hysteresis():
     assert all(fb.update(s, summaries(105, 100)) for s in t[60:70])         # between the thresholds: stays
     states = [fb.update(s, summaries(90, 100)) for s in t[70:]]
     assert states.index(False) == 10 and fb.switches == 2                  # back after 1 s of being no worse
-    assert not Fallback("auto").update(0.0, summaries(500, 100, scored=3))  # too few scores to judge
+    assert not Fallback("auto", hold_s=0.0).update(0.0, summaries(500, 100, scored=59))  # too few scores to judge
+    assert Fallback("auto", hold_s=0.0).update(0.0, summaries(500, 100, scored=60))  # the default: 60
     assert Fallback("always").update(0.0, summaries(1, 100)) and not Fallback("off").update(0, summaries(500, 1))
     with pytest.raises(ValueError, match="fallback must be one of"):
         Fallback("sometimes")
+    with pytest.raises(ValueError, match="min_scored must be at least 1"):
+        Fallback("auto", min_scored=0)
 
 
 def test_guarded_falls_back_from_a_bad_model_offline():
@@ -94,13 +97,13 @@ def test_guarded_falls_back_from_a_bad_model_offline():
     seq = read_sequence_bag("bags/synthetic/test/synth_s1_0002_cylinder_push")
     zero, cv = Predictor.baseline("zero_velocity", CFG), Predictor.baseline("constant_velocity", CFG)
     windows = evaluation_windows([seq], CFG)
-    chosen = guarded_predictions(Guarded(zero, margin=0.1, hold_s=0.5), windows, CFG)
+    chosen = guarded_predictions(Guarded(zero, margin=0.1, hold_s=0.5, min_scored=10), windows, CFG)
     by_zero, by_cv = predict_windows(zero, windows, CFG), predict_windows(cv, windows, CFG)
     same = lambda a, b: np.array_equal(a["joints"], b["joints"])  # noqa: E731
     # history ends: frame 9, 44, 79, ...; the switch needs 10 scores (frame 44) and 0.5 s more (frame 59)
     assert same(chosen[0], by_zero[0]) and same(chosen[1], by_zero[1])
     assert all(same(c, v) for c, v in zip(chosen[2:], by_cv[2:])) and len(windows) >= 6
-    result = evaluate({"zero_velocity": zero, "constant_velocity": cv, "guarded": Guarded(zero, hold_s=0.5)},
+    result = evaluate({"zero_velocity": zero, "constant_velocity": cv, "guarded": Guarded(zero, min_scored=10)},
                       [seq], CFG, progress=False)["methods"]
     assert result["constant_velocity"]["mpjpe_h_mm"] < result["guarded"]["mpjpe_h_mm"] < \
         result["zero_velocity"]["mpjpe_h_mm"]

@@ -29,7 +29,7 @@ from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_core.skeletons import SKELETONS
 from coopdiff_core.tracked_input import INPUTS, TrackedInput
-from coopdiff_core.quality import DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S
+from coopdiff_core.quality import DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S
 from coopdiff_core.report import markdown_table, plot_curves
 from coopdiff_core.io.bags import BagError
 from coopdiff_core.cli.common import add_sampling_arguments, fail, sampling_from_args
@@ -84,13 +84,16 @@ def main(argv: list[str] | None = None) -> None:
                    help="guarded: how much worse than constant velocity (a fraction) before falling back")
     p.add_argument("--fallback-hold", type=float, default=DEFAULT_HOLD_S, help="guarded: seconds a condition must hold")
     p.add_argument("--quality-window", type=float, default=DEFAULT_WINDOW_S, help="guarded: seconds of running scores")
+    p.add_argument("--fallback-min-scored", type=int, default=DEFAULT_MIN_SCORED,
+                   help="guarded: scored predictions in the window before any switch")
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
     out = Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
-        guard = {"margin": args.fallback_margin, "hold_s": args.fallback_hold, "window_s": args.quality_window}
+        guard = {"margin": args.fallback_margin, "hold_s": args.fallback_hold, "window_s": args.quality_window,
+                 "min_scored": args.fallback_min_scored}
         predictors = build_predictors(args.methods, sampling_from_args(args, args.correction == "on"),
                                       args.correction == "both", guard)
         seqs = load_sequences(args.bags, None if args.split == "all" else args.split,

@@ -24,5 +24,6 @@
     frame_id: ""              # run-time: frame of the outputs; empty: the input's
     fallback: auto            # run-time: constant velocity instead of the model: off, auto (while worse), always
     fallback_margin: 0.1      # run-time: auto falls back when the model is worse than constant velocity by this
-    fallback_hold: 3.0        # run-time: s a condition must hold before a switch
+    fallback_hold: 0.5        # run-time: s a condition must hold before a switch
+    fallback_min_scored: 60   # run-time: scored predictions in the window before any switch (2 s at 30 Hz)
     quality_window: 10.0      # run-time: s of scored predictions in hoi/prediction/quality's running means

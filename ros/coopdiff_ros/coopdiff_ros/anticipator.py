@@ -49,7 +49,8 @@ from coopdiff_core.objects import load_template
 from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_core.skeleton_fit import fit_rotations
 from coopdiff_core.skeletons import SKELETONS, Skeleton
-from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_WINDOW_S, FALLBACK_MODES, SCORED,
+from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S,
+                                   FALLBACK_MODES, SCORED,
                                    SPREAD_QUANTILE, Fallback, QualityMonitor)
 from coopdiff_msgs.msg import HOIPrediction, HumanPose, PredictionQuality
 from coopdiff_core.io import messages as conv
@@ -61,7 +62,7 @@ STALE_INPUT_S = 1.0   # no human pose for this long (wall clock) -> diagnostics 
 THROTTLE_S = 5.0      # at most one log line per cause this often
 # parameters that may change while the node runs; the rest are read-only
 RUNTIME_PARAMETERS = ("num_samples", "sampling_steps", "rate", "correction", "horizon", "seed", "frame_id",
-                      "fallback", "fallback_margin", "fallback_hold", "quality_window", "max_future",
+                      "fallback", "fallback_margin", "fallback_hold", "fallback_min_scored", "quality_window", "max_future",
                       "max_human_speed", "max_object_speed", "max_mesh_vertices", "min_joint_confidence",
                       "min_usable_joints")
 
@@ -105,7 +106,7 @@ class Anticipator(Node):
         # deterministic, so one sample: it is scored beside the model and published under fallback
         self.cv = Predictor.baseline("constant_velocity", cfg)
         self.monitor = QualityMonitor(cfg, p["quality_window"])
-        self.fallback = Fallback(p["fallback"], p["fallback_margin"], p["fallback_hold"])
+        self.fallback = Fallback(p["fallback"], p["fallback_margin"], p["fallback_hold"], p["fallback_min_scored"])
         self.quality: dict | None = None  # the monitor's latest summary, written by the worker
         self._seen_resets = 0
         self.horizon = p["horizon"] or cfg.future
@@ -222,6 +223,8 @@ class Anticipator(Node):
                                                      **floats(0.0, 10.0))),
             "fallback_hold": (DEFAULT_HOLD_S, desc("auto: seconds (stream time) a condition must hold before a "
                                                    "switch", **floats(0.0, 60.0))),
+            "fallback_min_scored": (DEFAULT_MIN_SCORED, desc("auto: scored predictions in the window before any "
+                                                             "switch (60: 2 s at 30 Hz)", **ints(1, 100_000))),
             "quality_window": (DEFAULT_WINDOW_S, desc("seconds (stream time) of scored predictions in the running "
                                                       "means", **floats(0.5, 600.0))),
         }
@@ -265,8 +268,9 @@ class Anticipator(Node):
                 elif name == "quality_window":
                     self.monitor.window_s = value
             self.params.update(changes)
-            if {"fallback", "fallback_margin", "fallback_hold"} & set(changes):
-                self.fallback.set(self.params["fallback"], self.params["fallback_margin"], self.params["fallback_hold"])
+            if {"fallback", "fallback_margin", "fallback_hold", "fallback_min_scored"} & set(changes):
+                self.fallback.set(self.params["fallback"], self.params["fallback_margin"], self.params["fallback_hold"],
+                                  self.params["fallback_min_scored"])
         self.get_logger().info("parameters set: " + ", ".join(f"{k}={v}" for k, v in changes.items()))
         return SetParametersResult(successful=True)
 
