@@ -67,21 +67,27 @@ validate() {  # every snapshot with sampling seed 0; the last snapshot of each r
 }
 
 test_() {  # the shipped model (K = 1 and best of 8), the model shipped before, and the from-scratch comparison
-  $EVAL zero_velocity constant_velocity embedded --split test --out out/real/test --num-samples 1 8
-  $EVAL zero_velocity constant_velocity embedded old=out/real/old_embedded.safetensors --split behave \
-    --out out/real/behave_eval --num-samples 1 8
+  $EVAL zero_velocity constant_velocity embedded --split test --out out/real/test_central --num-samples 1 8
+  $EVAL zero_velocity constant_velocity embedded --split behave --out out/real/behave_central --num-samples 1 8
+  $EVAL zero_velocity constant_velocity embedded --split behave --input positions \
+    --out out/real/behave_positions_central --num-samples 1 8
+  # results.md's rows of the model shipped before and of the from-scratch models were made at commit 89ccf39,
+  # with a random sample 0 (before b7ff47b); run there, these lines give them again
+  $EVAL old=out/real/old_embedded.safetensors --split behave --out out/real/behave_eval --num-samples 1 8
   $EVAL $SCRATCH --split test --out out/real/test
   $EVAL $SCRATCH --split behave --out out/real/behave_eval
 }
 
-trust() {  # choose the fallback's hold on validation (results.md, "Trust"), then report guarded on test and BEHAVE
-  mkdir -p out/real/guarded
-  .venv/bin/python experiments/fallback_sweep.py $REAL --split val --margins 0.1 --holds 0.5 1 2 3 4 --windows 10 \
-    > out/real/guarded/sweep_val_anchored.txt
-  $BIN/coopdiff-evaluate $REAL --split test --methods constant_velocity embedded guarded \
-    --json out/real/guarded/test_final.json
+trust() {  # choose the fallback's settings on validation (results.md, "Trust"), then report guarded on test and BEHAVE
+  local out=out/real/guarded_central grid=(--margins 0.1 --holds 0.5 1 2 --min-scored 10 30 60 --windows 10)
+  mkdir -p $out
+  # with the shipped model and with the one shipped before (no better than constant velocity on validation)
+  .venv/bin/python experiments/fallback_sweep.py $REAL --split val "${grid[@]}" > $out/sweep_val_minscored.txt
+  .venv/bin/python experiments/fallback_sweep.py $REAL --split val "${grid[@]}" \
+    --checkpoint out/real/old_embedded.safetensors > $out/sweep_val_old_minscored.txt
+  $BIN/coopdiff-evaluate $REAL --split test --methods constant_velocity embedded guarded --json $out/test_chosen.json
   $BIN/coopdiff-evaluate out/real/behave --split all --methods constant_velocity embedded guarded \
-    --json out/real/guarded/behave_final.json
+    --json $out/behave_chosen.json
 }
 
 case "${1:-}" in
