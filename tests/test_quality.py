@@ -83,6 +83,9 @@ def test_the_fallback_switches_after_the_hold_and_back_with_hysteresis():
     assert states.index(False) == 10 and fb.switches == 2                  # back after 1 s of being no worse
     assert not Fallback("auto", hold_s=0.0).update(0.0, summaries(500, 100, scored=59))  # too few scores to judge
     assert Fallback("auto", hold_s=0.0).update(0.0, summaries(500, 100, scored=60))  # the default: 60
+    fb = Fallback("auto", hold_s=0.0)
+    fb.set("auto", 0.1, 0.0, min_scored=5)  # as the node does for `ros2 param set ... fallback_min_scored 5`
+    assert fb.update(0.0, summaries(500, 100, scored=5))
     assert Fallback("always").update(0.0, summaries(1, 100)) and not Fallback("off").update(0, summaries(500, 1))
     with pytest.raises(ValueError, match="fallback must be one of"):
         Fallback("sometimes")
