@@ -13,8 +13,8 @@ from coopdiff_core.metrics import aggregate, window_metrics
 from coopdiff_core.predictor import History, Prediction, Predictor, canonical_of, history_frame
 from coopdiff_core.history import Frame
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S,
-                                   SPREAD_QUANTILE, Fallback,
-                                   QualityMonitor, calibration, correlation, truth_from_window)
+                                   SPREAD_QUANTILE, Fallback, QualityMonitor, calibration, correlation,
+                                   truth_from_window)
 from coopdiff_core.sequence import Sequence
 from coopdiff_core.tracked_input import TrackedInput
 
@@ -133,8 +133,8 @@ class Guarded:
 
     def __init__(self, model: Predictor, margin: float = DEFAULT_MARGIN, hold_s: float = DEFAULT_HOLD_S,
                  window_s: float = DEFAULT_WINDOW_S, min_scored: int = DEFAULT_MIN_SCORED):
-        self.model, self.margin, self.hold_s, self.window_s = model, margin, hold_s, window_s
-        self.min_scored = min_scored
+        self.model, self.margin, self.hold_s = model, margin, hold_s
+        self.window_s, self.min_scored = window_s, min_scored
         self.cv = Predictor.baseline("constant_velocity", model.cfg)  # one sample, as the node
         self.cfg, self.name = model.cfg, f"guarded {model.name}"
 

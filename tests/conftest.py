@@ -51,11 +51,11 @@ STREAMING = ("test_node", "test_node_reliability", "test_bench", "test_ros2_cli"
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1]
         if not any(item.get_closest_marker(t) for t in ("unit", "integration", "system")):
-            module = item.module.__name__.rsplit(".", 1)[-1]
             tier = next((t for t, modules in TIERS.items() if module in modules), "unit")
             item.add_marker(getattr(pytest.mark, tier))
-        if item.module.__name__.rsplit(".", 1)[-1] in STREAMING:
+        if module in STREAMING:
             item.add_marker(pytest.mark.xdist_group("streaming"))
 
 
