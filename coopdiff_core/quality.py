@@ -201,7 +201,7 @@ class Fallback:
         self.switches = 0
         self._since: float | None = None  # when the condition for switching began to hold
 
-    def set(self, mode: str, margin: float, hold_s: float, min_scored: int = DEFAULT_MIN_SCORED) -> None:
+    def set(self, mode: str, margin: float, hold_s: float, min_scored: int) -> None:
         if mode not in FALLBACK_MODES:
             raise ValueError(f"fallback must be one of {', '.join(FALLBACK_MODES)}, got '{mode}'")
         if margin < 0 or hold_s < 0:

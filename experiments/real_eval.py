@@ -54,8 +54,9 @@ def main() -> None:
                     seqs, short = long_enough(load_sequences(bags, split, progress=False), predictor.cfg)
                 result = evaluate({name: predictor}, seqs, predictor.cfg, seed=seed, progress=False,
                                   tracked=TrackedInput(input=args.input))
-                result["config"] = {"bags": bags, "split": args.split, "num_samples": k, "sampler": "ddim", "sampling_steps": 5,
-                                    "seed": seed, "input": args.input, "sequences": [s.name for s in seqs], "left_out_short": short}
+                result["config"] = {"bags": bags, "split": args.split, "num_samples": k, "sampler": "ddim",
+                                    "sampling_steps": 5, "seed": seed, "input": args.input,
+                                    "sequences": [s.name for s in seqs], "left_out_short": short}
                 write_text_atomic(target, json.dumps(result, indent=2))
                 m = result["methods"][name]
                 print(f"{target.name}: human {m['mpjpe_h_mm']:.1f} trans {m['trans_mm']:.1f} rot {m['rot_q1e3']:.1f}",

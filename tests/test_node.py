@@ -277,8 +277,8 @@ def test_the_quality_topic_agrees_with_offline_scores_and_the_fallback_switches(
     from coopdiff_core.predictor import Predictor
     from coopdiff_msgs.msg import PredictionQuality
 
-    node = NodeProcess(tmp_path, checkpoint="zero_velocity", fallback="auto", fallback_hold=0.0, fallback_min_scored=10,
-                       quality_window=100.0)
+    node = NodeProcess(tmp_path, checkpoint="zero_velocity", fallback="auto", fallback_hold=0.0,
+                       fallback_min_scored=10, quality_window=100.0)
     planner = Planner()
     quality: list[PredictionQuality] = []
     planner.node.create_subscription(PredictionQuality, "/hoi/prediction/quality", quality.append, 10)

@@ -62,9 +62,9 @@ STALE_INPUT_S = 1.0   # no human pose for this long (wall clock) -> diagnostics 
 THROTTLE_S = 5.0      # at most one log line per cause this often
 # parameters that may change while the node runs; the rest are read-only
 RUNTIME_PARAMETERS = ("num_samples", "sampling_steps", "rate", "correction", "horizon", "seed", "frame_id",
-                      "fallback", "fallback_margin", "fallback_hold", "fallback_min_scored", "quality_window", "max_future",
-                      "max_human_speed", "max_object_speed", "max_mesh_vertices", "min_joint_confidence",
-                      "min_usable_joints")
+                      "fallback", "fallback_margin", "fallback_hold", "fallback_min_scored", "quality_window",
+                      "max_future", "max_human_speed", "max_object_speed", "max_mesh_vertices",
+                      "min_joint_confidence", "min_usable_joints")
 
 
 # Run-time parameters that the Predictor applies (SamplingConfig fields of the same names).

@@ -101,15 +101,12 @@ class HugeMeshSender:
         self.process = subprocess.Popen([sys.executable, "-m", "coopdiff_ros.recovery", "--send-huge-mesh",
                                          str(HUGE_MESH_VERTICES)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                         text=True)
-        self.lines: list[str] = []
-        self.changed = threading.Condition()
+        self.lines: list[str] = []  # what the sender has said, appended by the reading thread
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self) -> None:
         for line in self.process.stdout:
-            with self.changed:
-                self.lines.append(line.strip())
-                self.changed.notify_all()
+            self.lines.append(line.strip())
 
     def _stream_until(self, s: Streamer, word: str, timeout: float = 30.0) -> None:
         deadline = time.monotonic() + timeout
