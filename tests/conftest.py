@@ -37,7 +37,7 @@ if _OWN_CACHE:
 # over DDS, colcon or the benchmark. A module's tier is its default; a test may mark itself otherwise.
 TIERS = {
     "system": ("test_node", "test_node_reliability", "test_node_startup", "test_colcon", "test_ros2_cli", "test_bench",
-               "test_live_types", "test_spinner"),
+               "test_live_types", "test_spinner", "test_mesh_gate"),
     "integration": ("test_bad_input", "test_bags", "test_behave", "test_properties", "test_train", "test_evaluate",
                     "test_realdata", "test_hoi_skeleton", "test_render", "test_synthetic", "test_correction",
                     "test_onnx_network", "test_shipped_samples"),

@@ -155,8 +155,12 @@ def test_ros2_run_with_a_params_file_and_a_namespace(workspace, tmp_path):
         assert "K=4" in out
         topics = until(lambda: ros2(env, "node", "info", "/robot2/anticipator").stdout, "/robot2/diagnostics")
         for topic in ("/robot2/hoi/prediction", "/robot2/hoi/human/pose", "/robot2/hoi/object/pose",
-                      "/robot2/hoi/object/mesh", "/robot2/diagnostics"):
+                      "/robot2/diagnostics"):
             assert topic in topics, topics
+        # the mesh is received by the node's child process, in the same namespace
+        receiver = until(lambda: ros2(env, "node", "info", "/robot2/anticipator_mesh_receiver").stdout,
+                         "/robot2/hoi/object/mesh")
+        assert "/robot2/hoi/object/mesh: shape_msgs/msg/Mesh" in receiver, receiver
         done = ros2(env, "param", "set", "/robot2/anticipator", "correction", "true")
         assert "does not sample" in done.stdout + done.stderr, done.stdout + done.stderr
     finally:

@@ -14,6 +14,7 @@ import numpy as np
 
 from coopdiff_core.body import JOINT_NAMES, NUM_JOINTS
 from coopdiff_core.geometry import matrix_to_quaternion, quaternion_to_matrix
+from coopdiff_core.io.mesh_cdr import mesh_layout
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.skeletons import Skeleton
 
@@ -172,41 +173,12 @@ def template_from_mesh(name: str, msg) -> ObjectTemplate:
     return ObjectTemplate(name, points_array(msg.vertices), faces)
 
 
-def mesh_counts_from_cdr(raw: bytes) -> tuple[int, int]:
-    """(triangles, vertices) of a serialised shape_msgs/Mesh, read from its two sequence lengths
-    without decoding it: a mesh's size can be refused before its millions of points become objects."""
-    return _mesh_layout(raw)[:2]
-
-
 def template_from_mesh_cdr(name: str, raw: bytes) -> ObjectTemplate:
-    """A serialised shape_msgs/Mesh (little-endian CDR) -> template, decoded with numpy.
-
-    Layout after the 4-byte encapsulation header (offsets aligned from there): uint32 triangle
-    count, count x uint32[3]; uint32 vertex count (4-aligned), count x 3 float64 (8-aligned)."""
-    n_tri, n_vert, tri_at, vert_at = _mesh_layout(raw)
+    """A serialised shape_msgs/Mesh (little-endian CDR, layout in `mesh_cdr`) -> template, decoded with numpy."""
+    n_tri, n_vert, tri_at, vert_at = mesh_layout(raw)
     faces = np.frombuffer(raw, dtype="<u4", count=3 * n_tri, offset=tri_at).reshape(-1, 3).astype(np.int64)
     verts = np.frombuffer(raw, dtype="<f8", count=3 * n_vert, offset=vert_at).reshape(-1, 3).copy()
     return ObjectTemplate(name, verts, faces)
-
-
-def _mesh_layout(raw: bytes) -> tuple[int, int, int, int]:
-    if len(raw) < 8 or raw[:2] != b"\x00\x01":
-        raise ValueError("Mesh: not a little-endian CDR message")
-    body = 4  # CDR alignment counts from the end of the encapsulation header
-
-    def aligned(pos: int, to: int) -> int:
-        return body + -(-(pos - body) // to) * to
-
-    n_tri = int(np.frombuffer(raw, "<u4", 1, body)[0])
-    tri_at = body + 4
-    count_at = aligned(tri_at + 12 * n_tri, 4)
-    if count_at + 4 > len(raw):
-        raise ValueError(f"Mesh: truncated ({len(raw)} bytes for {n_tri} triangles)")
-    n_vert = int(np.frombuffer(raw, "<u4", 1, count_at)[0])
-    vert_at = aligned(count_at + 4, 8) if n_vert else count_at + 4
-    if vert_at + 24 * n_vert > len(raw):
-        raise ValueError(f"Mesh: truncated ({len(raw)} bytes for {n_tri} triangles and {n_vert} vertices)")
-    return n_tri, n_vert, tri_at, vert_at
 
 
 def contact_set_msg(types: TypeLookup, seconds: float, frame_id: str, object_id: str, threshold: float,

@@ -1,8 +1,9 @@
 """The `anticipator` node: live human and object poses in, hoi/prediction out.
 
 Subscribes  hoi/human/pose (HumanPose, sensor-data QoS), hoi/object/pose
-            (PoseStamped), hoi/object/mesh (shape_msgs/Mesh, transient-local)
-            and hoi/object/id (std_msgs/String, transient-local).
+            (PoseStamped), hoi/object/mesh (shape_msgs/Mesh, transient-local;
+            received by a child process, coopdiff_ros.mesh_gate) and hoi/object/id
+            (std_msgs/String, transient-local).
 Publishes   hoi/prediction (HOIPrediction), hoi/prediction/markers
             (MarkerArray), hoi/prediction/quality (PredictionQuality, 1 Hz)
             and diagnostics (DiagnosticArray, 1 Hz).
@@ -35,7 +36,6 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from shape_msgs.msg import Mesh
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
@@ -56,6 +56,7 @@ from coopdiff_msgs.msg import HOIPrediction, HumanPose, PredictionQuality
 from coopdiff_core.io import messages as conv
 from coopdiff_ros.message_types import live_types
 from coopdiff_ros.markers import prediction_markers
+from coopdiff_ros.mesh_gate import MeshGate
 from coopdiff_ros.qos import LATCHED, SENSOR
 
 STALE_INPUT_S = 1.0   # no human pose for this long (wall clock) -> diagnostics warn
@@ -95,6 +96,22 @@ class Anticipator(Node):
     def __init__(self, **kwargs):
         super().__init__("anticipator", **kwargs)
         p = self._declare_parameters()
+        # in a child process, started first to come up while the model loads: a huge mesh is refused
+        # there, without holding this process's threads
+        self.mesh_gate = MeshGate(self, "hoi/object/mesh", p["max_mesh_vertices"], self.on_mesh,
+                                  lambda why: self._reject("Mesh", why))
+        try:
+            self._set_up(p)
+        except BaseException:
+            self.mesh_gate.close()
+            raise
+        if not self.mesh_gate.wait_ready():
+            self.get_logger().error("the mesh receiver did not start: hoi/object/mesh is not received")
+        self.get_logger().info(f"predicting with '{self.predictor.name}' ({self.predictor.cfg.past} past -> "
+                               f"{self.horizon} future frames at {self.predictor.cfg.fps:g} fps, K={p['num_samples']})")
+
+    def _set_up(self, p: dict) -> None:
+        """Everything but the mesh receiver."""
         if p["threads"]:
             torch.set_num_threads(p["threads"])
         if p["checkpoint"] in BASELINES:
@@ -145,7 +162,6 @@ class Anticipator(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.create_subscription(HumanPose, "hoi/human/pose", self.on_human, SENSOR)
         self.create_subscription(PoseStamped, "hoi/object/pose", self.on_object, SENSOR)
-        self.create_subscription(Mesh, "hoi/object/mesh", self.on_mesh, LATCHED, raw=True)
         self.create_subscription(String, "hoi/object/id", self.on_object_id, LATCHED)
         # diagnostics tick on the wall clock: they must report even while sim time stands still
         self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -161,8 +177,6 @@ class Anticipator(Node):
         self._running = True
         self._worker = threading.Thread(target=self._work, name="anticipator-inference", daemon=True)
         self._worker.start()
-        self.get_logger().info(f"predicting with '{self.predictor.name}' ({cfg.past} past -> {self.horizon} future "
-                               f"frames at {cfg.fps:g} fps, K={p['num_samples']})")
 
     # ------------------------------------------------------------------ parameters
     def _declare_parameters(self) -> dict:
@@ -267,6 +281,8 @@ class Anticipator(Node):
                     self._set_rate(value)
                 elif name == "quality_window":
                     self.monitor.window_s = value
+                elif name == "max_mesh_vertices":
+                    self.mesh_gate.set_limit(value)
             self.params.update(changes)
             if {"fallback", "fallback_margin", "fallback_hold", "fallback_min_scored"} & set(changes):
                 self.fallback.set(self.params["fallback"], self.params["fallback_margin"], self.params["fallback_hold"],
@@ -394,13 +410,9 @@ class Anticipator(Node):
             self._on_new_frame()
 
     def on_mesh(self, raw: bytes) -> None:
-        """Raw, so that a huge mesh is refused from its size before it is decoded (numpy, not
-        per-point message objects: a large mesh costs milliseconds, not seconds of the executor)."""
+        """A serialised mesh within max_mesh_vertices (the mesh gate refused larger ones), decoded with
+        numpy: not per-point message objects, so a large mesh costs milliseconds, not seconds."""
         try:
-            _, vertices = conv.mesh_counts_from_cdr(raw)
-            if vertices > self.params["max_mesh_vertices"]:
-                raise ValueError(f"{vertices} vertices, more than max_mesh_vertices "
-                                 f"({self.params['max_mesh_vertices']})")
             template = conv.template_from_mesh_cdr(self.object_id, raw)
         except ValueError as exc:
             return self._reject("Mesh", str(exc))
@@ -506,6 +518,7 @@ class Anticipator(Node):
         self.quality = summary
 
     def destroy_node(self):
+        self.mesh_gate.close()
         with self._wake:
             self._running = False
             self._wake.notify()
