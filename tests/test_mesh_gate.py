@@ -22,20 +22,13 @@ from coopdiff_ros.message_types import live_types
 from coopdiff_ros.qos import LATCHED
 from coopdiff_ros.spinner import Spinner
 
+from .test_node import wait_for
+
 
 def mesh(vertices: int):
     rng = np.random.default_rng(vertices)
     faces = np.stack([np.arange(vertices - 2), np.arange(1, vertices - 1), np.arange(2, vertices)], 1)
     return conv.mesh_msg(live_types, ObjectTemplate("box", rng.normal(size=(vertices, 3)), faces))
-
-
-def wait_for(condition, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(0.05)
-    return condition()
 
 
 def test_size_problem_reads_the_counts_without_decoding():

@@ -46,6 +46,16 @@ class NodeProcess(LoggedProcess):
         return rss_mb(self.proc.pid)
 
 
+def wait_for(condition, timeout: float) -> bool:
+    """Whether condition() became true within timeout seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return condition()
+
+
 class Planner:
     """A subscriber like a planner's: predictions and diagnostics, spun in a thread."""
 
@@ -58,12 +68,7 @@ class Planner:
         self.spinner = Spinner(self.node)
 
     def wait_for(self, condition, timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if condition():
-                return True
-            time.sleep(0.05)
-        return condition()
+        return wait_for(condition, timeout)
 
     def last_status(self):
         return self.diagnostics[-1].status[0] if self.diagnostics else None
