@@ -152,8 +152,9 @@ def stream_predictions(seq: Sequence, model: Predictor, cv: Predictor, cfg: Wind
     histories = [history_of(seq, end - (cfg.past - 1) * step, cfg) for end in ends]
     model_preds, cv_preds = [], []
     for i in range(0, len(histories), batch_size):
-        model_preds += model.predict_batch(histories[i:i + batch_size])
-        cv_preds += cv.predict_batch(histories[i:i + batch_size])
+        windows = [model.history_window(h) for h in histories[i:i + batch_size]]
+        model_preds += model.predict_batch(histories[i:i + batch_size], windows=windows)
+        cv_preds += cv.predict_batch(histories[i:i + batch_size], windows=windows)
     return list(zip(ends, histories, model_preds, cv_preds))
 
 

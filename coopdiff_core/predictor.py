@@ -214,15 +214,18 @@ class Predictor:
                              history.object_translation, regions, history.template.vertices,
                              self._object_points(history.template), self.cfg)
 
-    def predict(self, history: History) -> Prediction:
-        return self.predict_batch([history])[0]
+    def predict(self, history: History, window: dict[str, np.ndarray] | None = None) -> Prediction:
+        return self.predict_batch([history], windows=None if window is None else [window])[0]
 
     def predict_batch(self, histories: list[History], num_samples: int | None = None,
-                      streams: list[int] | None = None) -> list[Prediction]:
+                      streams: list[int] | None = None,
+                      windows: list[dict[str, np.ndarray]] | None = None) -> list[Prediction]:
         """Histories with stamps are sampled with their own seeds (`prediction_seed`, the
         predictor's seed plus the history's `streams` entry), independent of batching;
-        without stamps the predictor's running generator is used."""
-        windows = [self.history_window(h) for h in histories]
+        without stamps the predictor's running generator is used. `windows`: the histories'
+        `history_window`s, already made by a predictor of the same WindowConfig (the node and
+        the guarded evaluation predict each history with the model and constant velocity)."""
+        windows = windows or [self.history_window(h) for h in histories]
         batch = {k: torch.from_numpy(np.stack([w[k] for w in windows])).to(self.device) for k in windows[0]}
         streams = streams or [0] * len(histories)
         if all(h.stamps is not None for h in histories):

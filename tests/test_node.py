@@ -271,6 +271,30 @@ def test_correction_and_long_horizon_parameters(ros, bag, tmp_path):
         node.stop()
 
 
+def test_a_node_behind_its_input_publishes_and_leaves_scoring_out(ros, bag, tmp_path):
+    """K = 8 with the correction takes several frames' time per prediction: at 30 Hz a newer history
+    is always waiting, so predictions go on and the ones finished behind are not scored."""
+    node = NodeProcess(tmp_path, num_samples=8, correction="true", fallback="off")
+    planner = Planner()
+    try:
+        wait_node_ready(planner, node)
+        player, spinner = play(read_bag(bag), rate=1.0)
+
+        def counts():
+            values = {kv.key: kv.value for kv in planner.last_status().values}
+            return {k: int(values.get(k, 0)) for k in ("predictions", "dropped", "scoring_skipped", "scored")}
+
+        assert planner.wait_for(lambda: counts()["scoring_skipped"] >= 2 and counts()["dropped"] >= 1, 20.0), (
+            counts(), node.text()[-2000:])
+        c = counts()
+        assert c["scored"] + c["scoring_skipped"] <= c["predictions"], c
+        spinner.shutdown()
+        player.destroy_node()
+    finally:
+        planner.close()
+        node.stop()
+
+
 def test_the_quality_topic_agrees_with_offline_scores_and_the_fallback_switches(ros, bag, tmp_path):
     """Zero velocity as the node's "model" on the handmade bag, where the box slides at constant
     speed: the node scores each prediction once its future is seen (11 of the 36 histories have

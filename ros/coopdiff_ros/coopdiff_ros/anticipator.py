@@ -136,7 +136,7 @@ class Anticipator(Node):
             self.buffer.set_template(template)
             self.object_id = template.name
         self.counts = {"predictions": 0, "dropped": 0, "rejected": 0, "mixed_frames": 0, "jumps": 0,
-                       "unseen_joints": 0}
+                       "unseen_joints": 0, "scoring_skipped": 0}
         self.recent_rejections: deque = deque(maxlen=200)  # (wall time, message type, why)
         self._last_logged: dict[tuple, float] = {}
         self.latencies = deque(maxlen=200)
@@ -474,9 +474,13 @@ class Anticipator(Node):
             try:
                 with self._predict_lock:
                     started = time.perf_counter()
-                    pred = self._predict(self.predictor, history)
+                    window = self.predictor.history_window(history)
+                    pred = self._predict(self.predictor, history, window)
                     self.latencies.append(1000 * (time.perf_counter() - started))
-                    cv = self._predict(self.cv, history)
+                    # behind: a newer history already waits. Then this one is left unscored, and constant
+                    # velocity (scored beside the model, published under fallback) is made only if published
+                    behind = self._pending is not None
+                    cv = self._predict(self.cv, history, window) if self.fallback.active or not behind else None
             except Exception as exc:  # a bad history must not kill the worker
                 self.get_logger().error(f"prediction failed: {exc}", throttle_duration_sec=THROTTLE_S)
                 continue
@@ -490,23 +494,28 @@ class Anticipator(Node):
             self.last_prediction_wall = time.monotonic()
             try:
                 with self._predict_lock:
-                    self._assess(history, resets, pred, cv)
+                    self._assess(history, resets, pred, None if behind else cv)
             except Exception as exc:  # scoring must not stop the predictions either
                 self.get_logger().error(f"scoring failed: {exc}", throttle_duration_sec=THROTTLE_S)
 
-    def _predict(self, predictor: Predictor, history):
+    def _predict(self, predictor: Predictor, history, window: dict):
         return (predictor.rollout(history, self.horizon) if self.horizon != predictor.cfg.future
-                else predictor.predict(history))
+                else predictor.predict(history, window))
 
     def _assess(self, history, resets: int, pred, cv) -> None:
         """Score the predictions this history's frames complete, update the fallback for the next
-        prediction, and keep this one's (the model's own horizon only) until its future is seen."""
+        prediction, and keep this one's (the model's own horizon only; not without `cv`, when the
+        worker was behind) until its future is seen."""
         if resets != self._seen_resets:  # the history restarted: pending futures will not come
             self._seen_resets = resets
             self.monitor.reset()
         was_active = self.fallback.active
         self.monitor.observe_history(history)
-        if self.horizon == self.predictor.cfg.future:
+        if self.horizon != self.predictor.cfg.future:
+            pass
+        elif cv is None:
+            self.counts["scoring_skipped"] += 1
+        else:
             self.monitor.submit(history, pred, cv)
         summary = self.monitor.summary()
         use_cv = self.fallback.update(float(history.stamps[-1]), summary)
