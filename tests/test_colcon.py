@@ -35,6 +35,7 @@ def test_plain_colcon_build_of_a_clone_installs_both_packages_and_a_starting_ant
         while "predicting with" not in out and time.monotonic() < deadline and proc.poll() is None:
             out += proc.stdout.readline()
         assert "predicting with 'constant_velocity'" in out, out
+        assert "mesh receiver" not in out, out  # its child process started from the install too
         assert proc.poll() is None
     finally:
         os.killpg(proc.pid, signal.SIGINT)

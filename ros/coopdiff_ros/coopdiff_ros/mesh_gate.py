@@ -80,8 +80,10 @@ class MeshGate:
         self._reader.start()
 
     def _start(self) -> subprocess.Popen:
-        # the node's context may name its domain itself (rclpy.init(domain_id=...))
-        env = dict(os.environ, ROS_DOMAIN_ID=str(self._node.context.get_domain_id()))
+        # the node's context may name its domain itself (rclpy.init(domain_id=...)), and the node may have
+        # found its packages through a path set in its process rather than in the environment
+        env = dict(os.environ, ROS_DOMAIN_ID=str(self._node.context.get_domain_id()),
+                   PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
         return subprocess.Popen([sys.executable, "-m", "coopdiff_ros.mesh_gate", self._topic, str(self._limit),
                                  f"{self._node.get_name()}_mesh_receiver", self._node.get_namespace()],
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
