@@ -71,11 +71,10 @@ test_() {  # the shipped model (K = 1 and best of 8), the model shipped before, 
   $EVAL zero_velocity constant_velocity embedded --split behave --out out/real/behave_central --num-samples 1 8
   $EVAL zero_velocity constant_velocity embedded --split behave --input positions \
     --out out/real/behave_positions_central --num-samples 1 8
-  # results.md's rows of the model shipped before and of the from-scratch models were made at commit 89ccf39,
-  # with a random sample 0 (before b7ff47b); run there, these lines give them again
-  $EVAL old=out/real/old_embedded.safetensors --split behave --out out/real/behave_eval --num-samples 1 8
-  $EVAL $SCRATCH --split test --out out/real/test
-  $EVAL $SCRATCH --split behave --out out/real/behave_eval
+  # the model shipped before and the from-scratch comparison, K = 1 (sample 0 central: one seed)
+  $EVAL constant_velocity old=out/real/old_embedded.safetensors --split behave --out out/real/behave_old_central
+  $EVAL constant_velocity $SCRATCH --split test --out out/real/test_scratch_central
+  $EVAL constant_velocity $SCRATCH --split behave --out out/real/behave_scratch_central
 }
 
 trust() {  # choose the fallback's settings on validation (results.md, "Trust"), then report guarded on test and BEHAVE
