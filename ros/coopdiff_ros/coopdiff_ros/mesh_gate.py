@@ -29,7 +29,9 @@ from typing import BinaryIO, Callable
 from coopdiff_core.io.mesh_cdr import mesh_counts
 
 READY, MESH, REFUSED = b"S", b"M", b"R"
-RESTART_DELAY_S = 1.0  # between a receiver that ended unexpectedly and its replacement
+# between a receiver that ended unexpectedly and its replacement; doubled for each one in a row that ended
+# within STABLE_S of its start, up to the maximum: one that cannot start is not retried in a tight loop
+RESTART_DELAY_S, MAX_RESTART_DELAY_S, STABLE_S = 1.0, 30.0, 10.0
 CLOSE_TIMEOUT_S = 5.0
 READY_TIMEOUT_S = 30.0
 
@@ -106,6 +108,7 @@ class MeshGate:
                 pass
 
     def _read(self) -> None:
+        quick, started = 0, time.monotonic()  # receivers in a row that ended soon after their start
         while True:
             process = self._process
             frame = read_frame(process.stdout)
@@ -120,13 +123,15 @@ class MeshGate:
             with self._lock:
                 if self._closing:
                     return
+            quick = quick + 1 if time.monotonic() - started < STABLE_S else 0
+            delay = min(RESTART_DELAY_S * 2 ** max(quick - 1, 0), MAX_RESTART_DELAY_S)
             self._node.get_logger().error(f"the mesh receiver (pid {process.pid}) ended with exit code {code}: "
-                                          f"restarting it")
-            time.sleep(RESTART_DELAY_S)
+                                          f"restarting it in {delay:g} s")
+            time.sleep(delay)
             with self._lock:
                 if self._closing:
                     return
-                self._process = self._start()
+                self._process, started = self._start(), time.monotonic()
 
     def _trigger(self) -> None:
         try:
@@ -171,8 +176,11 @@ def receive(topic: str, max_vertices: int, name: str, namespace: str) -> None:
     # Ctrl-C reaches the whole process group; the node ends this child by closing its stdin
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    # the frames keep the original stdout to themselves: anything else printed goes to stderr
+    out = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
+    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
     node = rclpy.create_node(name, namespace=namespace)
-    limit, done, out = [max_vertices], threading.Event(), sys.stdout.buffer
+    limit, done = [max_vertices], threading.Event()
 
     def on_mesh(raw: bytes) -> None:
         problem = size_problem(raw, limit[0])
