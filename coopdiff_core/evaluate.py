@@ -90,9 +90,13 @@ def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: W
     past + horizon frames; sequences shorter than that are left out. `tracked`
     makes every method see the histories as a body tracker would give them."""
     rolled = horizon is not None and horizon != cfg.future
-    if tracked.changes_input and (rolled or any(isinstance(p, Guarded) for p in predictors.values())):
+    if tracked.changes_input and rolled:
         raise ValueError("tracked input (positions, a tracker skeleton, noise) applies to plain windows: "
-                         "not with a rollout horizon or the guarded method")
+                         "not with a rollout horizon")
+    if (tracked.noise_m or tracked.missing) and any(isinstance(p, Guarded) for p in predictors.values()):
+        # the guarded method follows one stream: a frame must be the same in every history that holds it
+        raise ValueError("the guarded method takes tracked input without noise or missing joints (their draws "
+                         "differ between the histories that hold a frame)")
     if rolled:
         return _evaluate_rollouts(predictors, sequences, cfg, seed, horizon, progress)
     windows = evaluation_windows(sequences, cfg)
@@ -104,7 +108,7 @@ def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: W
                              f"the evaluation uses {cfg.past}+{cfg.future}")
         predictor.configure(seed=seed)  # each window is sampled with prediction_seed(seed, its last stamp)
         if isinstance(predictor, Guarded):
-            canonical = guarded_predictions(predictor, windows, cfg, batch_size, progress)
+            canonical = guarded_predictions(predictor, windows, cfg, batch_size, progress, tracked)
         else:
             canonical = predict_windows(predictor, windows, cfg, batch_size, progress, name, tracked)
         results[name], curves[name] = score(canonical, truths)
@@ -142,14 +146,15 @@ class Guarded:
         self.model.configure(**changes)
 
 
-def stream_predictions(seq: Sequence, model: Predictor, cv: Predictor, cfg: WindowConfig,
-                       batch_size: int = 16) -> list[tuple[int, History, Prediction, Prediction]]:
-    """Every history of `seq` as a live stream gives them (one per frame at the model's rate):
-    (its last frame's index, the history, the model's prediction, constant velocity's)."""
+def stream_predictions(seq: Sequence, model: Predictor, cv: Predictor, cfg: WindowConfig, batch_size: int = 16,
+                       tracked: TrackedInput = TrackedInput()) -> list[tuple[int, History, Prediction, Prediction]]:
+    """Every history of `seq` as a live stream gives them (one per frame at the model's rate), as the
+    node holds it after `tracked`: (its last frame's index, the history, the model's prediction,
+    constant velocity's)."""
     step = frame_step(seq, cfg.fps)
     stream = np.arange(0, len(seq.stamps), step)
     ends = [int(stream[e]) for e in range(cfg.past - 1, len(stream))]
-    histories = [history_of(seq, end - (cfg.past - 1) * step, cfg) for end in ends]
+    histories = [tracked.history(history_of(seq, end - (cfg.past - 1) * step, cfg)) for end in ends]
     model_preds, cv_preds = [], []
     for i in range(0, len(histories), batch_size):
         windows = [model.history_window(h) for h in histories[i:i + batch_size]]
@@ -159,28 +164,37 @@ def stream_predictions(seq: Sequence, model: Predictor, cv: Predictor, cfg: Wind
 
 
 def monitored(seq: Sequence, predictions: list, cfg: WindowConfig, window_s: float):
-    """The node's QualityMonitor over a stream (`stream_predictions`): after each frame is seen and
-    its prediction submitted, yields (the frame's stamp, the running summary)."""
+    """The node's QualityMonitor over a stream (`stream_predictions`): after each frame is seen (as the
+    history ending there holds it: what the node observed) and its prediction submitted, yields (the
+    frame's stamp, the running summary)."""
     monitor = QualityMonitor(cfg, window_s)
     for i, history, model_pred, cv_pred in predictions:
-        monitor.observe(Frame(float(seq.stamps[i]), seq.joints[i], seq.local_rotations[i],
-                              seq.object_rotation[i], seq.object_translation[i]))
+        monitor.observe(Frame(float(seq.stamps[i]), history.joints[-1], history.local_rotations[-1],
+                              history.object_rotation[-1], history.object_translation[-1]))
         monitor.submit(history, model_pred, cv_pred)
         yield float(seq.stamps[i]), monitor.summary()
 
 
 def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], cfg: WindowConfig,
-                        batch_size: int = 16, progress: bool = False) -> list[dict]:
+                        batch_size: int = 16, progress: bool = False,
+                        tracked: TrackedInput = TrackedInput()) -> list[dict]:
     """Canonical predictions of `windows`: per window, the model's or constant velocity's,
-    as the fallback chose at the window's last history frame."""
+    as the fallback chose at the window's last history frame. With `tracked` input the node
+    predicts from and scores against the tracked stream; the chosen predictions are put in the true
+    history's canonical frame, as `predict_windows` does."""
     chosen: dict[tuple[int, int], dict] = {}  # (sequence, last history frame) -> canonical prediction
     sequences = list({id(seq): seq for seq, _ in windows}.values())
     for seq in tqdm(sequences, desc=guarded.name, disable=not progress, leave=False):
-        preds = stream_predictions(seq, guarded.model, guarded.cv, cfg, batch_size)
+        preds = stream_predictions(seq, guarded.model, guarded.cv, cfg, batch_size, tracked)
         fallback = Fallback("auto", guarded.margin, guarded.hold_s, guarded.min_scored)
         for (end, _, model_pred, cv_pred), (stamp, summary) in zip(preds, monitored(seq, preds, cfg,
                                                                                      guarded.window_s)):
             # the node's order: publish by the state so far, then update it with what this frame completes
-            chosen[(id(seq), end)] = (cv_pred if fallback.active else model_pred).canonical
+            chosen[(id(seq), end)] = cv_pred if fallback.active else model_pred
             fallback.update(stamp, summary)
-    return [chosen[(id(seq), start + (cfg.past - 1) * frame_step(seq, cfg.fps))] for seq, start in windows]
+    out = []
+    for seq, start in windows:
+        prediction = chosen[(id(seq), start + (cfg.past - 1) * frame_step(seq, cfg.fps))]
+        out.append(canonical_of(prediction, history_frame(history_of(seq, start, cfg).joints))
+                   if tracked.changes_input else prediction.canonical)
+    return out

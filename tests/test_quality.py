@@ -12,6 +12,7 @@ from coopdiff_core.predictor import Predictor
 from coopdiff_core.history import Frame
 from coopdiff_core.quality import Fallback, QualityMonitor, calibration
 from coopdiff_core.io.bags import read_sequence_bag
+from coopdiff_core.tracked_input import TrackedInput
 
 from .test_bags import handmade_sequence
 
@@ -110,3 +111,25 @@ def test_guarded_falls_back_from_a_bad_model_offline():
                       [seq], CFG, progress=False)["methods"]
     assert result["constant_velocity"]["mpjpe_h_mm"] < result["guarded"]["mpjpe_h_mm"] < \
         result["zero_velocity"]["mpjpe_h_mm"]
+
+
+def test_guarded_takes_tracked_positions_as_the_node_would():
+    """From joint positions alone (rotations fitted), the guarded method predicts and scores from the
+    tracked stream: the same switch as from the recorded poses here (the positions are the bag's own),
+    and its windows are the tracked predictions of the model or of constant velocity."""
+    seq = read_sequence_bag("bags/synthetic/test/synth_s1_0002_cylinder_push")
+    zero, cv = Predictor.baseline("zero_velocity", CFG), Predictor.baseline("constant_velocity", CFG)
+    windows = evaluation_windows([seq], CFG)
+    positions = TrackedInput("positions")
+    chosen = guarded_predictions(Guarded(zero, margin=0.1, hold_s=0.5, min_scored=10), windows, CFG,
+                                 tracked=positions)
+    by_zero, by_cv = (predict_windows(m, windows, CFG, tracked=positions) for m in (zero, cv))
+    close = lambda a, b: np.allclose(a["joints"], b["joints"], atol=1e-9)  # noqa: E731
+    assert close(chosen[0], by_zero[0]) and close(chosen[1], by_zero[1])
+    assert all(close(c, v) for c, v in zip(chosen[2:], by_cv[2:])) and len(windows) >= 6
+    # the fitted rotations are not the recorded ones: the tracked input reached the predictions
+    recorded = predict_windows(zero, windows, CFG)
+    assert not np.allclose(recorded[0]["local_rotations"], by_zero[0]["local_rotations"], atol=1e-3)
+    with pytest.raises(ValueError, match="without noise or missing joints"):
+        evaluate({"guarded": Guarded(zero)}, [seq], CFG, progress=False,
+                 tracked=TrackedInput("positions", noise_m=0.01))
