@@ -55,8 +55,6 @@ def main() -> None:
     p.add_argument("--windows", nargs="+", type=float, default=[3.0, 10.0])
     p.add_argument("--min-scored", nargs="+", type=int, default=[DEFAULT_MIN_SCORED],
                    help="scores needed before a decision")
-    p.add_argument("--per-part", action="store_true",
-                   help="a fallback per part: the body and the object each switch on their own error alone")
     args = p.parse_args()
     torch.set_num_threads(1)
     cfg = WindowConfig()
@@ -74,19 +72,14 @@ def main() -> None:
                                                                 args.min_scored):
         picked, on_cv = {k: [] for k in KEYS}, 0
         for summaries, windows in timelines:
-            parts = KEYS if args.per_part else ("both",)
-            fallbacks = {part: Fallback("auto", margin, hold, min_scored) for part in parts}
-            states = {part: [] for part in parts}
+            fallback, states = Fallback("auto", margin, hold, min_scored), []
             for stamp, summary in summaries[window_s]:
-                for part, fallback in fallbacks.items():
-                    states[part].append(fallback.active)  # published before this frame's scores, as the node
-                    seen = summary if part == "both" else {**summary, **{f"model_{k}": summary[f"cv_{k}"]
-                                                                         for k in KEYS if k != part}}
-                    fallback.update(stamp, seen)
+                states.append(fallback.active)  # published before this frame's scores, as the node does
+                fallback.update(stamp, summary)
             for k_end, m, c in windows:
-                on_cv += any(states[part][k_end] for part in parts)
+                use_cv = states[k_end]
+                on_cv += use_cv
                 for k in KEYS:
-                    use_cv = states[k if args.per_part else "both"][k_end]
                     picked[k].append((c if use_cv else m)[k][0])
         row = [f"{np.mean(picked[k]):.1f} | {100 * (np.mean(picked[k]) / better[k] - 1):+.1f}%" for k in KEYS]
         print(f"| {margin:g} | {hold:g} | {window_s:g} | {min_scored} | {row[0]} | {row[1]} | {on_cv}/{n} |")
