@@ -73,11 +73,15 @@ def predict_windows(predictor: Predictor, windows: list[tuple[Sequence, int]], c
     for i in tqdm(range(0, len(windows), batch_size), desc=desc, disable=not progress, leave=False):
         truths = [history_of(seq, s, cfg) for seq, s in windows[i:i + batch_size]]
         predictions = predictor.predict_batch([tracked.history(h) for h in truths])
-        if tracked.changes_input:
-            canonical += [canonical_of(p, history_frame(h.joints)) for p, h in zip(predictions, truths)]
-        else:
-            canonical += [p.canonical for p in predictions]
+        canonical += [in_true_frame(p, h, tracked) for p, h in zip(predictions, truths)]
     return canonical
+
+
+def in_true_frame(prediction: Prediction, true_history: History, tracked: TrackedInput) -> dict:
+    """The prediction's canonical arrays in the true history's canonical frame, the one ground truth
+    is scored in: a prediction from a tracked history was made in that history's own frame."""
+    return canonical_of(prediction, history_frame(true_history.joints)) if tracked.changes_input \
+        else prediction.canonical
 
 
 def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: WindowConfig, seed: int = 0,
@@ -182,7 +186,7 @@ def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], c
     as the fallback chose at the window's last history frame. With `tracked` input the node
     predicts from and scores against the tracked stream; the chosen predictions are put in the true
     history's canonical frame, as `predict_windows` does."""
-    chosen: dict[tuple[int, int], dict] = {}  # (sequence, last history frame) -> canonical prediction
+    chosen: dict[tuple[int, int], Prediction] = {}  # (sequence, last history frame) -> the published one
     sequences = list({id(seq): seq for seq, _ in windows}.values())
     for seq in tqdm(sequences, desc=guarded.name, disable=not progress, leave=False):
         preds = stream_predictions(seq, guarded.model, guarded.cv, cfg, batch_size, tracked)
@@ -192,9 +196,5 @@ def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], c
             # the node's order: publish by the state so far, then update it with what this frame completes
             chosen[(id(seq), end)] = cv_pred if fallback.active else model_pred
             fallback.update(stamp, summary)
-    out = []
-    for seq, start in windows:
-        prediction = chosen[(id(seq), start + (cfg.past - 1) * frame_step(seq, cfg.fps))]
-        out.append(canonical_of(prediction, history_frame(history_of(seq, start, cfg).joints))
-                   if tracked.changes_input else prediction.canonical)
-    return out
+    return [in_true_frame(chosen[(id(seq), start + (cfg.past - 1) * frame_step(seq, cfg.fps))],
+                          history_of(seq, start, cfg), tracked) for seq, start in windows]

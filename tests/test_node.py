@@ -56,6 +56,11 @@ def wait_for(condition, timeout: float) -> bool:
     return condition()
 
 
+def values(planner) -> dict[str, str]:
+    """The key-value pairs of the planner's latest diagnostics status."""
+    return {kv.key: kv.value for kv in planner.last_status().values}
+
+
 class Planner:
     """A subscriber like a planner's: predictions and diagnostics, spun in a thread."""
 
@@ -126,9 +131,9 @@ def test_replay_yields_one_prediction_per_history_frame(ros, bag, tmp_path):
         count = len(planner.predictions)
         assert planner.wait_for(lambda: "nothing on hoi/human/pose" in planner.last_status().message, 5.0)
         assert len(planner.predictions) == count
-        values = {kv.key: kv.value for kv in planner.last_status().values}
-        assert int(values["predictions"]) == expected and values["dropped"] == "0"
-        assert float(values["inference_latency_ms_p50"]) > 0
+        status = values(planner)
+        assert int(status["predictions"]) == expected and status["dropped"] == "0"
+        assert float(status["inference_latency_ms_p50"]) > 0
         spinner.shutdown()
         player.destroy_node()
     finally:
@@ -186,8 +191,7 @@ def test_bad_messages_are_dropped_and_the_node_keeps_running(ros, bag, tmp_path)
                 human.publish(human_msg(i))
             time.sleep(0.03)
         assert planner.wait_for(lambda: len(planner.predictions) > 0, 10.0), node.text()[-3000:]
-        assert planner.wait_for(lambda: int({kv.key: kv.value for kv in planner.last_status().values}
-                                            ["rejected"]) == 3, 5.0)
+        assert planner.wait_for(lambda: int(values(planner)["rejected"]) == 3, 5.0)
         assert node.proc.poll() is None
         log = node.text()
         assert "waiting for hoi/object/pose" in log
@@ -211,8 +215,8 @@ def test_bad_messages_are_dropped_and_the_node_keeps_running(ros, bag, tmp_path)
         assert node.proc.poll() is None
         assert after - before < 30, f"memory grew from {before:.0f} to {after:.0f} MB"
         planner.wait_for(lambda: False, 1.5)
-        values = {kv.key: kv.value for kv in planner.last_status().values}
-        assert int(values["predictions"]) > 0
+        status = values(planner)
+        assert int(status["predictions"]) > 0
     finally:
         pub_node.destroy_node()
         planner.close()
@@ -281,8 +285,8 @@ def test_a_node_behind_its_input_publishes_and_leaves_scoring_out(ros, bag, tmp_
         player, spinner = play(read_bag(bag), rate=1.0)
 
         def counts():
-            values = {kv.key: kv.value for kv in planner.last_status().values}
-            return {k: int(values.get(k, 0)) for k in ("predictions", "dropped", "scoring_skipped", "scored")}
+            status = values(planner)
+            return {k: int(status.get(k, 0)) for k in ("predictions", "dropped", "scoring_skipped", "scored")}
 
         assert planner.wait_for(lambda: counts()["scoring_skipped"] >= 2 and counts()["dropped"] >= 1, 20.0), (
             counts(), node.text()[-2000:])

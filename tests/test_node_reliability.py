@@ -20,7 +20,7 @@ from coopdiff_ros.qos import LATCHED, STREAM
 from coopdiff_ros.recovery import huge_mesh_cdr
 
 from .test_bags import handmade_sequence
-from .test_node import NodeProcess, Planner, wait_node_ready
+from .test_node import NodeProcess, Planner, values, wait_node_ready
 
 
 @pytest.fixture
@@ -65,10 +65,6 @@ class Stream:
                 self.obj.publish(o)
             self.i += 1
             time.sleep(1 / 30)
-
-
-def values(planner):
-    return {kv.key: kv.value for kv in planner.last_status().values}
 
 
 def test_bad_input_is_counted_and_predictions_go_on(ros, tmp_path):

@@ -474,7 +474,8 @@ class Anticipator(Node):
             try:
                 with self._predict_lock:
                     started = time.perf_counter()
-                    window = self.predictor.history_window(history)
+                    # one canonical window for the model and constant velocity (a rollout makes its own)
+                    window = self.predictor.history_window(history) if not self._rolls_out() else None
                     pred = self._predict(self.predictor, history, window)
                     self.latencies.append(1000 * (time.perf_counter() - started))
                     # behind: a newer history already waits. Then this one is left unscored, and constant
@@ -498,9 +499,11 @@ class Anticipator(Node):
             except Exception as exc:  # scoring must not stop the predictions either
                 self.get_logger().error(f"scoring failed: {exc}", throttle_duration_sec=THROTTLE_S)
 
-    def _predict(self, predictor: Predictor, history, window: dict):
-        return (predictor.rollout(history, self.horizon) if self.horizon != predictor.cfg.future
-                else predictor.predict(history, window))
+    def _rolls_out(self) -> bool:
+        return self.horizon != self.predictor.cfg.future
+
+    def _predict(self, predictor: Predictor, history, window: dict | None):
+        return predictor.rollout(history, self.horizon) if self._rolls_out() else predictor.predict(history, window)
 
     def _assess(self, history, resets: int, pred, cv) -> None:
         """Score the predictions this history's frames complete, update the fallback for the next
@@ -511,12 +514,11 @@ class Anticipator(Node):
             self.monitor.reset()
         was_active = self.fallback.active
         self.monitor.observe_history(history)
-        if self.horizon != self.predictor.cfg.future:
-            pass
-        elif cv is None:
-            self.counts["scoring_skipped"] += 1
-        else:
-            self.monitor.submit(history, pred, cv)
+        if not self._rolls_out():
+            if cv is None:
+                self.counts["scoring_skipped"] += 1
+            else:
+                self.monitor.submit(history, pred, cv)
         summary = self.monitor.summary()
         use_cv = self.fallback.update(float(history.stamps[-1]), summary)
         if use_cv != was_active:

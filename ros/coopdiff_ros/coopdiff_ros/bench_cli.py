@@ -344,8 +344,9 @@ def soak(bag: Path, seconds: float, parameters: dict, busy_core: bool) -> dict:
             "p99_ms": round(float(np.percentile(lat, 99)), 2), "max_ms": round(float(lat.max()), 2),
             "rss_mb": memory, "rss_growth_after_first_minute": None if growth is None else round(growth, 4),
             # the node's own counts, from its last diagnostics
-            **{f"node_{k}": number(diagnostics.get(k)) for k in ("predictions", "rejected", "dropped", "scoring_skipped",
-                                                                  "history_resets", "jumps", "mixed_frames")},
+            **{f"node_{k}": number(diagnostics.get(k)) for k in ("predictions", "rejected", "dropped",
+                                                                  "scoring_skipped", "history_resets", "jumps",
+                                                                  "mixed_frames")},
             "parameters": parameters}
 
 

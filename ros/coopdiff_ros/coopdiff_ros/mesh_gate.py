@@ -1,8 +1,8 @@
 """The node's object-mesh receiver: a child process, so that a huge mesh never stalls the node.
 
 rclpy copies a message out of the middleware while holding the GIL. For a mesh of 2,000,000
-vertices (48 MB) that takes about 80 ms here, and inside the node's process it would hold back
-the executor and the inference thread alike. The child subscribes to the mesh topic (raw,
+vertices (48 MB) that takes several frames' time (docs/performance.md), and inside the node's
+process it would hold back the executor and the inference thread alike. The child subscribes to the mesh topic (raw,
 transient-local), refuses a mesh above the vertex limit from the counts in its header, and
 forwards the serialised bytes of the others. In the node, a reader thread waits on the pipe
 without the GIL and hands each result to the executor through a guard condition, so the node's
@@ -10,9 +10,8 @@ mesh callback runs where its other callbacks run.
 
 Protocol. The child's stdout carries frames: one kind byte (READY: it has subscribed; MESH: a
 mesh's serialised bytes follow; REFUSED: why it was refused, UTF-8), an 8-byte little-endian
-length, the payload. Its
-stdin takes the vertex limit as a decimal line whenever it changes; the end of stdin (the node
-closed it, or the node ended) ends the child.
+length, the payload. Its stdin takes the vertex limit as a decimal line whenever it changes; the
+end of stdin (the node closed it, or the node ended) ends the child.
 """
 
 from __future__ import annotations
