@@ -50,8 +50,7 @@ from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_core.skeleton_fit import fit_rotations
 from coopdiff_core.skeletons import SKELETONS, Skeleton
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S,
-                                   FALLBACK_MODES, SCORED,
-                                   SPREAD_QUANTILE, Fallback, QualityMonitor)
+                                   FALLBACK_MODES, SCORED, SPREAD_QUANTILE, Fallback, QualityMonitor)
 from coopdiff_msgs.msg import HOIPrediction, HumanPose, PredictionQuality
 from coopdiff_core.io import messages as conv
 from coopdiff_ros.message_types import live_types
