@@ -66,6 +66,16 @@ class Stream:
             self.i += 1
             time.sleep(1 / 30)
 
+    def until(self, condition, timeout: float, human=None) -> bool:
+        """Good frames until condition() holds: the node predicts only once the latched mesh has come
+        through its receiver process, which on a loaded machine takes a while."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            self.frames(5, human)
+        return True
+
 
 def test_bad_input_is_counted_and_predictions_go_on(ros, tmp_path):
     node = NodeProcess(tmp_path, checkpoint="constant_velocity", fallback="off")
@@ -73,8 +83,7 @@ def test_bad_input_is_counted_and_predictions_go_on(ros, tmp_path):
     stream = Stream(planner.node)
     try:
         wait_node_ready(planner, node)
-        stream.frames(20)
-        assert planner.wait_for(lambda: len(planner.predictions) > 5, 5.0), node.text()[-2000:]
+        assert stream.until(lambda: len(planner.predictions) > 5, 20.0), node.text()[-2000:]
 
         # every human pose NaN for 2 s: diagnostics say so (not "predicting")
         bad = np.full((22, 3), np.nan)
@@ -119,13 +128,15 @@ def test_bad_input_is_counted_and_predictions_go_on(ros, tmp_path):
         sender.start()
         stream.frames(30)
         sender.join()
+        assert time.monotonic() - started < 5.0
         assert len(planner.predictions) >= count + 15, len(planner.predictions) - count
-        assert "more than max_mesh_vertices" in node.text()
+        # the receiver process takes the 48 MB message at its own pace: on a loaded machine the
+        # refusal may come after the 30 frames have gone
+        assert planner.wait_for(lambda: "more than max_mesh_vertices" in node.text(), 15.0), node.text()[-1500:]
         # decoded as message objects it stalled the node for seconds; a loaded machine may still drop a
         # frame or two (newest history wins), so this checks for a stall, not for the 30 Hz target
         stamps = sorted(conv.stamp_seconds(m.header.stamp) for m in planner.predictions[count:])
         assert max(np.diff(stamps)) < 0.5, "the node stalled while the mesh came in"
-        assert time.monotonic() - started < 5.0
         assert node.proc.poll() is None
         assert planner.wait_for(lambda: planner.last_status().message == "predicting", 3.0), planner.last_status()
     finally:
@@ -153,8 +164,7 @@ def test_tracker_skeleton_input_with_missing_and_unconfident_joints(ros, tmp_pat
 
     try:
         wait_node_ready(planner, node)
-        stream.frames(40, human=tracked)
-        assert planner.wait_for(lambda: len(planner.predictions) > 10, 5.0), node.text()[-2000:]
+        assert stream.until(lambda: len(planner.predictions) > 10, 20.0, tracked), node.text()[-2000:]
         arrays = conv.prediction_arrays(planner.predictions[-1])
         assert arrays["joints"].shape[-2:] == (22, 3) and np.isfinite(arrays["joints"]).all()
         assert tuple(planner.predictions[-1].joint_names) == JOINT_NAMES
@@ -176,11 +186,13 @@ def test_positions_only_poses_get_fitted_rotations(ros, tmp_path):
     planner = Planner()
     stream = Stream(planner.node)
     s = stream.seq
+
+    def positions_only(i):
+        return conv.human_pose_msg(stream.t, s.stamps[i], "map", "measured", None, s.pelvis[i], s.joints[i], s.betas)
+
     try:
         wait_node_ready(planner, node)
-        stream.frames(40, human=lambda i: conv.human_pose_msg(stream.t, s.stamps[i], "map", "measured", None,
-                                                                s.pelvis[i], s.joints[i], s.betas))
-        assert planner.wait_for(lambda: len(planner.predictions) > 10, 5.0), node.text()[-2000:]
+        assert stream.until(lambda: len(planner.predictions) > 10, 20.0, positions_only), node.text()[-2000:]
         assert int(values(planner)["rejected"]) == 0
         arrays = conv.prediction_arrays(planner.predictions[-1])
         assert np.isfinite(arrays["joints"]).all()
