@@ -21,7 +21,7 @@ convert() {
   [[ -d $BAGS/OMOMO ]] || $BIN/coopdiff-convert-interact $RD/interact/OMOMO $BAGS/OMOMO
   [[ -d $BAGS/BallPlay-M ]] || $BIN/coopdiff-convert-skillmimic $RD/skillmimic/BallPlay-M $BAGS/BallPlay-M
   # the ParaHome clips whose object mesh is published; pour_kettlecup repeats pour_kettle_2's frames
-  [[ -d $BAGS/ParaHome ]] || $BIN/coopdiff-convert-skillmimic \
+  [[ -d $BAGS/ParaHome ]] || $BIN/coopdiff-convert-skillmimic --objects $RD/skillmimic/objects \
     $RD/skillmimic/ParaHome/{place_kettle,place_pan,pour_kettle,pour_kettle_2} $BAGS/ParaHome
   [[ -d out/real/behave ]] || $BIN/coopdiff-convert-behave ../shared/behave_sample out/real/behave
 }
