@@ -7,7 +7,8 @@ import pytest
 import torch
 from torch.utils.data import DataLoader
 
-from coopdiff_core.body import JOINT, FreeBody, capsule_signed_distance, capsules_near
+from coopdiff_core.body import JOINT, FreeBody, capsule_signed_distance
+from coopdiff_core.penetration import inside_shares, penetration
 from coopdiff_core.correction import CorrectionConfig, InteractionCorrection, correction_steps
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.evaluate import evaluate, evaluation_windows, ground_truth, history_of
@@ -40,32 +41,31 @@ def test_correction_steps_follow_interdiff():
     assert all(a - b >= 50 for a, b in zip(chosen[:-2], chosen[1:-1]))  # 50 apart, and t = 0 always
 
 
-def test_culled_depths_agree_with_the_full_signed_distance():
-    """The push-out tests only the capsules near the object and computes distances from dot
-    products; against `capsule_signed_distance` over every capsule, per point: the same
-    inside/outside, the same depth inside, and a unit normal that leads out of the body."""
+def test_compiled_depths_agree_with_the_signed_distance():
+    """The correction's compiled penetration (coopdiff_core.penetration) against
+    `capsule_signed_distance` (numpy, from dot products), per point: the same inside/outside,
+    the same depth, and a unit normal that leads out of the body."""
     body = FreeBody()
     seq = handmade_sequence(12)
     joints, glob = body.forward(seq.local_rotations, seq.joints[:, 0])
     a, b, r = body.capsules(joints, glob)
     rng = np.random.default_rng(0)
-    # per frame an object-sized cloud by one joint (a different one each frame), so most capsules are culled
+    # per frame an object-sized cloud by one joint (a different one each frame)
     points = joints[np.arange(12), rng.permutation(22)[:12], None] + rng.normal(0, 0.06, (12, 200, 3))
     full = capsule_signed_distance(points, a, b, r)
     assert 0.05 < (full < 0).mean() < 0.45
-    assert capsules_near(points, a, b, r, 0.0).sum(-1).max() < len(r) / 2
-    depth, normal = InteractionCorrection._penetration_near(points, a, b, r)
+    depth, normal = penetration(points, a, b, r)
     inside = full < 0
     np.testing.assert_array_equal(depth > 0, inside)
-    np.testing.assert_allclose(depth[inside], -full[inside], atol=1e-12)
-    np.testing.assert_allclose(np.linalg.norm(normal[inside], axis=-1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(depth, -full, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(normal, axis=-1), 1.0, atol=1e-12)
     out = capsule_signed_distance(points + 1e-4 * normal, a, b, r)  # a small step along the normal...
     assert (out[inside] > full[inside]).all()                      # ...leads outwards
-    shares = InteractionCorrection._inside_shares(points[None], a[None], b[None], r)
+    shares = inside_shares(points[None], a[None], b[None], r)
     assert shares.shape == (1,) and shares[0] == inside.mean()
-    far = points + 3.0                                              # no capsule near: nothing inside
-    assert InteractionCorrection._inside_shares(far[None], a[None], b[None], r)[0] == 0.0
-    assert np.isneginf(InteractionCorrection._penetration_near(far, a, b, r)[0]).all()
+    assert inside_shares(points[None] + 3.0, a[None], b[None], r)[0] == 0.0  # far from the body
+    # float32 input is computed in float64, like the rest of the correction
+    np.testing.assert_allclose(penetration(points.astype(np.float32), a, b, r)[0], -full, atol=1e-6)
 
 
 def test_the_correction_of_all_samples_at_once_gives_what_one_at_a_time_gave():
@@ -120,7 +120,7 @@ def test_a_sample_already_touching_and_outside_is_left_alone():
     joints, glob = body.forward(seq.local_rotations, seq.joints[:, 0])
     wrist = JOINT["right_wrist"]
     a, b, r = body.capsules(joints, glob)
-    depth, normal = InteractionCorrection._penetration(joints[:, wrist][:, None], a, b, r)
+    depth, normal = penetration(joints[:, wrist][:, None], a, b, r)
     trans = joints[:, wrist] + (depth + 0.005) * normal[:, 0]  # the object's origin 5 mm outside, by the wrist
     points = np.stack([np.zeros(3), 0.5 * normal[0, 0]])       # its anchor at the origin, one point further out
     mask = np.zeros((1, 22), bool)
