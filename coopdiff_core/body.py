@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coopdiff_core.capsules import signed_distance as capsule_signed_distance
+
 JOINT_NAMES = (
     "pelvis", "left_hip", "right_hip", "spine1", "left_knee", "right_knee",
     "spine2", "left_ankle", "right_ankle", "spine3", "left_foot", "right_foot",
@@ -149,49 +151,6 @@ def global_rotations(local_rotmats: np.ndarray, parents=PARENTS) -> np.ndarray:
     return out
 
 
-def capsule_depths(points: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray,
-                   radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Depth of the points (..., P, 3) inside each capsule (..., C, 3), (..., C, 3), (C,),
-    positive inside (minus the signed distance), and where on each axis the nearest point
-    lies (0..1), both (..., C, P). From dot products, as matrix products: no (..., P, C, 3)
-    temporaries. The coordinates are taken relative to the capsules' mean first, so that
-    squared lengths stay small far from the origin (float64 rounding near a surface:
-    ~1e-15 m; float32: a few micrometres). Capsules before points, so that reducing over
-    the few capsules runs along long rows."""
-    centre = seg_a.mean(axis=-2, keepdims=True)                                        # (..., 1, 3)
-    p, a, b = points - centre, seg_a - centre, seg_b - centre
-    ab = b - a
-    ab_ab = np.maximum(np.einsum("...cj,...cj->...c", ab, ab), 1e-12)[..., :, None]   # (..., C, 1)
-    pt = np.swapaxes(p, -1, -2)                                                       # (..., 3, P)
-    ap_ab = ab @ pt - np.einsum("...cj,...cj->...c", a, ab)[..., :, None]             # (..., C, P)
-    ap_ap = (np.einsum("...pj,...pj->...p", p, p)[..., None, :]
-             - 2 * a @ pt + np.einsum("...cj,...cj->...c", a, a)[..., :, None])
-    s = np.clip(ap_ab / ab_ab, 0.0, 1.0)
-    squared = np.maximum(ap_ap - 2 * s * ap_ab + s * s * ab_ab, 0.0)
-    return radius[:, None] - np.sqrt(squared), s
-
-
-def capsule_signed_distance(points: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray,
-                            radius: np.ndarray, per_capsule: bool = False) -> np.ndarray:
-    """Signed distance of points (..., P, 3) to the union of capsules
-    (..., C, 3), (..., C, 3), (C,): negative inside, metres. Returns (..., P),
-    or (..., P, C) to each capsule with `per_capsule`."""
-    depth = capsule_depths(points, seg_a, seg_b, radius)[0]
-    return -np.swapaxes(depth, -1, -2) if per_capsule else -depth.max(axis=-2)
-
-
-def capsules_near(points: np.ndarray, seg_a: np.ndarray, seg_b: np.ndarray, radius: np.ndarray,
-                  within: float) -> np.ndarray:
-    """Which capsules (..., C) may come closer than `within` to the points (..., P, 3) of the
-    same leading index: the only ones that can give any of them a signed distance below it.
-    Exact, because a capsule's signed distance changes by at most the distance moved: a
-    capsule at `gap` from the points' mean is at least `gap - reach` from every point."""
-    centre = points.mean(axis=-2)                                           # (..., 3)
-    reach = np.linalg.norm(points - centre[..., None, :], axis=-1).max(-1)  # (...,)
-    gap = capsule_signed_distance(centre[..., None, :], seg_a, seg_b, radius, per_capsule=True)[..., 0, :]
-    return gap - reach[..., None] < within
-
-
 @dataclass(frozen=True)
 class FreeBody:
     """The built-in body: no licensed files, shape parameters are ignored."""
@@ -223,16 +182,7 @@ class FreeBody:
         capsules farther than `within` from the points' bounding sphere are
         skipped, which makes contact tests cheap when few body parts are near."""
         a, b, r = self.capsules(joints, global_rotmats)
-        if within is None:
-            return capsule_signed_distance(points, a, b, r)
-        points = np.asarray(points)
-        near = capsules_near(points, a, b, r, within)                        # (..., C)
-        keep = np.nonzero(near.reshape(-1, near.shape[-1]).any(axis=0))[0]
-        if len(keep) == 0:
-            return np.full(points.shape[:-1], np.inf)
-        dist = capsule_signed_distance(points, a[..., keep, :], b[..., keep, :], r[keep], per_capsule=True)
-        dist = np.where(near[..., None, keep], dist, np.inf)                 # a far capsule of this frame
-        return dist.min(axis=-1)
+        return capsule_signed_distance(points, a, b, r, within)
 
 
 SMPLH_KEYS = ("v_template", "shapedirs", "J_regressor", "kintree_table", "weights", "f")

@@ -29,7 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coopdiff_core.body import JOINT, FreeBody, capsule_signed_distance, global_rotations
+from coopdiff_core.body import JOINT, FreeBody, global_rotations
+from coopdiff_core.capsules import inside_shares, penetration, push_out, signed_distance
 from coopdiff_core.geometry import matrix_to_6d, sixd_to_matrix
 
 WRISTS = (JOINT["left_wrist"], JOINT["right_wrist"])
@@ -64,10 +65,6 @@ class InteractionCorrection:
     def __init__(self, cfg: CorrectionConfig = CorrectionConfig(), body: FreeBody | None = None):
         self.cfg = cfg
         self.body = body or FreeBody()
-        # the compiled kernels take a few seconds to compile once per machine, then under a second
-        # to load from numba's cache: loaded when a correction is made, not by every tool
-        from coopdiff_core import penetration
-        self.kernels = penetration
 
     def __call__(self, joints, rot6d, obj_trans, obj_rot6d, anchors, mask, points, past: int, t: int,
                  contacts=None):
@@ -81,13 +78,13 @@ class InteractionCorrection:
         a, b, r = self.body.capsules(joints[:, f], glob[:, f])                     # (N, Tf, C, 3)
         rot_f, trans = rot[:, f], obj_trans[:, f].copy()
         posed = np.einsum("ntij,npj->ntpi", rot_f, points)                          # (N, Tf, P, 3), unmoved
-        inside = self.kernels.inside_shares(posed + trans[:, :, None], a, b, r)  # (N,)
+        inside = inside_shares(posed + trans[:, :, None], a, b, r)                 # (N,)
         anchor_points = anchors.mean(2)                                             # (N, 22, 3)
         if contacts is None:
             contact_pts = np.einsum("ntij,nrj->ntri", rot_f, anchor_points) + trans[:, :, None]
         else:
             contact_pts = contacts[:, f].mean(3)                                    # (N, Tf, 22, 3)
-        gaps = np.maximum(capsule_signed_distance(contact_pts, a, b, r), 0.0)      # (N, Tf, 22)
+        gaps = np.maximum(signed_distance(contact_pts, a, b, r), 0.0)              # (N, Tf, 22)
         near = (gaps < self.cfg.attach_gap_m) & mask[:, None, :]
         counts = near.sum(1)                                                        # (N, 22)
         wrist_counts = counts[:, list(WRISTS)]
@@ -107,11 +104,11 @@ class InteractionCorrection:
                                                   anchor_points[n_idx, part[n_idx]], a[n_idx, t_idx],
                                                   b[n_idx, t_idx], r)
             c = self.cfg
-            pushed = self.kernels.push_out(trans[m].reshape(-1, 3), posed[m].reshape(-1, *posed.shape[2:]),
-                                               a[m].reshape(-1, *a.shape[2:]), b[m].reshape(-1, *b.shape[2:]),
-                                               r, c.iterations, c.margin_m, c.max_push_m)
+            pushed = push_out(trans[m].reshape(-1, 3), posed[m].reshape(-1, *posed.shape[2:]),
+                              a[m].reshape(-1, *a.shape[2:]), b[m].reshape(-1, *b.shape[2:]), r,
+                              c.iterations, c.margin_m, c.max_push_m)
             trans[m] = original[m] + self.cfg.strength * (pushed.reshape(trans[m].shape) - original[m])
-            after = self.kernels.inside_shares(posed[m] + trans[m][:, :, None], a[m], b[m], r)
+            after = inside_shares(posed[m] + trans[m][:, :, None], a[m], b[m], r)
             stuck = m[after > inside[m]]  # stuck between parts: keep the estimate
             trans[stuck] = original[stuck]
         new_trans = obj_trans.copy()
@@ -125,6 +122,6 @@ class InteractionCorrection:
         capsule surface. Not on it: an anchor placed exactly there ends a few nanometres inside
         once the state is rounded to float32, and counts as penetration."""
         q = np.einsum("tij,tj->ti", rot, anchor) + trans                              # (T, 3)
-        depth, normal = self.kernels.penetration(q[:, None], a, b, r)            # (T, 1), (T, 1, 3)
+        depth, normal = penetration(q[:, None], a, b, r)                             # (T, 1), (T, 1, 3)
         margin = self.cfg.margin_m
         return trans + np.where(depth < 0, depth + margin, 0.0) * normal[:, 0]       # outside: in to `margin` off it

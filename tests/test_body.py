@@ -80,8 +80,9 @@ def test_capsule_signed_distance_values():
 
 
 def test_capsule_distances_agree_with_the_closest_points_far_from_the_origin_too():
-    """capsule_depths works from dot products; against the closest point on each axis found
-    directly, for a posed body at the origin and 10 km away, in float64 and float32."""
+    """Against the closest point on each axis found directly (numpy), for a posed body at the
+    origin and 10 km away, from float64 and float32 coordinates, over all capsules and with
+    `within` (exact below it, +inf or a distance at least `within` above)."""
     rng = np.random.default_rng(0)
     body = b.FreeBody()
     local = np.broadcast_to(np.eye(3), (6, 22, 3, 3))
@@ -93,10 +94,16 @@ def test_capsule_distances_agree_with_the_closest_points_far_from_the_origin_too
         ap = pts[:, :, None] - sa[:, None]
         t = np.clip(np.einsum("tpcd,tcd->tpc", ap, ab) / np.einsum("tcd,tcd->tc", ab, ab)[:, None], 0, 1)
         direct = np.linalg.norm(ap - t[..., None] * ab[:, None], axis=-1) - r            # (T, P, C)
-        np.testing.assert_allclose(b.capsule_signed_distance(pts, sa, sb, r, per_capsule=True), direct, atol=1e-9)
-        np.testing.assert_allclose(b.capsule_signed_distance(pts, sa, sb, r), direct.min(-1), atol=1e-9)
+        nearest = direct.min(-1)
+        np.testing.assert_allclose(b.capsule_signed_distance(pts, sa, sb, r), nearest, atol=1e-9)
+        for within in (0.0, 0.05):
+            culled = b.capsule_signed_distance(pts, sa, sb, r, within)
+            below = nearest < within
+            np.testing.assert_allclose(culled[below], nearest[below], atol=1e-9)
+            assert (culled[~below] >= within).all()
+        assert np.isinf(b.capsule_signed_distance(pts + 5.0, sa, sb, r, 0.05)).all()  # no capsule that near
         single = b.capsule_signed_distance(*(x.astype(np.float32) for x in (pts, sa, sb, r)))
-        np.testing.assert_allclose(single, direct.min(-1), atol=2e-3 if offset else 2e-5)  # float32 coordinates
+        np.testing.assert_allclose(single, nearest, atol=2e-3 if offset else 2e-5)  # float32 coordinates
 
 
 def test_free_body_surface_sign():

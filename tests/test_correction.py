@@ -8,7 +8,7 @@ import torch
 from torch.utils.data import DataLoader
 
 from coopdiff_core.body import JOINT, FreeBody, capsule_signed_distance
-from coopdiff_core.penetration import inside_shares, penetration
+from coopdiff_core.capsules import inside_shares, penetration
 from coopdiff_core.correction import CorrectionConfig, InteractionCorrection, correction_steps
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.evaluate import evaluate, evaluation_windows, ground_truth, history_of
@@ -41,10 +41,10 @@ def test_correction_steps_follow_interdiff():
     assert all(a - b >= 50 for a, b in zip(chosen[:-2], chosen[1:-1]))  # 50 apart, and t = 0 always
 
 
-def test_compiled_depths_agree_with_the_signed_distance():
-    """The correction's compiled penetration (coopdiff_core.penetration) against
-    `capsule_signed_distance` (numpy, from dot products), per point: the same inside/outside,
-    the same depth, and a unit normal that leads out of the body."""
+def test_depths_and_normals_agree_with_the_signed_distance():
+    """The correction's depths and normals against the signed distance (whose values test_body
+    checks against the closest points), per point: the same inside/outside, the same depth, and
+    a unit normal that leads out of the body."""
     body = FreeBody()
     seq = handmade_sequence(12)
     joints, glob = body.forward(seq.local_rotations, seq.joints[:, 0])

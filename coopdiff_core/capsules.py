@@ -1,14 +1,16 @@
-"""Points inside the body's capsules, compiled with numba: the interaction correction's inner loops.
+"""Points against the free body's capsules, compiled with numba: signed distances (contacts,
+penetration, live scores) and the interaction correction's depths and push-out.
 
-The correction pushes each future frame's object out of the body a few times, and counts the
-points still inside before and after. On arrays of 25 frames x 128 points x 20 capsules that
-is a few hundred small numpy operations per call, whose fixed cost outweighs the arithmetic;
-as compiled loops over points and capsules they cost a few microseconds each.
+Every prediction labels contacts on 25 frames x 128 object points x 20 capsules, and the
+correction pushes each frame's object out of the body a few times. As numpy array operations
+that is hundreds of small calls whose fixed cost outweighs the arithmetic; as loops over
+points and capsules, compiled, each costs microseconds.
 
-Arrays are float64 and C-contiguous (`_f64`). The geometry is `coopdiff_core.body`'s: a capsule
-is the segment a..b with radius r, a point's depth in it is r minus its distance to the
-segment (positive inside), and the body is the union of its capsules. `test_correction` checks
-these against `body.capsule_signed_distance`.
+A capsule is the segment a..b with radius r; a point's depth in it is r minus its distance to
+the segment (positive inside), and the body is the union of its capsules. Coordinates are
+computed in float64 (`_f64`: inputs of other types are copied), relative to each capsule's end,
+so they stay exact far from the origin. `tests/test_body.py` checks them against the closest
+points found directly.
 """
 
 from __future__ import annotations
@@ -90,18 +92,52 @@ def _penetration(points, a, b, r, depth, normal):
             normal[m, p, 0], normal[m, p, 1], normal[m, p, 2] = _normal(ox, oy, oz, length)
 
 
+def _flat(points, a, b):
+    """Points (..., P, 3) and capsule ends (..., C, 3) broadcast to one leading shape and
+    flattened to (M, P, 3), (M, C, 3): (the leading shape, points, a, b)."""
+    lead = np.broadcast_shapes(np.shape(points)[:-2], np.shape(a)[:-2], np.shape(b)[:-2])
+    flat = [_f64(np.broadcast_to(x, (*lead, *np.shape(x)[-2:]))).reshape(-1, *np.shape(x)[-2:])
+            for x in (points, a, b)]
+    return (lead, *flat)
+
+
 def penetration(points, a, b, r) -> tuple[np.ndarray, np.ndarray]:
     """Depth inside the body (..., P), positive inside, and the outward unit normal (..., P, 3)
     of the deepest capsule, for points (..., P, 3) and capsules (..., C, 3), (..., C, 3), (C,)."""
-    points = _f64(points)
-    lead = points.shape[:-2]
-    pts = points.reshape(-1, *points.shape[-2:])
+    lead, pts, a, b = _flat(points, a, b)
     depth, normal = np.empty(pts.shape[:-1]), np.empty(pts.shape)
     if pts.size:
-        a = _f64(np.broadcast_to(a, (*lead, *np.shape(a)[-2:]))).reshape(len(pts), -1, 3)
-        b = _f64(np.broadcast_to(b, (*lead, *np.shape(b)[-2:]))).reshape(len(pts), -1, 3)
         _penetration(pts, a, b, _f64(r), depth, normal)
-    return depth.reshape(points.shape[:-1]), normal.reshape(points.shape)
+    return depth.reshape(*lead, pts.shape[1]), normal.reshape(*lead, *pts.shape[1:])
+
+
+@njit("(f8[:, :, ::1], f8[:, :, ::1], f8[:, :, ::1], f8[::1], f8, f8[:, ::1])", cache=True)
+def _signed_distance(points, a, b, r, within, out):
+    near = np.ones(a.shape[1], np.bool_)
+    for m in range(points.shape[0]):
+        if within < np.inf:
+            cx, cy, cz, reach = _reach(points[m])
+            for c in range(a.shape[1]):
+                near[c] = _offset(cx, cy, cz, a[m], b[m], c)[3] - r[c] - reach < within
+        for p in range(points.shape[1]):
+            best = np.inf
+            for c in range(a.shape[1]):
+                if near[c]:
+                    best = min(best, _offset(points[m, p, 0], points[m, p, 1], points[m, p, 2], a[m], b[m], c)[3]
+                               - r[c])
+            out[m, p] = best
+
+
+def signed_distance(points, a, b, r, within: float | None = None) -> np.ndarray:
+    """Signed distance (..., P) of points (..., P, 3) to the union of capsules (..., C, 3),
+    (..., C, 3), (C,): negative inside, metres. With `within`, only distances below it are exact
+    and the rest are +inf: each frame tests only the capsules that may come that close to its
+    points (those farther from the points' centre than `within` plus their reach cannot)."""
+    lead, pts, a, b = _flat(points, a, b)
+    out = np.empty(pts.shape[:-1])
+    if pts.size:
+        _signed_distance(pts, a, b, _f64(r), np.inf if within is None else float(within), out)
+    return out.reshape(*lead, pts.shape[1])
 
 
 @njit("(f8[:, :, :, ::1], f8[:, :, :, ::1], f8[:, :, :, ::1], f8[::1], f8[::1])", cache=True)
