@@ -72,10 +72,10 @@ class InteractionCorrection:
         obj_trans (N,T,3), obj_rot6d (N,T,6), anchors (N,22,S,3), mask (N,22), points (N,P,3),
         contacts (N,T,22,S,3) from the human branch or None. Returns the blended (obj_trans, obj_rot6d).
         All samples and frames at once: per sample the same steps as one at a time."""
-        glob = global_rotations(sixd_to_matrix(rot6d))
-        rot = sixd_to_matrix(obj_rot6d)
         f = slice(past, None)
-        a, b, r = self.body.capsules(joints[:, f], glob[:, f])                     # (N, Tf, C, 3)
+        rot = sixd_to_matrix(obj_rot6d)
+        glob = global_rotations(sixd_to_matrix(rot6d[:, f]))                       # the future's only
+        a, b, r = self.body.capsules(joints[:, f], glob)                            # (N, Tf, C, 3)
         rot_f, trans = rot[:, f], obj_trans[:, f].copy()
         posed = np.einsum("ntij,npj->ntpi", rot_f, points)                          # (N, Tf, P, 3), unmoved
         inside = inside_shares(posed + trans[:, :, None], a, b, r)                 # (N,)
