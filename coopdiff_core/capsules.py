@@ -1,7 +1,7 @@
 """Points against the free body's capsules, compiled with numba: signed distances (contacts,
 penetration, live scores) and the interaction correction's depths and push-out.
 
-Every prediction labels contacts on 25 frames x 128 object points x 20 capsules, and the
+Every prediction labels contacts on 25 frames x 128 object points x 21 capsules, and the
 correction pushes each frame's object out of the body a few times. As numpy array operations
 that is hundreds of small calls whose fixed cost outweighs the arithmetic; as loops over
 points and capsules, compiled, each costs microseconds.
@@ -71,12 +71,16 @@ def _reach(points):
 
 
 @njit(cache=True)
-def _may_hold(cx, cy, cz, reach, a, b, r, near):
-    """Which capsules may hold a point within `reach` of (cx, cy, cz): the others cannot, because
-    a point that far from the centre is at least (the centre's distance - reach) from a capsule.
-    The 1 um tolerance keeps rounding from dropping a capsule."""
+def _near(cx, cy, cz, reach, a, b, r, within, near):
+    """Which capsules may come closer than `within` to a point within `reach` of (cx, cy, cz):
+    the others cannot, because such a point is at least (the centre's distance - reach) from a
+    capsule."""
     for c in range(a.shape[0]):
-        near[c] = r[c] - _offset(cx, cy, cz, a, b, c)[3] > -reach - 1e-6
+        near[c] = _offset(cx, cy, cz, a, b, c)[3] - r[c] - reach < within
+
+
+# Points within this of a capsule may be inside it: the 1 um keeps rounding from dropping one.
+MAY_HOLD_M = 1e-6
 
 
 # The entry points are compiled when this module is first imported (cached beside it, or in
@@ -117,8 +121,7 @@ def _signed_distance(points, a, b, r, within, out):
     for m in range(points.shape[0]):
         if within < np.inf:
             cx, cy, cz, reach = _reach(points[m])
-            for c in range(a.shape[1]):
-                near[c] = _offset(cx, cy, cz, a[m], b[m], c)[3] - r[c] - reach < within
+            _near(cx, cy, cz, reach, a[m], b[m], r, within, near)
         for p in range(points.shape[1]):
             best = np.inf
             for c in range(a.shape[1]):
@@ -147,7 +150,7 @@ def _inside_shares(points, a, b, r, out):
         inside = 0
         for t in range(points.shape[1]):
             cx, cy, cz, reach = _reach(points[n, t])
-            _may_hold(cx, cy, cz, reach, a[n, t], b[n, t], r, near)
+            _near(cx, cy, cz, reach, a[n, t], b[n, t], r, MAY_HOLD_M, near)
             for p in range(points.shape[2]):
                 if _deepest_capsule(points[n, t, p, 0], points[n, t, p, 1], points[n, t, p, 2],
                                     a[n, t], b[n, t], r, near)[0] > 0:
@@ -166,7 +169,7 @@ def inside_shares(points, a, b, r) -> np.ndarray:
 def _deepest_point(posed, tx, ty, tz, a, b, r, cx, cy, cz, reach, near):
     """Of the points posed (P, 3), mean (cx, cy, cz) and reach, moved by (tx, ty, tz): the
     largest depth and its normal. Exact when positive: only the capsules near are tested."""
-    _may_hold(cx + tx, cy + ty, cz + tz, reach, a, b, r, near)
+    _near(cx + tx, cy + ty, cz + tz, reach, a, b, r, MAY_HOLD_M, near)
     best, nx, ny, nz = -np.inf, 0.0, 0.0, 0.0
     for p in range(posed.shape[0]):
         d, ox, oy, oz, length = _deepest_capsule(posed[p, 0] + tx, posed[p, 1] + ty, posed[p, 2] + tz,
@@ -197,7 +200,7 @@ def _push_out(trans, posed, a, b, r, iterations, margin, max_push):
             continue
         # after `iterations` pushes: wedged, or cleared by the last one
         tx, ty, tz = trans[f, 0], trans[f, 1], trans[f, 2]
-        _may_hold(cx + tx, cy + ty, cz + tz, reach, af, bf, r, near)
+        _near(cx + tx, cy + ty, cz + tz, reach, af, bf, r, MAY_HOLD_M, near)
         deepest, ux, uy, uz = -np.inf, 0.0, 0.0, 0.0
         for p in range(posed.shape[1]):
             d, ox, oy, oz, length = _deepest_capsule(posed[f, p, 0] + tx, posed[f, p, 1] + ty,
