@@ -30,6 +30,7 @@ from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import History, Prediction
 
 SCORED = ("mpjpe_h_mm", "trans_mm", "rot_q1e3", "contact_dist_mm")
+PREDICTED = ("joints", "global_rotations", "object_rotation", "object_translation", "contact_labels")  # metrics' input
 SPREAD_QUANTILE = 0.9
 # a true point this close outside the spread still counts as covered: below any capture's precision,
 # and it keeps float32 messages (the live path) and float64 arrays (offline) from disagreeing
@@ -158,16 +159,17 @@ class QualityMonitor:
                           stack("object_translation"), np.full((length, 1), -1), template.vertices,
                           self._points[key], self.cfg)
         gt, points = truth_from_window(w, self.cfg)
-        # the body-surface metrics (contact distance) for sample 0 only: over K samples they cost too much live
-        first = {k: v[:1] for k, v in model.canonical.items()}
-        m = window_metrics(first, gt, points, self.body)
-        c = window_metrics({k: v[:1] for k, v in cv.canonical.items()}, gt, points, self.body)
-        several = len(model.joints) > 1  # with one sample, best of K is sample 0
-        best = window_metrics(model.canonical, gt, points, self.body, surface=False) if several else m
-        calib = calibration(model.canonical, gt) if several else None
-        return Score(float(history.stamps[-1]), {k: float(m[k][0]) for k in SCORED},
-                     {k: float(best[k].min()) if k in best else float("nan") for k in SCORED},
-                     {k: float(c[k][0]) for k in SCORED}, calib)
+        # the body-surface metrics (contact distance) for sample 0 only: over K samples they cost too much
+        # live. The model's sample 0 and constant velocity are scored as two samples of one call.
+        pair = {k: np.concatenate([model.canonical[k][:1], cv.canonical[k][:1]]) for k in PREDICTED}
+        both = window_metrics(pair, gt, points, self.body)
+        first = {k: float(both[k][0]) for k in SCORED}
+        best_of_k, calib = first, None  # with one sample, best of K is sample 0
+        if len(model.joints) > 1:
+            best = window_metrics(model.canonical, gt, points, self.body, surface=False)
+            best_of_k = {k: float(best[k].min()) if k in best else float("nan") for k in SCORED}
+            calib = calibration(model.canonical, gt)
+        return Score(float(history.stamps[-1]), first, best_of_k, {k: float(both[k][1]) for k in SCORED}, calib)
 
     def summary(self) -> dict:
         """Running means over the window: model (sample 0 and best of K) and constant velocity."""
