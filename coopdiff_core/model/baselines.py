@@ -4,21 +4,24 @@ rotations by repeating the last relative rotation)."""
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from coopdiff_core.geometry import axis_angle_to_matrix, matrix_to_6d, matrix_to_axis_angle, sixd_to_matrix
 
 
 def _rotations(rot6d_past: torch.Tensor, future: int, constant_velocity: bool) -> torch.Tensor:
-    """(B, Tp, ..., 6) -> (B, Tf, ..., 6)."""
-    last = sixd_to_matrix(rot6d_past[:, -1].double())
-    if not constant_velocity:
-        return matrix_to_6d(last).unsqueeze(1).expand(-1, future, *last.shape[1:-2], 6).float()
-    prev = sixd_to_matrix(rot6d_past[:, -2].double())
-    step = matrix_to_axis_angle(last @ prev.transpose(-1, -2))  # world-frame increment per frame
-    k = torch.arange(1, future + 1, dtype=step.dtype).reshape(1, future, *([1] * (step.dim() - 1)))
-    rots = axis_angle_to_matrix(step.unsqueeze(1) * k) @ last.unsqueeze(1)
-    return matrix_to_6d(rots).float()
+    """(B, Tp, ..., 6) -> (B, Tf, ..., 6). In numpy float64 (scipy's conversions): a few hundred
+    small rotations, which torch's per-operation cost would make several times slower."""
+    past = rot6d_past.detach().cpu().double().numpy()
+    last = sixd_to_matrix(past[:, -1])
+    if constant_velocity:
+        step = matrix_to_axis_angle(last @ np.swapaxes(sixd_to_matrix(past[:, -2]), -1, -2))  # world frame, per frame
+        k = np.arange(1, future + 1, dtype=np.float64).reshape(1, future, *([1] * (step.ndim - 1)))
+        rots = axis_angle_to_matrix(step[:, None] * k) @ last[:, None]
+    else:
+        rots = np.broadcast_to(last[:, None], (last.shape[0], future, *last.shape[1:]))
+    return torch.from_numpy(np.ascontiguousarray(matrix_to_6d(rots))).float().to(rot6d_past.device)
 
 
 def _positions(past: torch.Tensor, future: int, constant_velocity: bool) -> torch.Tensor:
