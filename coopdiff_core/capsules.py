@@ -122,13 +122,8 @@ def _signed_distance(points, a, b, r, within, out):
         if within < np.inf:
             cx, cy, cz, reach = _reach(points[m])
             _near(cx, cy, cz, reach, a[m], b[m], r, within, near)
-        for p in range(points.shape[1]):
-            best = np.inf
-            for c in range(a.shape[1]):
-                if near[c]:
-                    best = min(best, _offset(points[m, p, 0], points[m, p, 1], points[m, p, 2], a[m], b[m], c)[3]
-                               - r[c])
-            out[m, p] = best
+        for p in range(points.shape[1]):  # no capsule near: -(-inf), +inf
+            out[m, p] = -_deepest_capsule(points[m, p, 0], points[m, p, 1], points[m, p, 2], a[m], b[m], r, near)[0]
 
 
 def signed_distance(points, a, b, r, within: float | None = None) -> np.ndarray:

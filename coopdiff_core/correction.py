@@ -103,11 +103,11 @@ class InteractionCorrection:
             trans[n_idx, t_idx] = self._pulled_on(trans[n_idx, t_idx], rot_f[n_idx, t_idx],
                                                   anchor_points[n_idx, part[n_idx]], a[n_idx, t_idx],
                                                   b[n_idx, t_idx], r)
-            c = self.cfg
+            cfg = self.cfg
             pushed = push_out(trans[m].reshape(-1, 3), posed[m].reshape(-1, *posed.shape[2:]),
                               a[m].reshape(-1, *a.shape[2:]), b[m].reshape(-1, *b.shape[2:]), r,
-                              c.iterations, c.margin_m, c.max_push_m)
-            trans[m] = original[m] + self.cfg.strength * (pushed.reshape(trans[m].shape) - original[m])
+                              cfg.iterations, cfg.margin_m, cfg.max_push_m)
+            trans[m] = original[m] + cfg.strength * (pushed.reshape(trans[m].shape) - original[m])
             after = inside_shares(posed[m] + trans[m][:, :, None], a[m], b[m], r)
             stuck = m[after > inside[m]]  # stuck between parts: keep the estimate
             trans[stuck] = original[stuck]
