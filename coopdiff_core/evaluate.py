@@ -16,6 +16,7 @@ from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_S
                                    SPREAD_QUANTILE, Fallback, QualityMonitor, calibration, correlation,
                                    truth_from_window)
 from coopdiff_core.sequence import Sequence
+from coopdiff_core.support import DEFAULT_MIN_SHARE
 from coopdiff_core.tracked_input import TrackedInput
 
 
@@ -116,6 +117,8 @@ def evaluate(predictors: dict[str, Predictor], sequences: list[Sequence], cfg: W
         else:
             canonical = predict_windows(predictor, windows, cfg, batch_size, progress, name, tracked)
         results[name], curves[name] = score(canonical, truths)
+        if isinstance(predictor, Guarded):  # how often, and why, constant velocity was published
+            results[name].update(predictor.counts)
     return {"methods": results, "windows": len(windows), "curves": curves}
 
 
@@ -140,31 +143,36 @@ class Guarded:
     run over each sequence in stream order with a prediction at every frame, as the node does."""
 
     def __init__(self, model: Predictor, margin: float = DEFAULT_MARGIN, hold_s: float = DEFAULT_HOLD_S,
-                 window_s: float = DEFAULT_WINDOW_S, min_scored: int = DEFAULT_MIN_SCORED):
+                 window_s: float = DEFAULT_WINDOW_S, min_scored: int = DEFAULT_MIN_SCORED,
+                 min_support: float = DEFAULT_MIN_SHARE):
         self.model, self.margin, self.hold_s = model, margin, hold_s
         self.window_s, self.min_scored = window_s, min_scored
+        self.min_support = min_support
         self.cv = Predictor.baseline("constant_velocity", model.cfg)  # one sample, as the node
         self.cfg, self.name = model.cfg, f"guarded {model.name}"
+        self.counts: dict[str, int] = {}  # of the last guarded_predictions run
 
     def configure(self, **changes) -> None:
         self.model.configure(**changes)
 
 
 def stream_predictions(seq: Sequence, model: Predictor, cv: Predictor, cfg: WindowConfig, batch_size: int = 16,
-                       tracked: TrackedInput = TrackedInput()) -> list[tuple[int, History, Prediction, Prediction]]:
+                       tracked: TrackedInput = TrackedInput()
+                       ) -> list[tuple[int, History, Prediction, Prediction, np.ndarray]]:
     """Every history of `seq` as a live stream gives them (one per frame at the model's rate), as the
     node holds it after `tracked`: (its last frame's index, the history, the model's prediction,
-    constant velocity's)."""
+    constant velocity's, the history's (Tp, 22) contact labels)."""
     step = frame_step(seq, cfg.fps)
     stream = np.arange(0, len(seq.stamps), step)
     ends = [int(stream[e]) for e in range(cfg.past - 1, len(stream))]
     histories = [tracked.history(history_of(seq, end - (cfg.past - 1) * step, cfg)) for end in ends]
-    model_preds, cv_preds = [], []
+    model_preds, cv_preds, labels = [], [], []
     for i in range(0, len(histories), batch_size):
         windows = [model.history_window(h) for h in histories[i:i + batch_size]]
         model_preds += model.predict_batch(histories[i:i + batch_size], windows=windows)
         cv_preds += cv.predict_batch(histories[i:i + batch_size], windows=windows)
-    return list(zip(ends, histories, model_preds, cv_preds))
+        labels += [w["contact_labels"] for w in windows]
+    return list(zip(ends, histories, model_preds, cv_preds, labels))
 
 
 def monitored(seq: Sequence, predictions: list, cfg: WindowConfig, window_s: float):
@@ -172,7 +180,7 @@ def monitored(seq: Sequence, predictions: list, cfg: WindowConfig, window_s: flo
     history ending there holds it: what the node observed) and its prediction submitted, yields (the
     frame's stamp, the running summary)."""
     monitor = QualityMonitor(cfg, window_s)
-    for i, history, model_pred, cv_pred in predictions:
+    for i, history, model_pred, cv_pred, _ in predictions:
         monitor.observe(Frame(float(seq.stamps[i]), history.joints[-1], history.local_rotations[-1],
                               history.object_rotation[-1], history.object_translation[-1]))
         monitor.submit(history, model_pred, cv_pred)
@@ -187,14 +195,23 @@ def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], c
     predicts from and scores against the tracked stream; the chosen predictions are put in the true
     history's canonical frame, as `predict_windows` does."""
     chosen: dict[tuple[int, int], Prediction] = {}  # (sequence, last history frame) -> the published one
+    on_cv: dict[tuple[int, int], bool] = {}
+    counts = {"stream_histories": 0, "unsupported_histories": 0, "fallback_switches": 0}
     sequences = list({id(seq): seq for seq, _ in windows}.values())
     for seq in tqdm(sequences, desc=guarded.name, disable=not progress, leave=False):
         preds = stream_predictions(seq, guarded.model, guarded.cv, cfg, batch_size, tracked)
-        fallback = Fallback("auto", guarded.margin, guarded.hold_s, guarded.min_scored)
-        for (end, _, model_pred, cv_pred), (stamp, summary) in zip(preds, monitored(seq, preds, cfg,
-                                                                                     guarded.window_s)):
+        fallback = Fallback("auto", guarded.margin, guarded.hold_s, guarded.min_scored, guarded.model.support,
+                            guarded.min_support)
+        for (end, _, model_pred, cv_pred, labels), (stamp, summary) in zip(preds, monitored(seq, preds, cfg,
+                                                                                             guarded.window_s)):
             # the node's order: publish by the state so far, then update it with what this frame completes
-            chosen[(id(seq), end)] = cv_pred if fallback.active else model_pred
+            on_cv[(id(seq), end)] = fallback.choose(labels)[0]
+            chosen[(id(seq), end)] = cv_pred if on_cv[(id(seq), end)] else model_pred
             fallback.update(stamp, summary)
-    return [in_true_frame(chosen[(id(seq), start + (cfg.past - 1) * frame_step(seq, cfg.fps))],
-                          history_of(seq, start, cfg), tracked) for seq, start in windows]
+        counts["stream_histories"] += len(preds)
+        counts["unsupported_histories"] += fallback.unsupported_histories
+        counts["fallback_switches"] += fallback.switches
+    ends = [(id(seq), start + (cfg.past - 1) * frame_step(seq, cfg.fps)) for seq, start in windows]
+    guarded.counts = {**counts, "windows_on_cv": int(sum(on_cv[e] for e in ends))}
+    return [in_true_frame(chosen[end], history_of(seq, start, cfg), tracked)
+            for end, (seq, start) in zip(ends, windows)]

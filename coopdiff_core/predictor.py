@@ -27,6 +27,7 @@ from coopdiff_core.model.onnx_network import OnnxNetwork
 from coopdiff_core.model.sampler import SamplingConfig, sample
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.sequence import check_arrays
+from coopdiff_core.support import ContactSupport
 
 EMBEDDED_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "coopdiff_cpu.safetensors"
 BASELINES = ("zero_velocity", "constant_velocity")
@@ -140,8 +141,10 @@ class BaselineMethod:
 
 
 class Predictor:
-    def __init__(self, method, window_cfg: WindowConfig, body=None):
-        self.method, self.cfg = method, window_cfg
+    def __init__(self, method, window_cfg: WindowConfig, body=None, support: ContactSupport | None = None):
+        """`support`: the contact regions the model learned from (a checkpoint's `contact_support`; None
+        for the baselines and for checkpoints that do not record it)."""
+        self.method, self.cfg, self.support = method, window_cfg, support
         self.device = torch.device(method.sampling.device)
         self.generator = torch.Generator(device=self.device).manual_seed(self.seed)
         self.body = body or FreeBody()
@@ -169,8 +172,9 @@ class Predictor:
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, sampling: SamplingConfig = SamplingConfig()) -> "Predictor":
         """A checkpoint's model (default: the embedded one shipped in the package), sampled as `sampling` says."""
-        model, window_cfg, _ = load_checkpoint(path or EMBEDDED_CHECKPOINT, device=sampling.device)
-        return cls(DiffusionMethod(model, sampling), window_cfg)
+        model, window_cfg, info = load_checkpoint(path or EMBEDDED_CHECKPOINT, device=sampling.device)
+        support = ContactSupport(info["contact_support"]) if "contact_support" in info else None
+        return cls(DiffusionMethod(model, sampling), window_cfg, support=support)
 
     @classmethod
     def from_spec(cls, spec: str, sampling: SamplingConfig = SamplingConfig()) -> tuple[str, "Predictor"]:

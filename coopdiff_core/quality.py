@@ -28,6 +28,7 @@ from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.history import Frame
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import History, Prediction
+from coopdiff_core.support import DEFAULT_MIN_SHARE, ContactSupport
 
 SCORED = ("mpjpe_h_mm", "trans_mm", "rot_q1e3", "contact_dist_mm")
 PREDICTED = ("joints", "global_rotations", "object_rotation", "object_translation", "contact_labels")  # metrics' input
@@ -194,25 +195,43 @@ class Fallback:
     exceeded constant velocity's by more than `margin` (a fraction) for `hold_s` of stream
     time, with at least `min_scored` scored predictions in the window; switch back once the model
     has been no worse than constant velocity on both for `hold_s` (the gap between the two
-    thresholds is the hysteresis). always: constant velocity throughout; off: the model."""
+    thresholds is the hysteresis). Besides, a history touching contact regions that the model's
+    training did not (`coopdiff_core.support`) gets constant velocity at once (`choose`).
+    always: constant velocity throughout; off: the model."""
 
     def __init__(self, mode: str = "off", margin: float = DEFAULT_MARGIN, hold_s: float = DEFAULT_HOLD_S,
-                 min_scored: int = DEFAULT_MIN_SCORED):
-        self.set(mode, margin, hold_s, min_scored)
+                 min_scored: int = DEFAULT_MIN_SCORED, support: ContactSupport | None = None,
+                 min_support: float = DEFAULT_MIN_SHARE):
+        self.support = support
+        self.set(mode, margin, hold_s, min_scored, min_support)
         self.active = mode == "always"
         self.switches = 0
+        self.unsupported_histories = 0
         self._since: float | None = None  # when the condition for switching began to hold
 
-    def set(self, mode: str, margin: float, hold_s: float, min_scored: int) -> None:
+    def set(self, mode: str, margin: float, hold_s: float, min_scored: int,
+            min_support: float = DEFAULT_MIN_SHARE) -> None:
         if mode not in FALLBACK_MODES:
             raise ValueError(f"fallback must be one of {', '.join(FALLBACK_MODES)}, got '{mode}'")
         if margin < 0 or hold_s < 0:
             raise ValueError(f"fallback margin and hold must be >= 0, got {margin} and {hold_s}")
         if min_scored < 1:
             raise ValueError(f"fallback min_scored must be at least 1, got {min_scored}")
+        if not 0 <= min_support <= 1:
+            raise ValueError(f"fallback min_support must be a share in [0, 1], got {min_support}")
         self.mode, self.margin, self.hold_s, self.min_scored = mode, margin, hold_s, min_scored
+        self.min_support = min_support
         if mode != "auto":
             self.active, self._since = mode == "always", None
+
+    def choose(self, contact_labels: np.ndarray) -> tuple[bool, list[int]]:
+        """For a history about to be predicted, with its (Tp, 22) contact labels: (publish constant
+        velocity?, the regions it touches that the model did not learn, `support`). auto publishes
+        constant velocity for such a history whatever the running scores; off and always ignore them."""
+        regions = ([] if self.mode != "auto" or self.support is None else
+                   self.support.unsupported(contact_labels, self.min_support))
+        self.unsupported_histories += bool(regions)
+        return self.active or bool(regions), regions
 
     def update(self, stamp: float, summary: dict) -> bool:
         """The state after the scores up to `stamp`; True: publish constant velocity."""

@@ -19,6 +19,11 @@ def markdown_table(result: dict, title: str = "") -> str:
              "| method | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
     for name, m in methods.items():
         lines.append(f"| {name} | " + " | ".join(_fmt(m.get(c)) for c in cols) + " |")
+    for name, m in methods.items():
+        if "windows_on_cv" in m:
+            lines.append(f"\n{name}: constant velocity published in {m['windows_on_cv']} of {result['windows']} "
+                         f"windows; {m['unsupported_histories']} of {m['stream_histories']} stream histories touched "
+                         f"contact regions unseen in training; {m['fallback_switches']} fallback switches")
     return "\n".join(lines) + "\n"
 
 

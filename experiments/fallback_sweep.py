@@ -25,6 +25,7 @@ from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import Predictor
 from coopdiff_core.quality import DEFAULT_MIN_SCORED, Fallback
 from coopdiff_core.io.datasets import load_sequences
+from coopdiff_core.support import DEFAULT_MIN_SHARE
 
 KEYS = ("mpjpe_h_mm", "trans_mm")
 
@@ -39,10 +40,10 @@ def sequence_timeline(seq, model: Predictor, cv: Predictor, cfg: WindowConfig, w
     for start in window_starts(seq, cfg, test=True):
         k = position[int(start) + (cfg.past - 1) * frame_step(seq, cfg.fps)]
         gt, points = ground_truth(seq, int(start), cfg)
-        _, _, m, c = preds[k]
+        _, _, m, c, _ = preds[k]
         windows.append((k, window_metrics(m.canonical, gt, points, surface=False),
                         window_metrics(c.canonical, gt, points, surface=False)))
-    return summaries, windows
+    return summaries, windows, [labels for *_, labels in preds]
 
 
 def main() -> None:
@@ -55,15 +56,17 @@ def main() -> None:
     p.add_argument("--windows", nargs="+", type=float, default=[3.0, 10.0])
     p.add_argument("--min-scored", nargs="+", type=int, default=[DEFAULT_MIN_SCORED],
                    help="scores needed before a decision")
+    p.add_argument("--min-support", type=float, default=DEFAULT_MIN_SHARE,
+                   help="constant velocity for histories touching regions below this training share (0: off)")
     args = p.parse_args()
     torch.set_num_threads(1)
     cfg = WindowConfig()
     model, cv = Predictor.from_checkpoint(args.checkpoint), Predictor.baseline("constant_velocity", cfg)
     seqs, _ = long_enough(load_sequences(args.bags, None if args.split == "all" else args.split, progress=False), cfg)
     timelines = [sequence_timeline(s, model, cv, cfg, args.windows) for s in tqdm(seqs, desc="sequences")]
-    model_mean = {k: np.mean([m[k][0] for _, w in timelines for _, m, _ in w]) for k in KEYS}
-    cv_mean = {k: np.mean([c[k][0] for _, w in timelines for _, _, c in w]) for k in KEYS}
-    n = sum(len(w) for _, w in timelines)
+    model_mean = {k: np.mean([m[k][0] for _, w, _ in timelines for _, m, _ in w]) for k in KEYS}
+    cv_mean = {k: np.mean([c[k][0] for _, w, _ in timelines for _, _, c in w]) for k in KEYS}
+    n = sum(len(w) for _, w, _ in timelines)
     print(f"{len(seqs)} sequences, {n} windows; model {model_mean}, constant velocity {cv_mean}")
     print("| margin | hold s | window s | min scored | mpjpe_h_mm | vs better | trans_mm | vs better | windows on cv |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -71,10 +74,10 @@ def main() -> None:
     for margin, hold, window_s, min_scored in itertools.product(args.margins, args.holds, args.windows,
                                                                 args.min_scored):
         picked, on_cv = {k: [] for k in KEYS}, 0
-        for summaries, windows in timelines:
-            fallback, states = Fallback("auto", margin, hold, min_scored), []
-            for stamp, summary in summaries[window_s]:
-                states.append(fallback.active)  # published before this frame's scores, as the node does
+        for summaries, windows, labels in timelines:
+            fallback, states = Fallback("auto", margin, hold, min_scored, model.support, args.min_support), []
+            for (stamp, summary), history_labels in zip(summaries[window_s], labels):
+                states.append(fallback.choose(history_labels)[0])  # before this frame's scores, as the node
                 fallback.update(stamp, summary)
             for k_end, m, c in windows:
                 use_cv = states[k_end]

@@ -76,6 +76,23 @@ def test_contacts_of_the_worn_backpack(converted):
     assert abs(seq.object_vertices()[0, :, 2].min() - floor) < 0.1
 
 
+def test_the_worn_backpack_is_beyond_the_shipped_models_contacts(converted):
+    """No training clip carries an object on the back: the fallback publishes constant velocity for
+    most of the sample's histories (the spine touches the backpack), whatever the running scores."""
+    from coopdiff_core.evaluate import history_of
+    from coopdiff_core.predictor import Predictor
+    from coopdiff_core.quality import Fallback
+
+    seq = read_sequence_bag(converted)
+    model = Predictor.from_checkpoint(None)
+    fallback = Fallback("auto", support=model.support)
+    chosen = [fallback.choose(model.history_window(history_of(seq, start, model.cfg))["contact_labels"])
+              for start in range(0, len(seq) - model.cfg.past, 10)]
+    assert np.mean([use_cv for use_cv, _ in chosen]) > 0.5
+    assert JOINT["spine1"] in {j for _, regions in chosen for j in regions}
+    assert JOINT["right_wrist"] not in {j for _, regions in chosen for j in regions}
+
+
 def test_converter_refuses_existing_output(behave_sample, converted, capsys):
     with pytest.raises(SystemExit) as exc:
         convert_main([str(behave_sample), str(converted.parent)])

@@ -104,6 +104,12 @@ def play(bag_messages, rate=1.0, **kwargs):
     return player, spinner
 
 
+def stop_playing(player, spinner) -> None:
+    player.stop.set()
+    spinner.shutdown()
+    player.destroy_node()
+
+
 def test_replay_yields_one_prediction_per_history_frame(ros, bag, tmp_path):
     node = NodeProcess(tmp_path, checkpoint="constant_velocity", num_samples=2)
     planner = Planner()
@@ -340,9 +346,45 @@ def test_the_quality_topic_agrees_with_offline_scores_and_the_fallback_switches(
         assert methods[-1] == "constant_velocity" and methods[0] == "zero_velocity", methods
         assert planner.wait_for(lambda: "publishing constant velocity" in planner.last_status().message, 3.0)
         assert "fallback on" in node.text()
-        player.stop.set()
-        spinner.shutdown()
-        player.destroy_node()
+        stop_playing(player, spinner)
+    finally:
+        planner.close()
+        node.stop()
+
+
+def test_the_node_publishes_constant_velocity_for_contacts_beyond_its_models_training(ros, bag, tmp_path):
+    """The shipped model, its recorded contact support changed to say the right arm never touched
+    anything in training: every history of the handmade bag touches the right elbow or wrist, so the
+    node publishes constant velocity from its first prediction, counts the histories, warns in
+    /diagnostics and logs why."""
+    import json
+
+    from safetensors import safe_open
+    from safetensors.torch import load_file, save_file
+
+    from coopdiff_core.body import JOINT
+    from coopdiff_core.predictor import EMBEDDED_CHECKPOINT
+
+    with safe_open(str(EMBEDDED_CHECKPOINT), framework="pt") as f:
+        meta = f.metadata()
+    info = json.loads(meta["info"])
+    for name in ("right_shoulder", "right_elbow", "right_wrist"):
+        info["contact_support"][JOINT[name]] = 0.0
+    checkpoint = tmp_path / "no_right_arm.safetensors"
+    save_file(load_file(str(EMBEDDED_CHECKPOINT)), str(checkpoint), metadata={**meta, "info": json.dumps(info)})
+    node = NodeProcess(tmp_path, checkpoint=str(checkpoint), fallback="auto")
+    planner = Planner()
+    try:
+        wait_node_ready(planner, node)
+        player, spinner = play(read_bag(bag), rate=1.0)
+        assert planner.wait_for(lambda: len(planner.predictions) >= 10 and planner.last_status() is not None
+                                and int(values(planner).get("unsupported_histories", 0)) >= 10, 20.0), node.text()[-2000:]
+        assert {m.method for m in planner.predictions} == {"constant_velocity"}
+        assert planner.wait_for(lambda: "contact outside the model's training" in planner.last_status().message, 3.0)
+        assert "(0.00% of training histories)" in planner.last_status().message
+        assert values(planner)["fallback_switches"] == "0"  # not the running scores: the contacts
+        assert "contact regions the model did not learn" in node.text()
+        stop_playing(player, spinner)
     finally:
         planner.close()
         node.stop()

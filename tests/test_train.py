@@ -47,6 +47,8 @@ def test_three_stages_log_and_resume(bags, tmp_path):
     assert model.use_him and model.cfg.width == 32 and info["stages"] == [1, 2, 3]
     assert info["sequences"] == 2  # the train split only (seed 0)
     assert info["command"].startswith("coopdiff-train ")
+    support = info["contact_support"]  # the regions its training histories touched
+    assert len(support) == 22 and all(0 <= s <= 1 for s in support) and max(support) > 0
     train_main(args)  # everything done: nothing more is trained
     assert len(log_lines(run)) == 3
 

@@ -30,6 +30,7 @@ from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_core.skeletons import SKELETONS
 from coopdiff_core.tracked_input import INPUTS, TrackedInput
 from coopdiff_core.quality import DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S
+from coopdiff_core.support import DEFAULT_MIN_SHARE
 from coopdiff_core.report import markdown_table, plot_curves
 from coopdiff_core.io.bags import BagError
 from coopdiff_core.cli.common import add_sampling_arguments, fail, sampling_from_args
@@ -86,6 +87,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--quality-window", type=float, default=DEFAULT_WINDOW_S, help="guarded: seconds of running scores")
     p.add_argument("--fallback-min-scored", type=int, default=DEFAULT_MIN_SCORED,
                    help="guarded: scored predictions in the window before any switch")
+    p.add_argument("--fallback-min-support", type=float, default=DEFAULT_MIN_SHARE, metavar="SHARE",
+                   help="guarded: constant velocity for a history touching a contact region that fewer than this "
+                        "share of the model's training histories touched (0: never)")
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -93,7 +97,7 @@ def main(argv: list[str] | None = None) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
         guard = {"margin": args.fallback_margin, "hold_s": args.fallback_hold, "window_s": args.quality_window,
-                 "min_scored": args.fallback_min_scored}
+                 "min_scored": args.fallback_min_scored, "min_support": args.fallback_min_support}
         predictors = build_predictors(args.methods, sampling_from_args(args, args.correction == "on"),
                                       args.correction == "both", guard)
         seqs = load_sequences(args.bags, None if args.split == "all" else args.split,

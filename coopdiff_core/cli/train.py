@@ -20,6 +20,7 @@ from coopdiff_core.train import TrainConfig, train
 from coopdiff_core.io.bags import BagError
 from coopdiff_core.cli.common import fail
 from coopdiff_core.io.datasets import load_sequences
+from coopdiff_core.support import training_contact_support
 
 SIZES = {"cpu": ModelConfig.cpu, "paper": ModelConfig.paper}
 
@@ -86,7 +87,9 @@ def main(argv: list[str] | None = None) -> None:
         dataset = WindowDataset(seqs, window_cfg, groups=groups, group_weights=args.weights)
     except (BagError, WindowError, ValueError) as exc:
         fail(str(exc))
-    info = {"command": "coopdiff-train " + shlex.join(argv), "sequences": len(seqs)}
+    # the contact regions the model learns from: the node's fallback trusts it only on these
+    info = {"command": "coopdiff-train " + shlex.join(argv), "sequences": len(seqs),
+            "contact_support": training_contact_support(dataset)}
     try:
         path = train(model_cfg, train_cfg, dataset, args.out, stages=args.stages, info=info,
                      init=args.init)

@@ -16,7 +16,9 @@ than the input, the newest history replaces the waiting one (counted as
 dropped), so nothing queues without bound and callbacks return at once.
 The worker also scores each published prediction once its future has been
 seen (coopdiff_core.quality) and, with `fallback` auto, publishes constant
-velocity instead of the model while the model is the worse of the two.
+velocity instead of the model while the model is the worse of the two, and
+for any history touching contact regions the model did not learn
+(coopdiff_core.support).
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from coopdiff_core.skeleton_fit import fit_rotations
 from coopdiff_core.skeletons import SKELETONS, Skeleton
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S,
                                    FALLBACK_MODES, SCORED, SPREAD_QUANTILE, Fallback, QualityMonitor)
+from coopdiff_core.support import DEFAULT_MIN_SHARE
 from coopdiff_msgs.msg import HOIPrediction, HumanPose, PredictionQuality
 from coopdiff_core.io import messages as conv
 from coopdiff_ros.message_types import live_types
@@ -62,7 +65,8 @@ STALE_INPUT_S = 1.0   # no human pose for this long (wall clock) -> diagnostics 
 THROTTLE_S = 5.0      # at most one log line per cause this often
 # parameters that may change while the node runs; the rest are read-only
 RUNTIME_PARAMETERS = ("num_samples", "sampling_steps", "rate", "correction", "horizon", "seed", "frame_id",
-                      "fallback", "fallback_margin", "fallback_hold", "fallback_min_scored", "quality_window",
+                      "fallback", "fallback_margin", "fallback_hold", "fallback_min_scored", "fallback_min_support",
+                      "quality_window",
                       "max_future", "max_human_speed", "max_object_speed", "max_mesh_vertices",
                       "min_joint_confidence", "min_usable_joints")
 
@@ -122,7 +126,10 @@ class Anticipator(Node):
         # deterministic, so one sample: it is scored beside the model and published under fallback
         self.cv = Predictor.baseline("constant_velocity", cfg)
         self.monitor = QualityMonitor(cfg, p["quality_window"])
-        self.fallback = Fallback(p["fallback"], p["fallback_margin"], p["fallback_hold"], p["fallback_min_scored"])
+        self.fallback = Fallback(p["fallback"], p["fallback_margin"], p["fallback_hold"], p["fallback_min_scored"],
+                                 self.predictor.support, p["fallback_min_support"])
+        self.unsupported: list[int] = []  # the last history's regions unseen in training (fallback auto)
+        self.method = "constant_velocity" if self.fallback.active else self.predictor.name  # the last published
         self.quality: dict | None = None  # the monitor's latest summary, written by the worker
         self._seen_resets = 0
         self.horizon = p["horizon"] or cfg.future
@@ -238,6 +245,10 @@ class Anticipator(Node):
                                                    "switch", **floats(0.0, 60.0))),
             "fallback_min_scored": (DEFAULT_MIN_SCORED, desc("auto: scored predictions in the window before any "
                                                              "switch (60: 2 s at 30 Hz)", **ints(1, 100_000))),
+            "fallback_min_support": (DEFAULT_MIN_SHARE, desc("auto: constant velocity for a history touching a "
+                                                             "contact region that fewer than this share of the "
+                                                             "model's training histories touched (0: never)",
+                                                             **floats(0.0, 1.0))),
             "quality_window": (DEFAULT_WINDOW_S, desc("seconds (stream time) of scored predictions in the running "
                                                       "means", **floats(0.5, 600.0))),
         }
@@ -283,9 +294,10 @@ class Anticipator(Node):
                 elif name == "max_mesh_vertices":
                     self.mesh_gate.set_limit(value)
             self.params.update(changes)
-            if {"fallback", "fallback_margin", "fallback_hold", "fallback_min_scored"} & set(changes):
+            if {"fallback", "fallback_margin", "fallback_hold", "fallback_min_scored",
+                    "fallback_min_support"} & set(changes):
                 self.fallback.set(self.params["fallback"], self.params["fallback_margin"], self.params["fallback_hold"],
-                                  self.params["fallback_min_scored"])
+                                  self.params["fallback_min_scored"], self.params["fallback_min_support"])
         self.get_logger().info("parameters set: " + ", ".join(f"{k}={v}" for k, v in changes.items()))
         return SetParametersResult(successful=True)
 
@@ -473,19 +485,26 @@ class Anticipator(Node):
             try:
                 with self._predict_lock:
                     started = time.perf_counter()
-                    # one canonical window for the model and constant velocity (a rollout makes its own)
-                    window = self.predictor.history_window(history) if not self._rolls_out() else None
-                    pred = self._predict(self.predictor, history, window)
+                    # one canonical window for the model, constant velocity and the fallback's contact check
+                    window = self.predictor.history_window(history)
+                    use_cv, self.unsupported = self.fallback.choose(window["contact_labels"])
+                    pred = self._predict(self.predictor, history, None if self._rolls_out() else window)
                     self.latencies.append(1000 * (time.perf_counter() - started))
                     # behind: a newer history already waits. Then this one is left unscored, and constant
                     # velocity (scored beside the model, published under fallback) is made only if published
                     behind = self._pending is not None
-                    cv = self._predict(self.cv, history, window) if self.fallback.active or not behind else None
+                    cv = (self._predict(self.cv, history, None if self._rolls_out() else window)
+                          if use_cv or not behind else None)
             except Exception as exc:  # a bad history must not kill the worker
                 self.get_logger().error(f"prediction failed: {exc}", throttle_duration_sec=THROTTLE_S)
                 continue
             # the fallback state as of the previous history: scoring comes after publishing, off the latency
-            published, method = (cv, "constant_velocity") if self.fallback.active else (pred, self.predictor.name)
+            published, method = (cv, "constant_velocity") if use_cv else (pred, self.predictor.name)
+            self.method = method
+            if self.unsupported:
+                self.get_logger().warning(
+                    f"publishing constant velocity: the history touches contact regions the model did not learn: "
+                    f"{self.fallback.support.describe(self.unsupported)}", throttle_duration_sec=THROTTLE_S)
             self.pub_prediction.publish(conv.prediction_msg(live_types, stamp, frame_id, object_id, published,
                                                             method))
             if self.pub_markers.get_subscription_count():  # markers cost time: only when someone looks
@@ -560,6 +579,9 @@ class Anticipator(Node):
                                            f"(last history restart: {self.buffer.last_reset_reason})")
         if self.fallback.active and self.fallback.mode == "auto":
             return DiagnosticStatus.WARN, "the model scores worse than constant velocity: publishing constant velocity"
+        if self.unsupported:
+            return DiagnosticStatus.WARN, ("contact outside the model's training (" + self.fallback.support.describe(
+                self.unsupported) + "): publishing constant velocity")
         return DiagnosticStatus.OK, "predicting"
 
     def publish_quality(self) -> None:
@@ -571,7 +593,7 @@ class Anticipator(Node):
         msg = PredictionQuality(
             header=conv.header_msg(live_types, stamp, self.frame_id or self.input_frame),
             window=conv.duration_msg(live_types, self.monitor.window_s),
-            method="constant_velocity" if self.fallback.active else self.predictor.name,
+            method=self.method,
             model=self.predictor.name, fallback=self.fallback.mode, fallback_active=self.fallback.active,
             fallback_switches=self.fallback.switches, scored=q["scored"], unscored=q["unscored"],
             num_samples=self.predictor.num_samples, spread_quantile=SPREAD_QUANTILE,
@@ -589,6 +611,7 @@ class Anticipator(Node):
                   "last_reset_reason": self.buffer.last_reset_reason, "method": self.predictor.name,
                   "fallback": self.fallback.mode, "fallback_active": str(self.fallback.active),
                   "fallback_switches": str(self.fallback.switches),
+                  "unsupported_histories": str(self.fallback.unsupported_histories),
                   **{k: str(v) for k, v in self.counts.items()}}
         if self.quality is not None:  # the running scores, as on hoi/prediction/quality
             values.update({k: f"{v:.1f}" if isinstance(v, float) else str(v) for k, v in self.quality.items()
