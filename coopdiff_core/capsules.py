@@ -115,22 +115,47 @@ def penetration(points, a, b, r) -> tuple[np.ndarray, np.ndarray]:
     return depth.reshape(*lead, pts.shape[1]), normal.reshape(*lead, *pts.shape[1:])
 
 
+@njit(cache=True)
+def _deepest_boxed(x, y, z, a, b, r, near, lo, hi):
+    """`_deepest_capsule`'s depth over the `near` capsules whose box (lo, hi: (C, 3)) holds the point;
+    a capsule whose box does not hold it is farther than the box's margin."""
+    best = -np.inf
+    for c in range(a.shape[0]):
+        if (near[c] and lo[c, 0] <= x <= hi[c, 0] and lo[c, 1] <= y <= hi[c, 1] and lo[c, 2] <= z <= hi[c, 2]):
+            depth = r[c] - _offset(x, y, z, a, b, c)[3]
+            if depth > best:
+                best = depth
+    return best
+
+
 @njit("(f8[:, :, ::1], f8[:, :, ::1], f8[:, :, ::1], f8[::1], f8, f8[:, ::1])", cache=True)
 def _signed_distance(points, a, b, r, within, out):
     near = np.ones(a.shape[1], np.bool_)
+    lo, hi = np.empty((a.shape[1], 3)), np.empty((a.shape[1], 3))
     for m in range(points.shape[0]):
         if within < np.inf:
             cx, cy, cz, reach = _reach(points[m])
             _near(cx, cy, cz, reach, a[m], b[m], r, within, near)
-        for p in range(points.shape[1]):  # no capsule near: -(-inf), +inf
-            out[m, p] = -_deepest_capsule(points[m, p, 0], points[m, p, 1], points[m, p, 2], a[m], b[m], r, near)[0]
+            for c in range(a.shape[1]):  # each capsule's box, grown by `within`: six comparisons per point
+                for k in range(3):
+                    margin = r[c] + within
+                    lo[c, k] = min(a[m, c, k], b[m, c, k]) - margin
+                    hi[c, k] = max(a[m, c, k], b[m, c, k]) + margin
+            for p in range(points.shape[1]):  # no capsule near: -(-inf), +inf
+                out[m, p] = -_deepest_boxed(points[m, p, 0], points[m, p, 1], points[m, p, 2], a[m], b[m], r, near,
+                                            lo, hi)
+        else:
+            for p in range(points.shape[1]):
+                out[m, p] = -_deepest_capsule(points[m, p, 0], points[m, p, 1], points[m, p, 2], a[m], b[m], r,
+                                              near)[0]
 
 
 def signed_distance(points, a, b, r, within: float | None = None) -> np.ndarray:
     """Signed distance (..., P) of points (..., P, 3) to the union of capsules (..., C, 3),
     (..., C, 3), (C,): negative inside, metres. With `within`, only distances below it are exact
-    and the rest are +inf: each frame tests only the capsules that may come that close to its
-    points (those farther from the points' centre than `within` plus their reach cannot)."""
+    and the rest are +inf or at least `within`: each frame tests only the capsules that may come
+    that close to its points (those farther from the points' centre than `within` plus their reach
+    cannot), and each point only those whose box, grown by `within`, holds it."""
     lead, pts, a, b = _flat(points, a, b)
     out = np.empty(pts.shape[:-1])
     if pts.size:

@@ -3,7 +3,7 @@ history buffer (with its contacts), the shared canonical window, the model (K = 
 one torch thread), constant velocity, the prediction message and the live scoring. Median ms
 per frame; the parts a loaded worker leaves out (constant velocity, scoring) are counted too.
 
-    .venv/bin/python experiments/node_work.py [--correction] [--frames 300]
+    .venv/bin/python experiments/node_work.py [--correction] [--frames 300] [--bag BAG]
 """
 
 import argparse
@@ -23,11 +23,11 @@ from coopdiff_ros.bench_cli import DEFAULT_BAGS
 from coopdiff_ros.message_types import live_types
 
 
-def main(correction: bool, frames: int) -> None:
+def main(correction: bool, frames: int, bag: str) -> None:
     torch.set_num_threads(1)
     model = Predictor.from_checkpoint(None, SamplingConfig(correction=CorrectionConfig() if correction else None))
     cv = Predictor.baseline("constant_velocity", model.cfg)
-    seq = read_sequence_bag(find_bags([str(DEFAULT_BAGS)])[0])
+    seq = read_sequence_bag(find_bags([bag])[0])
     buffer, monitor = HistoryBuffer(model.cfg.past, model.cfg.fps), QualityMonitor(model.cfg)
     buffer.set_template(seq.template)
     times = {part: [] for part in ("buffer", "window", "model", "constant_velocity", "message", "scoring")}
@@ -52,7 +52,7 @@ def main(correction: bool, frames: int) -> None:
         timed("scoring", lambda: (monitor.observe_history(history), monitor.submit(history, pred, base),
                                   monitor.summary()))
     medians = {part: round(float(np.median(t)), 2) for part, t in times.items()}
-    print(f"{len(times['model'])} frames, correction {'on' if correction else 'off'}, median ms: {medians}, "
+    print(f"{seq.name} ({len(seq.template.vertices)} vertices): {len(times['model'])} frames, correction {'on' if correction else 'off'}, median ms: {medians}, "
           f"sum {sum(medians.values()):.2f}")
 
 
@@ -60,5 +60,6 @@ if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--correction", action="store_true")
     p.add_argument("--frames", type=int, default=300)
+    p.add_argument("--bag", default=str(DEFAULT_BAGS), help="default: the first bundled test bag")
     args = p.parse_args()
-    main(args.correction, args.frames)
+    main(args.correction, args.frames, args.bag)

@@ -24,7 +24,6 @@ import torch
 from torch.utils.data import Dataset
 
 from coopdiff_core.body import JOINT, NUM_JOINTS
-from coopdiff_core.contacts import region_labels
 from coopdiff_core.geometry import CanonicalFrame, matrix_to_6d
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.sequence import Sequence
@@ -123,17 +122,22 @@ def window_arrays(joints, local_rotations, object_rotation, object_translation, 
     obj_trans = frame.points_in(object_translation)
 
     regions = np.asarray(contact_regions)
-    labels = region_labels(regions, NUM_JOINTS)
-    anchor_regions = regions[: cfg.past]
+    # one pass over the (frames, vertices) regions for the labels and the anchors: meshes have 10,000s
+    # of vertices
+    frames, vertices = np.nonzero(regions >= 0)
+    touched = regions[frames, vertices].astype(np.intp)
+    labels = np.zeros((len(regions), NUM_JOINTS), dtype=bool)
+    labels[frames, touched] = True
+    in_past = frames < cfg.past
+    vertices, touched = vertices[in_past], touched[in_past]
     rng = np.random.default_rng(seed)
     s = cfg.points_per_region
     anchors = np.zeros((NUM_JOINTS, s, 3))
     mask = np.zeros(NUM_JOINTS, dtype=bool)
-    for j in range(NUM_JOINTS):
-        candidates = np.unique(np.nonzero(anchor_regions == j)[1])
-        if len(candidates):
-            mask[j] = True
-            anchors[j] = template_vertices[rng.choice(candidates, size=s, replace=len(candidates) < s)]
+    for j in np.unique(touched):  # ascending, as the draws have always been made
+        candidates = np.unique(vertices[touched == j])
+        mask[j] = True
+        anchors[j] = template_vertices[rng.choice(candidates, size=s, replace=len(candidates) < s)]
     contact_points = np.einsum("tab,jsb->tjsa", obj_rot, anchors) + obj_trans[:, None, None, :]
 
     f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
