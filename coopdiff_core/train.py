@@ -28,7 +28,8 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset, DistributedSampler, RandomSampler, Sampler
 from tqdm import tqdm
 
-from coopdiff_core.model.checkpoint import load_checkpoint, save_checkpoint
+from coopdiff_core.model import body_prior
+from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 from coopdiff_core.model.losses import losses
 
@@ -93,6 +94,31 @@ def stages_for(cfg: ModelConfig) -> list[int]:
     return [1, 2, 3] if cfg.flags["him"] else [1]
 
 
+def _load_init(model: CoopDiff, path: str | Path, device) -> bool:
+    """Load checkpoint `path` into `model` (the same network; the loss fields may differ, and a body
+    prior may be added to a checkpoint without one). True when the checkpoint brought a fitted prior."""
+    start = load_checkpoint(path, device=device)[0]
+    diff = model.cfg.network_differences(start.cfg)
+    adding_prior = diff.get("body_prior") == (True, False)
+    if adding_prior:
+        del diff["body_prior"]
+    if diff:
+        raise CheckpointError(f"{path}: checkpoint was trained with another config (expected, found): {diff}")
+    model.load_state_dict(start.state_dict(), strict=not adding_prior)
+    return start.cfg.body_prior
+
+
+def fit_body_prior(model: CoopDiff, dataset: Dataset, progress: bool = True) -> None:
+    """Fit the model's body prior on `dataset` and zero its head's joint-position outputs, so the model
+    starts as the prior's prediction (coopdiff_core.model.body_prior)."""
+    weight, bias = body_prior.fit(dataset, progress=progress)
+    with torch.no_grad():
+        model.prior_weight.copy_(weight)
+        model.prior_bias.copy_(bias)
+        model.human_head.weight[: body_prior.POSITIONS].zero_()
+        model.human_head.bias[: body_prior.POSITIONS].zero_()
+
+
 def _seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed % 2**32)
@@ -121,7 +147,8 @@ def train(model_cfg: ModelConfig, cfg: TrainConfig, dataset: Dataset, out_dir: s
 
     `init`: a checkpoint of the same network to start from (fine-tuning, e.g.
     `stages=[3]` for more joint training); `model_cfg` may change its loss
-    (LOSS_FIELDS). A resumable run ignores it."""
+    (LOSS_FIELDS) and add a body prior, which is then fitted on `dataset`. A
+    resumable run ignores it."""
     out_dir = Path(out_dir)
     rank, world = _distributed()
     if cfg.threads:
@@ -143,8 +170,10 @@ def train(model_cfg: ModelConfig, cfg: TrainConfig, dataset: Dataset, out_dir: s
         if saved["step"] > 0:  # mid-stage: the optimizer's moments belong to this stage
             state["optimizer"] = saved["optimizer"]
         torch.set_rng_state(saved["rng"].cpu())
-    elif init is not None:
-        model.load_state_dict(load_checkpoint(init, expect_network=model_cfg, device=device)[0].state_dict())
+    else:
+        fitted = _load_init(model, init, device) if init is not None else False
+        if model_cfg.body_prior and not fitted:
+            fit_body_prior(model, dataset, progress=rank == 0)
     if rank == 0:
         out_dir.mkdir(parents=True, exist_ok=True)
     log = open(out_dir / "log.jsonl", "a") if rank == 0 else None

@@ -7,6 +7,7 @@
 #   bash experiments/real_data.sh validate   # out/real/val/<candidate>_step<N>_k1_seed<S>.json
 #   bash experiments/real_data.sh test       # out/real/{test,behave_eval}/<method>_k{1,8}_seed<S>.json
 #   bash experiments/real_data.sh trust      # the fallback's settings on validation, then guarded on test and BEHAVE
+#   bash experiments/real_data.sh prior      # the body prior's fine-tune of the model before it, its validation
 # (`test` expects the chosen checkpoint embedded, and the one shipped before it at out/real/old_embedded.safetensors:
 #  git show e3f246a:coopdiff_core/checkpoints/coopdiff_cpu.safetensors > out/real/old_embedded.safetensors)
 set -euo pipefail
@@ -89,11 +90,24 @@ trust() {  # choose the fallback's settings on validation (results.md, "Trust"),
     --json $out/behave_chosen.json
 }
 
+prior() {  # the shipped model since 2026-12-20: a body prior added to the one before it, then 8,000 steps of stage 3
+  local before=out/real/before_prior.safetensors
+  [[ -f $before ]] || git show 917cdcc:coopdiff_core/checkpoints/coopdiff_cpu.safetensors > $before
+  [[ -f runs/real/ft_prior/model.safetensors ]] || $BIN/coopdiff-train $REAL bags/synthetic/train \
+    --weights 1 1 0.1 0.7 --init $before --stages 3 --steps 12000 4000 8000 --lr 1.5e-4 --seed 3 --threads 1 \
+    --snapshot-every 2000 --out runs/real/ft_prior \
+    --model-config '{"contact_weight": 0.25, "lambda_object": 2.0, "body_prior": true}' > runs/real/ft_prior.log 2>&1
+  local snaps=(before=$before ft_prior_step8000=runs/real/ft_prior/model.safetensors)
+  for s in 2000 4000 6000; do snaps+=("ft_prior_step$s=runs/real/ft_prior/model_stage3_step$s.safetensors"); done
+  $EVAL constant_velocity "${snaps[@]}" --split val --out out/real/val_prior
+}
+
 case "${1:-}" in
   convert) convert ;;
   train) mkdir -p runs/real; train ;;
   validate) validate ;;
   test) test_ ;;
   trust) trust ;;
-  *) echo "usage: $0 convert|train|validate|test|trust" >&2; exit 2 ;;
+  prior) mkdir -p runs/real; prior ;;
+  *) echo "usage: $0 convert|train|validate|test|trust|prior" >&2; exit 2 ;;
 esac

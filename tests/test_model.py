@@ -4,6 +4,7 @@ import json
 
 import pytest
 import torch
+from safetensors.torch import load_file, save_file
 from torch.utils.data import DataLoader
 
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
@@ -288,6 +289,12 @@ def test_the_model_config_owns_its_window(tmp_path):
     assert ModelConfig.from_dict({**old, **flat}, window=window) == cfg
     with pytest.raises(ValueError, match="disagree"):
         ModelConfig.from_dict({**old, **flat, "past": 12}, window=window)
-    assert "window_config" in read_metadata(EMBEDDED_CHECKPOINT)  # the shipped checkpoint is of that layout
+    # a file of that layout still loads
+    tensors = load_file(str(path))
+    legacy = tmp_path / "legacy.safetensors"
+    save_file(tensors, str(legacy), metadata={**meta, "model_config": json.dumps({**old, **flat}),
+                                              "window_config": json.dumps(window)})
+    model, window_cfg, _ = load_checkpoint(legacy)
+    assert model.cfg == cfg and window_cfg is model.cfg.window
     model, window_cfg, _ = load_checkpoint(EMBEDDED_CHECKPOINT)
     assert window_cfg is model.cfg.window and window_cfg.length == 35

@@ -22,7 +22,10 @@ is listed, with its run, in docs/experiments.md, "Options tried and not adopted"
   decoders see the past frames noised like the future;
   for a region without contact (M_i = 0), where the paper's c_i is undefined,
   the contact columns hold the anchor at the object frame's origin, carried by
-  the object (its centroid); masked out of L_consistency (losses.py).
+  the object (its centroid); masked out of L_consistency (losses.py);
+  with `body_prior` (the shipped model) the human head's joint positions are
+  added to a fixed linear prediction of the body from its history
+  (body_prior.py): the network estimates what that prediction misses.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from torch import nn
 
 from coopdiff_core.body import NUM_JOINTS
 from coopdiff_core.data.windows import WindowConfig
+from coopdiff_core.model import body_prior
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.layers import (ContactTokens, DecoderBlock, Encoder, SetEncoder, keys_values,
                                         timestep_embedding, zero_linear)
@@ -86,6 +90,7 @@ class ModelConfig:
     lambda_object: float = 1.0
     lambda_consistency: float = 0.1         # chosen on the validation split (docs/results.md); 1.0 costs accuracy
     contact_weight: float = 1.0             # the contacts' weight in L_human (see the module docstring)
+    body_prior: bool = False                # the head adds a fixed linear prediction of the body (body_prior.py)
 
     def __post_init__(self):
         if isinstance(self.window, dict):
@@ -207,6 +212,10 @@ class CoopDiff(nn.Module):
         tok = dict(count=cfg.contact_tokens, width=w, heads=cfg.heads, layers=cfg.token_layers,
                    ff_mult=cfg.ff_mult, dropout=cfg.dropout)
         self.shape = SetEncoder(w)
+        if cfg.body_prior:  # fitted when training starts (coopdiff_core.train), fixed after
+            p, out = cfg.window.past, cfg.window.future * body_prior.POSITIONS
+            self.register_buffer("prior_weight", torch.zeros(out, body_prior.feature_dim(p)))
+            self.register_buffer("prior_bias", torch.zeros(out))
         if not f["decoupled"]:
             self.encoder = Encoder(hist_dim, cfg.window.past, **enc)
             self.decoder = StreamDecoder(cfg, cfg.state_dim, second_cross=False)
@@ -259,8 +268,10 @@ class CoopDiff(nn.Module):
         p = self.cfg.window.past
         hist = torch.cat([feat.human(batch), feat.object_(batch)], dim=-1)[:, :p]
         shape = self.shape(batch["object_points"])
+        reference = (body_prior.reference(batch["joints"][:, :p], self.prior_weight, self.prior_bias)
+                     if self.cfg.body_prior else None)
         if not self.cfg.flags["decoupled"]:
-            return Condition(memory=self.encoder(hist, shape))
+            return Condition(memory=self.encoder(hist, shape), body_reference=reference)
         contact_hist = torch.cat([feat.contacts(batch), feat.labels(batch)], dim=-1)[:, :p]
         human_in = torch.cat([hist, contact_hist], -1) if self.human_raw else hist
         object_in = torch.cat([hist, contact_hist], -1) if self.object_raw else hist
@@ -269,6 +280,7 @@ class CoopDiff(nn.Module):
             object=self.object_encoder(object_in, shape),
             human_tokens=self.human_tokens(contact_hist) if self.human_tok else None,
             object_tokens=self.object_tokens(contact_hist) if self.object_tok else None,
+            body_reference=reference,
         )
 
     def cross_attentions(self) -> list[tuple[nn.MultiheadAttention, str]]:
@@ -290,9 +302,21 @@ class CoopDiff(nn.Module):
         """Keys and values of every `cross_attentions` entry: what the denoising steps reuse."""
         return [keys_values(mha, cond[name]) for mha, name in self.cross_attentions()]
 
+    @property
+    def human_head(self) -> nn.Linear:
+        """The layer whose first outputs are the body's joint positions."""
+        return self.human_decoder.head if self.cfg.flags["decoupled"] else self.decoder.head
+
     # ------------------------------------------------------------------ denoising
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, cond: Condition) -> torch.Tensor:
         """x0 estimate (B, T, state_dim) from the noisy state at steps t (B,)."""
+        out = self._estimate(x_t, t, cond)
+        if self.cfg.body_prior:
+            n = body_prior.POSITIONS
+            out = torch.cat([out[..., :n] + cond["body_reference"], out[..., n:]], dim=-1)
+        return out
+
+    def _estimate(self, x_t: torch.Tensor, t: torch.Tensor, cond: Condition) -> torch.Tensor:
         if not self.cfg.flags["decoupled"]:
             d = self.decoder
             y = d.embed(x_t, t)

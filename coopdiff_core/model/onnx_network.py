@@ -33,7 +33,7 @@ from coopdiff_core.model.coopdiff import Condition, CoopDiff
 # What the encoders read of a history batch (CoopDiff.encode); a variant's graph keeps the ones it uses.
 ENCODER_INPUTS = ("joints", "rot6d", "obj_trans", "obj_rot6d", "contact_points", "contact_labels", "object_points")
 # The code the graphs are traced from: a change to it exports them again.
-TRACED_SOURCES = ("coopdiff.py", "layers.py", "features.py", "onnx_network.py")
+TRACED_SOURCES = ("coopdiff.py", "layers.py", "features.py", "body_prior.py", "onnx_network.py")
 
 
 class OnnxExportError(RuntimeError):
@@ -73,7 +73,8 @@ def example_batch(model: CoopDiff, size: int = 2) -> dict[str, torch.Tensor]:
 
 
 class _EncodeGraph(nn.Module):
-    """History batch -> the keys and values of every cross-attention (CoopDiff.memory_keys_values)."""
+    """History batch -> the keys and values of every cross-attention (CoopDiff.memory_keys_values),
+    then the body prior's reference where the model has one."""
 
     def __init__(self, model: CoopDiff):
         super().__init__()
@@ -81,18 +82,22 @@ class _EncodeGraph(nn.Module):
 
     def forward(self, *inputs):
         cond = self.model.encode(dict(zip(ENCODER_INPUTS, inputs)))
-        return tuple(x for kv in self.model.memory_keys_values(cond) for x in kv)
+        prior = (cond["body_reference"],) if self.model.cfg.body_prior else ()
+        return (*(x for kv in self.model.memory_keys_values(cond) for x in kv), *prior)
 
 
 class _DenoiseGraph(nn.Module):
-    """(x_t, t, keys and values) -> the x0 estimate."""
+    """(x_t, t, keys and values[, body reference]) -> the x0 estimate."""
 
     def __init__(self, model: CoopDiff):
         super().__init__()
         self.model = model
 
-    def forward(self, x_t, t, *keys_values):
-        cond = Condition(memory=None, human=None, object=None, human_tokens=None, object_tokens=None)
+    def forward(self, x_t, t, *inputs):
+        prior = self.model.cfg.body_prior
+        keys_values = inputs[:-1] if prior else inputs
+        cond = Condition(memory=None, human=None, object=None, human_tokens=None, object_tokens=None,
+                         body_reference=inputs[-1] if prior else None)
         pairs = zip(keys_values[0::2], keys_values[1::2])
         cond.cache = {id(mha): kv for (mha, _), kv in zip(self.model.cross_attentions(), pairs)}
         return self.model(x_t, t, cond)
@@ -126,8 +131,12 @@ def export_graphs(model: CoopDiff, root: Path | None = None) -> dict[str, Path]:
     model.eval()
     batch = example_batch(model)
     with torch.no_grad():
-        kv = [x for pair in model.memory_keys_values(model.encode(batch)) for x in pair]
+        cond = model.encode(batch)
+        kv = [x for pair in model.memory_keys_values(cond) for x in pair]
     names = [f"{kind}{i}" for i in range(len(kv) // 2) for kind in ("k", "v")]
+    if model.cfg.body_prior:
+        kv.append(cond["body_reference"])
+        names.append("body_reference")
     # history batches of one size and denoising batches of another, so the export keeps both free
     rows = 3
     x_t = torch.randn(rows, model.cfg.window.length, model.cfg.state_dim)

@@ -1,0 +1,74 @@
+"""The body's linear prior: the future joint positions as constant velocity plus a
+linear function of the history, fitted once by ridge regression on the training
+windows (closed form) and then kept fixed.
+
+A model with `ModelConfig.body_prior` adds this prediction to its human head's
+joint-position outputs (CoopDiff.forward), so the network learns only what a
+linear predictor of the body misses. For the history frames the prior is the
+history itself. The fit happens when training starts without a fitted prior
+(`coopdiff_core.train`); the human head's joint-position rows then start at zero,
+so the untrained model predicts exactly the prior. The weights are buffers, not
+parameters: the optimiser never moves the closed-form fit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from coopdiff_core.body import NUM_JOINTS
+
+POSITIONS = 3 * NUM_JOINTS  # the joint-position columns at the head of the human stream
+DEFAULT_RIDGE = 1.0
+
+
+def feature_dim(past: int) -> int:
+    return past * POSITIONS + (past - 1) * POSITIONS
+
+
+def features(joints_past: torch.Tensor) -> torch.Tensor:
+    """(B, Tp, 22, 3) canonical history joints -> (B, feature_dim): the positions and their frame-to-frame steps."""
+    b, p = joints_past.shape[:2]
+    flat = joints_past.reshape(b, p, POSITIONS)
+    return torch.cat([flat.reshape(b, -1), (flat[:, 1:] - flat[:, :-1]).reshape(b, -1)], dim=1)
+
+
+def constant_velocity(joints_past: torch.Tensor, future: int) -> torch.Tensor:
+    """(B, Tp, 22, 3) -> (B, Tf, 66): the last step repeated."""
+    b, p = joints_past.shape[:2]
+    flat = joints_past.reshape(b, p, POSITIONS)
+    k = torch.arange(1, future + 1, dtype=flat.dtype, device=flat.device).reshape(1, future, 1)
+    return flat[:, -1:] + (flat[:, -1:] - flat[:, -2:-1]) * k
+
+
+def reference(joints_past: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """(B, Tp, 22, 3) history -> (B, Tp + Tf, 66): the history's joint positions, then the prior's future."""
+    b, p = joints_past.shape[:2]
+    future = bias.shape[0] // POSITIONS
+    residual = (features(joints_past) @ weight.T + bias).reshape(b, future, POSITIONS)
+    return torch.cat([joints_past.reshape(b, p, POSITIONS), constant_velocity(joints_past, future) + residual], dim=1)
+
+
+def fit(dataset, ridge: float = DEFAULT_RIDGE, progress: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+    """(weight (Tf*66, F), bias (Tf*66,)) of the ridge regression of the future joints' residual over
+    constant velocity on every window of `dataset` (a WindowDataset), each row weighted by its draw
+    weight; the intercept is not penalised."""
+    cfg = dataset.cfg
+    p, f = cfg.past, cfg.future
+    n = len(dataset)
+    x = np.empty((n, feature_dim(p)), dtype=np.float64)
+    y = np.empty((n, f * POSITIONS), dtype=np.float64)
+    for i in tqdm(range(n), desc="fitting the body prior", unit="window", disable=not progress, leave=False):
+        joints = dataset[i]["joints"][None].double()
+        x[i] = features(joints[:, :p])[0].numpy()
+        y[i] = (joints[:, p:].reshape(1, f, POSITIONS) - constant_velocity(joints[:, :p], f))[0].reshape(-1).numpy()
+    w = np.ones(n) if dataset.window_weights is None else np.asarray(dataset.window_weights, dtype=np.float64)
+    w = w / w.mean()
+    mean = (w[:, None] * x).sum(0) / w.sum()
+    target_mean = (w[:, None] * y).sum(0) / w.sum()
+    xc = (x - mean) * np.sqrt(w)[:, None]
+    yc = (y - target_mean) * np.sqrt(w)[:, None]
+    coef = np.linalg.solve(xc.T @ xc + ridge * np.eye(xc.shape[1]), xc.T @ yc)  # (F, Tf*66)
+    bias = target_mean - mean @ coef
+    return torch.from_numpy(coef.T.astype(np.float32).copy()), torch.from_numpy(bias.astype(np.float32))

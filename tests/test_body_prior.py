@@ -1,0 +1,132 @@
+"""The body prior (coopdiff_core/model/body_prior.py): the ridge fit, a model starting as its
+prediction, the ONNX graphs carrying it, and coopdiff-train adding one to a checkpoint without."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from torch.utils.data import DataLoader
+
+from coopdiff_core.cli.train import main as train_main
+from coopdiff_core.data.windows import WindowConfig, WindowDataset
+from coopdiff_core.model import body_prior
+from coopdiff_core.model.checkpoint import load_checkpoint
+from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
+from coopdiff_core.model.onnx_network import OnnxNetwork
+from coopdiff_core.model.sampler import sample
+from coopdiff_core.train import fit_body_prior
+
+from coopdiff_core.io.bags import write_sequence_bag
+from coopdiff_core.sequence import build_sequence
+
+from .test_bags import handmade_sequence
+from .test_onnx_network import TINY
+
+
+class AcceleratingJoints:
+    """Windows of joints each moving at its own constant acceleration: the future's residual over
+    constant velocity is linear in the history's steps, so a ridge fit must recover it."""
+
+    def __init__(self, n: int, cfg: WindowConfig):
+        self.cfg, self.window_weights = cfg, None
+        rng = np.random.default_rng(0)
+        t = np.arange(cfg.length, dtype=np.float64)[:, None, None]
+        start, velocity, accel = (rng.normal(0, s, (n, 1, 22, 3)) for s in (0.5, 0.05, 0.002))
+        self.joints = torch.from_numpy(start + velocity * t + 0.5 * accel * t**2).float()
+
+    def __len__(self):
+        return len(self.joints)
+
+    def __getitem__(self, i):
+        return {"joints": self.joints[i]}
+
+
+def test_the_ridge_fit_recovers_a_linear_future():
+    cfg = WindowConfig()
+    train, test = AcceleratingJoints(400, cfg), AcceleratingJoints(50, cfg)
+    test.joints = test.joints.flip(0) * 0.7  # other windows than the fitted ones
+    weight, bias = body_prior.fit(train, ridge=1e-6, progress=False)
+    assert weight.shape == (cfg.future * 66, body_prior.feature_dim(cfg.past)) and bias.shape == (cfg.future * 66,)
+    ref = body_prior.reference(test.joints[:, : cfg.past], weight, bias)
+    assert torch.equal(ref[:, : cfg.past], test.joints[:, : cfg.past].reshape(50, cfg.past, 66))
+    truth = test.joints[:, cfg.past:].reshape(50, cfg.future, 66)
+    cv = body_prior.constant_velocity(test.joints[:, : cfg.past], cfg.future)
+    assert (cv - truth).abs().max() > 0.05  # constant velocity alone misses the acceleration
+    assert (ref[:, cfg.past:] - truth).abs().max() < 1e-3
+
+
+def tiny_prior_model() -> CoopDiff:
+    torch.manual_seed(0)
+    return CoopDiff(ModelConfig(variant="coopdiff", body_prior=True, **TINY)).eval()
+
+
+@pytest.fixture(scope="module")
+def windows():
+    return WindowDataset([handmade_sequence(60)], WindowConfig(object_points=32))
+
+
+def test_a_model_with_a_fitted_prior_starts_as_its_prediction(windows):
+    model = tiny_prior_model()
+    fit_body_prior(model, windows, progress=False)
+    assert torch.equal(model.human_head.bias[:66], torch.zeros(66))
+    with torch.no_grad():  # the handmade clip moves at constant velocity: a prior that is not just that
+        model.prior_weight.normal_(0, 0.01)
+    batch = next(iter(DataLoader(windows, batch_size=3, shuffle=False)))
+    history = {k: v[:, :10] if v.dim() > 1 and v.shape[1] == 35 else v for k, v in batch.items()}
+    x = sample(model, history, 2, "ddim", 5, torch.Generator().manual_seed(1))
+    ref = body_prior.reference(history["joints"], model.prior_weight, model.prior_bias)
+    for k in range(2):  # noise moves the other columns, not the joint positions
+        torch.testing.assert_close(x[:, k, :, :66], ref, atol=1e-5, rtol=0)
+    assert not torch.allclose(x[:, 0, 10:, 66:], x[:, 1, 10:, 66:])
+
+
+def test_the_onnx_graphs_carry_the_prior(windows, tmp_path):
+    model = tiny_prior_model()
+    with torch.no_grad():  # a prior and a head that are not zero, so both paths must add them alike
+        model.prior_weight.normal_(0, 0.01)
+        model.prior_bias.normal_(0, 0.01)
+    batch = next(iter(DataLoader(windows, batch_size=3, shuffle=False)))
+    history = {k: v[:, :10] if v.dim() > 1 and v.shape[1] == 35 else v for k, v in batch.items()}
+    network = OnnxNetwork(model, threads=1, cache=tmp_path)
+    runs = [sample(model, history, 2, "ddim", 5, torch.Generator().manual_seed(7), network=n) for n in (None, network)]
+    torch.testing.assert_close(runs[1], runs[0], atol=1e-4, rtol=0)
+
+
+def speeding_up(name: str, frames: int = 60):
+    """The handmade clip with the person sliding sideways ever faster: a future constant velocity misses."""
+    seq = handmade_sequence(frames)
+    t = np.arange(frames) / 30.0
+    pelvis = seq.pelvis + np.stack([np.zeros(frames), 0.4 * t**2, np.zeros(frames)], axis=1)
+    return build_sequence(name, seq.stamps, seq.local_rotations, pelvis, seq.object_rotation,
+                          seq.object_translation, seq.template, frame_id="map")
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory):
+    root = tmp_path_factory.mktemp("bags")
+    for name in ("synth_s0_0000_box_lift", "synth_s0_0001_box_lift", "synth_s1_0000_box_lift"):
+        write_sequence_bag(speeding_up(name), root / name)
+    return root
+
+
+def test_train_adds_a_fitted_prior_to_a_checkpoint_without_one(bags, tmp_path, capsys):
+    tiny = dict(width=32, heads=2, encoder_layers=1, decoder_layers=1, contact_tokens=4, object_points=32)
+    base = [str(bags), "--steps", "2", "1", "1", "--batch-size", "4"]
+    train_main(base + ["--model-config", json.dumps(tiny), "--out", str(tmp_path / "plain")])
+    plain = tmp_path / "plain" / "model.safetensors"
+    with_prior = json.dumps({**tiny, "body_prior": True})
+    # lr 0: only the fit changes the weights
+    train_main(base + ["--model-config", with_prior, "--out", str(tmp_path / "prior"), "--init", str(plain),
+                       "--stages", "3", "--lr", "0"])
+    start = load_checkpoint(plain)[0]
+    model = load_checkpoint(tmp_path / "prior" / "model.safetensors")[0]
+    assert model.cfg.body_prior and model.prior_weight.abs().sum() > 0
+    assert torch.equal(model.human_head.weight[:66], torch.zeros(66, 32))
+    assert torch.equal(model.human_head.weight[66:], start.human_head.weight[66:])
+    after, before = model.state_dict(), start.state_dict()
+    assert all(torch.equal(after[k], before[k]) for k in before if "human_decoder.head" not in k)
+    with pytest.raises(SystemExit) as exc:  # a prior is never dropped by a fine-tune
+        train_main(base + ["--model-config", json.dumps(tiny), "--out", str(tmp_path / "dropped"), "--init",
+                           str(tmp_path / "prior" / "model.safetensors"), "--stages", "3"])
+    assert exc.value.code == 2 and "body_prior" in capsys.readouterr().err
