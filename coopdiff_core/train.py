@@ -48,6 +48,8 @@ class TrainConfig:
     snapshot_every: int = 0      # > 0: also write model_stage<S>_step<N>.safetensors every N steps, to choose on validation
     device: str = "cpu"
     threads: int = 0             # 0: torch's default
+    # the model is conditioned on histories under tracker noise of these levels (metres, one per window)
+    tracker_noise_m: tuple[float, ...] = body_prior.TRACKER_NOISE_M
 
 
 class LossModel(nn.Module):
@@ -57,8 +59,18 @@ class LossModel(nn.Module):
         super().__init__()
         self.model = model
 
-    def forward(self, batch: dict) -> dict[str, torch.Tensor]:
-        return losses(self.model, batch)
+    def forward(self, batch: dict, history: dict | None = None) -> dict[str, torch.Tensor]:
+        return losses(self.model, batch, history=history)
+
+
+def observed(batch: dict, past: int, levels: tuple[float, ...]) -> dict | None:
+    """The batch as a tracker would give its histories: the history joints under noise of `levels`
+    (`body_prior.with_tracker_noise`); None when there is no noise to add."""
+    if not any(levels):
+        return None
+    joints = batch["joints"]
+    noisy = body_prior.with_tracker_noise(joints[:, :past], levels)
+    return {**batch, "joints": torch.cat([noisy, joints[:, past:]], dim=1)}
 
 
 def trainable_for_stage(model: CoopDiff, stage: int) -> list[nn.Parameter]:
@@ -212,7 +224,7 @@ def train(model_cfg: ModelConfig, cfg: TrainConfig, dataset: Dataset, out_dir: s
                 batch = {k: v.to(device) for k, v in batch.items()}
                 for group in optim.param_groups:
                     group["lr"] = _lr_at(step, total, cfg)
-                losses = wrapped(batch)
+                losses = wrapped(batch, observed(batch, model_cfg.window.past, cfg.tracker_noise_m))
                 optim.zero_grad(set_to_none=True)
                 losses["total"].backward()
                 grad_norm = torch.nn.utils.clip_grad_norm_(params, cfg.grad_clip)

@@ -8,6 +8,7 @@
 #   bash experiments/real_data.sh test       # out/real/{test,behave_eval}/<method>_k{1,8}_seed<S>.json
 #   bash experiments/real_data.sh trust      # the fallback's settings on validation, then guarded on test and BEHAVE
 #   bash experiments/real_data.sh prior      # the body prior's fine-tune of the model before it, its validation
+#   bash experiments/real_data.sh noise      # the prior refitted and fine-tuned under tracker noise, its validation
 # (`test` expects the chosen checkpoint embedded, and the one shipped before it at out/real/old_embedded.safetensors:
 #  git show e3f246a:coopdiff_core/checkpoints/coopdiff_cpu.safetensors > out/real/old_embedded.safetensors)
 set -euo pipefail
@@ -102,6 +103,23 @@ prior() {  # the shipped model since 2026-12-20: a body prior added to the one b
   $EVAL constant_velocity "${snaps[@]}" --split val --out out/real/val_prior
 }
 
+noise() {  # the shipped model since 2026-12-21: the body prior refitted under tracker noise, then 6,000 steps of
+  # stage 3 conditioned on noisy histories (TrainConfig.tracker_noise_m); validated clean and from noisy positions
+  local before=out/real/before_noise.safetensors refit=out/real/noise_refit.safetensors
+  [[ -f $before ]] || git show c77ccc1:coopdiff_core/checkpoints/coopdiff_cpu.safetensors > $before
+  [[ -f $refit ]] || .venv/bin/python experiments/refit_body_prior.py $before $refit $REAL bags/synthetic/train \
+    --weights 1 1 0.1 0.7
+  [[ -f runs/real/ft_noise/model.safetensors ]] || $BIN/coopdiff-train $REAL bags/synthetic/train \
+    --weights 1 1 0.1 0.7 --init $refit --stages 3 --steps 12000 4000 6000 --lr 1.5e-4 --seed 5 --threads 1 \
+    --snapshot-every 2000 --out runs/real/ft_noise \
+    --model-config '{"contact_weight": 0.25, "lambda_object": 2.0, "body_prior": true}' > runs/real/ft_noise.log 2>&1
+  local snaps=(before=$before refit=$refit ft_noise_step6000=runs/real/ft_noise/model.safetensors)
+  for s in 2000 4000; do snaps+=("ft_noise_step$s=runs/real/ft_noise/model_stage3_step$s.safetensors"); done
+  $EVAL constant_velocity "${snaps[@]}" --split val --out out/real/val_noise
+  $EVAL constant_velocity "${snaps[@]}" --split val --input positions --noise 0.01 --missing 0.1 \
+    --out out/real/val_noise_tracked
+}
+
 case "${1:-}" in
   convert) convert ;;
   train) mkdir -p runs/real; train ;;
@@ -109,5 +127,6 @@ case "${1:-}" in
   test) test_ ;;
   trust) trust ;;
   prior) mkdir -p runs/real; prior ;;
-  *) echo "usage: $0 convert|train|validate|test|trust|prior" >&2; exit 2 ;;
+  noise) mkdir -p runs/real; noise ;;
+  *) echo "usage: $0 convert|train|validate|test|trust|prior|noise" >&2; exit 2 ;;
 esac

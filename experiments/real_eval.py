@@ -34,7 +34,10 @@ def main() -> None:
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="sampling seeds (K > 1 only: sample 0, "
                    "all of K = 1, does not depend on the seed)")
     p.add_argument("--input", choices=INPUTS, default="full", help="as coopdiff-evaluate's --input")
+    p.add_argument("--noise", type=float, default=0.0, metavar="METRES", help="as coopdiff-evaluate's --noise")
+    p.add_argument("--missing", type=float, default=0.0, metavar="SHARE", help="as coopdiff-evaluate's --missing")
     args = p.parse_args()
+    tracked = TrackedInput(input=args.input, noise_m=args.noise, missing=args.missing)
     torch.set_num_threads(1)
     bags, split = (["out/real/behave"], None) if args.split == "behave" else (REAL, args.split)
     out = Path(args.out)
@@ -53,9 +56,10 @@ def main() -> None:
                 if seqs is None:
                     seqs, short = long_enough(load_sequences(bags, split, progress=False), predictor.cfg)
                 result = evaluate({name: predictor}, seqs, predictor.cfg, seed=seed, progress=False,
-                                  tracked=TrackedInput(input=args.input))
+                                  tracked=tracked)
                 result["config"] = {"bags": bags, "split": args.split, "num_samples": k, "sampler": "ddim",
                                     "sampling_steps": 5, "seed": seed, "input": args.input,
+                                    "noise_m": args.noise, "missing": args.missing,
                                     "sequences": [s.name for s in seqs], "left_out_short": short}
                 write_text_atomic(target, json.dumps(result, indent=2))
                 m = result["methods"][name]

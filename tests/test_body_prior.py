@@ -15,7 +15,7 @@ from coopdiff_core.model.checkpoint import load_checkpoint
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 from coopdiff_core.model.onnx_network import OnnxNetwork
 from coopdiff_core.model.sampler import sample
-from coopdiff_core.train import fit_body_prior
+from coopdiff_core.train import fit_body_prior, observed
 
 from coopdiff_core.io.bags import write_sequence_bag
 from coopdiff_core.sequence import build_sequence
@@ -28,11 +28,13 @@ class AcceleratingJoints:
     """Windows of joints each moving at its own constant acceleration: the future's residual over
     constant velocity is linear in the history's steps, so a ridge fit must recover it."""
 
-    def __init__(self, n: int, cfg: WindowConfig):
+    def __init__(self, n: int, cfg: WindowConfig, rigid: bool = False):
+        """`rigid`: the joints of a window share one velocity and acceleration, as a body's do."""
         self.cfg, self.window_weights = cfg, None
         rng = np.random.default_rng(0)
         t = np.arange(cfg.length, dtype=np.float64)[:, None, None]
-        start, velocity, accel = (rng.normal(0, s, (n, 1, 22, 3)) for s in (0.5, 0.05, 0.002))
+        start = rng.normal(0, 0.5, (n, 1, 22, 3))
+        velocity, accel = (rng.normal(0, s, (n, 1, 1 if rigid else 22, 3)) for s in (0.05, 0.002))
         self.joints = torch.from_numpy(start + velocity * t + 0.5 * accel * t**2).float()
 
     def __len__(self):
@@ -46,7 +48,7 @@ def test_the_ridge_fit_recovers_a_linear_future():
     cfg = WindowConfig()
     train, test = AcceleratingJoints(400, cfg), AcceleratingJoints(50, cfg)
     test.joints = test.joints.flip(0) * 0.7  # other windows than the fitted ones
-    weight, bias = body_prior.fit(train, ridge=1e-6, progress=False)
+    weight, bias = body_prior.fit(train, ridge=1e-6, progress=False, levels=(0.0,))
     assert weight.shape == (cfg.future * 66, body_prior.feature_dim(cfg.past)) and bias.shape == (cfg.future * 66,)
     ref = body_prior.reference(test.joints[:, : cfg.past], weight, bias)
     assert torch.equal(ref[:, : cfg.past], test.joints[:, : cfg.past].reshape(50, cfg.past, 66))
@@ -54,6 +56,34 @@ def test_the_ridge_fit_recovers_a_linear_future():
     cv = body_prior.constant_velocity(test.joints[:, : cfg.past], cfg.future)
     assert (cv - truth).abs().max() > 0.05  # constant velocity alone misses the acceleration
     assert (ref[:, cfg.past:] - truth).abs().max() < 1e-3
+
+
+def test_the_prior_fitted_under_tracker_noise_damps_it():
+    """Constant velocity repeats a noisy last step over the whole future; the fit on noisy histories
+    (the default) must keep far closer to the truth from a noisy history than a fit on clean ones."""
+    cfg = WindowConfig()
+    train, test = AcceleratingJoints(6000, cfg, rigid=True), AcceleratingJoints(200, cfg, rigid=True)
+    test.joints = test.joints.flip(0) * 0.7
+    truth = test.joints[:, cfg.past:].reshape(200, cfg.future, 66)
+    noisy = body_prior.with_tracker_noise(test.joints[:, : cfg.past], (0.01,), torch.Generator().manual_seed(1))
+    assert not torch.equal(noisy, test.joints[:, : cfg.past])
+
+    def error(fitted, history):
+        return float((body_prior.reference(history, *fitted)[:, cfg.past:] - truth).norm(dim=-1).mean())
+
+    clean_fit = body_prior.fit(train, progress=False, levels=(0.0,))
+    noisy_fit = body_prior.fit(train, progress=False)
+    cv = float((body_prior.constant_velocity(noisy, cfg.future) - truth).norm(dim=-1).mean())
+    assert error(noisy_fit, noisy) < 0.5 * min(error(clean_fit, noisy), cv)
+    assert error(noisy_fit, test.joints[:, : cfg.past]) < 0.5 * cv  # and it still predicts clean histories
+
+
+def test_training_conditions_on_noisy_histories_and_scores_against_the_truth():
+    batch = {"joints": torch.zeros(4, 35, 22, 3), "object_translation": torch.zeros(4, 35, 3)}
+    seen = observed(batch, 10, (0.01,))
+    assert seen["joints"][:, :10].abs().max() > 0 and torch.equal(seen["joints"][:, 10:], batch["joints"][:, 10:])
+    assert seen["object_translation"] is batch["object_translation"] and batch["joints"].abs().max() == 0
+    assert observed(batch, 10, (0.0,)) is None
 
 
 def tiny_prior_model() -> CoopDiff:

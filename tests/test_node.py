@@ -160,7 +160,9 @@ def test_bad_messages_are_dropped_and_the_node_keeps_running(ros, bag, tmp_path)
         seq = handmade_sequence(45)
         t = live_types
         deadline = time.monotonic() + 20
-        while human.get_subscription_count() == 0 and time.monotonic() < deadline:
+        # every stream matched first (the mesh's reader is the mesh gate's own process): the phases below are timed
+        while (any(p.get_subscription_count() == 0 for p in (human, obj, mesh, ident))
+               and time.monotonic() < deadline):
             time.sleep(0.05)
 
         def human_msg(i, stamp=None, joints=None):

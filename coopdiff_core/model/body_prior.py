@@ -21,6 +21,19 @@ from coopdiff_core.body import NUM_JOINTS
 
 POSITIONS = 3 * NUM_JOINTS  # the joint-position columns at the head of the human stream
 DEFAULT_RIDGE = 1.0
+# Tracker noise (standard deviation per joint, metres; one level drawn per window) on the histories the
+# prior is fitted from. Constant velocity repeats the last step's noise over the whole future; a fit on
+# clean histories alone keeps that amplification, one on noisy ones learns to damp it (docs/experiments.md).
+TRACKER_NOISE_M = (0.0, 0.01, 0.03)
+
+
+def with_tracker_noise(joints_past: torch.Tensor, levels=TRACKER_NOISE_M,
+                       generator: torch.Generator | None = None) -> torch.Tensor:
+    """(B, Tp, 22, 3) histories with Gaussian noise on every joint, one level of `levels` drawn per window."""
+    b = joints_past.shape[0]
+    sigma = torch.as_tensor(levels, dtype=joints_past.dtype)[torch.randint(len(levels), (b,), generator=generator)]
+    noise = torch.randn(joints_past.shape, generator=generator, dtype=joints_past.dtype)
+    return joints_past + (noise * sigma.reshape(b, 1, 1, 1)).to(joints_past.device)
 
 
 def feature_dim(past: int) -> int:
@@ -50,19 +63,23 @@ def reference(joints_past: torch.Tensor, weight: torch.Tensor, bias: torch.Tenso
     return torch.cat([joints_past.reshape(b, p, POSITIONS), constant_velocity(joints_past, future) + residual], dim=1)
 
 
-def fit(dataset, ridge: float = DEFAULT_RIDGE, progress: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
-    """(weight (Tf*66, F), bias (Tf*66,)) of the ridge regression of the future joints' residual over
-    constant velocity on every window of `dataset` (a WindowDataset), each row weighted by its draw
-    weight; the intercept is not penalised."""
+def fit(dataset, ridge: float = DEFAULT_RIDGE, progress: bool = True, levels=TRACKER_NOISE_M,
+        seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    """(weight (Tf*66, F), bias (Tf*66,)) of the ridge regression of the true future joints' residual over
+    constant velocity, from every window of `dataset` (a WindowDataset) with its history under tracker
+    noise of `levels` (`with_tracker_noise`, drawn from `seed`), each row weighted by its draw weight;
+    the intercept is not penalised."""
     cfg = dataset.cfg
     p, f = cfg.past, cfg.future
     n = len(dataset)
+    generator = torch.Generator().manual_seed(seed)
     x = np.empty((n, feature_dim(p)), dtype=np.float64)
     y = np.empty((n, f * POSITIONS), dtype=np.float64)
     for i in tqdm(range(n), desc="fitting the body prior", unit="window", disable=not progress, leave=False):
         joints = dataset[i]["joints"][None].double()
-        x[i] = features(joints[:, :p])[0].numpy()
-        y[i] = (joints[:, p:].reshape(1, f, POSITIONS) - constant_velocity(joints[:, :p], f))[0].reshape(-1).numpy()
+        past = with_tracker_noise(joints[:, :p], levels, generator)
+        x[i] = features(past)[0].numpy()
+        y[i] = (joints[:, p:].reshape(1, f, POSITIONS) - constant_velocity(past, f))[0].reshape(-1).numpy()
     w = np.ones(n) if dataset.window_weights is None else np.asarray(dataset.window_weights, dtype=np.float64)
     w = w / w.mean()
     mean = (w[:, None] * x).sum(0) / w.sum()

@@ -22,13 +22,15 @@ from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.model import features as feat
 
 
-def losses(model, batch: dict, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
-    """The loss terms of one training batch: a random step per window, its noisy state, the x0 estimate."""
+def losses(model, batch: dict, generator: torch.Generator | None = None,
+           history: dict | None = None) -> dict[str, torch.Tensor]:
+    """The loss terms of one training batch: a random step per window, its noisy state, the x0 estimate.
+    `history`: the batch as the model observes it, when that differs from the truth (tracker noise)."""
     x0 = model.pack(batch)
     b = x0.shape[0]
     t = torch.randint(0, model.schedule.steps, (b,), generator=generator, device=x0.device)
     noise = torch.randn(x0.shape, generator=generator, device=x0.device)
-    pred = model(model.schedule.q_sample(x0, t, noise), t, model.encode(batch))
+    pred = model(model.schedule.q_sample(x0, t, noise), t, model.encode(batch if history is None else history))
     return loss_terms(model, pred, x0, batch, t)
 
 
