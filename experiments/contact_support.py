@@ -16,9 +16,8 @@ import json
 from safetensors import safe_open
 from safetensors.torch import load_file, save_file
 
-from coopdiff_core.data.windows import WindowDataset, long_enough
 from coopdiff_core.files import write_atomic
-from coopdiff_core.io.datasets import load_sequences
+from coopdiff_core.io.datasets import weighted_windows
 from coopdiff_core.model.checkpoint import load_checkpoint
 from coopdiff_core.support import REGION_NAMES, training_contact_support
 
@@ -30,9 +29,7 @@ def main() -> None:
     p.add_argument("--weights", nargs="+", type=float, required=True)
     args = p.parse_args()
     _, cfg, _ = load_checkpoint(args.checkpoint)
-    per_folder = [long_enough(load_sequences([bag], "train", progress=False), cfg)[0] for bag in args.bags]
-    dataset = WindowDataset([s for group in per_folder for s in group], cfg,
-                            groups=[g for g, group in enumerate(per_folder) for _ in group], group_weights=args.weights)
+    dataset = weighted_windows(args.bags, "train", cfg, args.weights, progress=False)[0]
     support = training_contact_support(dataset)
     with safe_open(args.checkpoint, framework="pt") as f:
         meta = f.metadata()

@@ -11,8 +11,7 @@ import argparse
 
 import torch
 
-from coopdiff_core.data.windows import WindowDataset, long_enough
-from coopdiff_core.io.datasets import load_sequences
+from coopdiff_core.io.datasets import weighted_windows
 from coopdiff_core.model import body_prior
 from coopdiff_core.model.checkpoint import load_checkpoint, save_checkpoint
 
@@ -29,10 +28,7 @@ def main() -> None:
     model, window, info = load_checkpoint(args.checkpoint)
     if not model.cfg.body_prior:
         p.error(f"{args.checkpoint}: has no body prior (ModelConfig.body_prior)")
-    per_folder = [long_enough(load_sequences([bag], "train", progress=False), window)[0] for bag in args.bags]
-    seqs = [s for group in per_folder for s in group]
-    groups = [g for g, group in enumerate(per_folder) for _ in group]
-    dataset = WindowDataset(seqs, window, groups=groups, group_weights=args.weights)
+    dataset = weighted_windows(args.bags, "train", window, args.weights, progress=False)[0]
     weight, bias = body_prior.fit(dataset)
     with torch.no_grad():
         model.prior_weight.copy_(weight)

@@ -14,12 +14,12 @@ import os
 import shlex
 import sys
 
-from coopdiff_core.data.windows import WindowDataset, WindowError, long_enough
+from coopdiff_core.data.windows import WindowError
 from coopdiff_core.model.coopdiff import VARIANTS, WINDOW_FIELDS, ModelConfig
 from coopdiff_core.train import TrainConfig, train
 from coopdiff_core.io.bags import BagError
 from coopdiff_core.cli.common import fail
-from coopdiff_core.io.datasets import load_sequences
+from coopdiff_core.io.datasets import weighted_windows
 from coopdiff_core.support import training_contact_support
 
 SIZES = {"cpu": ModelConfig.cpu, "paper": ModelConfig.paper}
@@ -75,20 +75,15 @@ def main(argv: list[str] | None = None) -> None:
             raise ValueError("--weights: every weight must be positive")
         split = None if args.all_sequences else args.split
         frames = tuple(args.frames) if args.frames else None
-        per_folder = []
-        for bag in args.bags:
-            kept, short = long_enough(load_sequences([bag], split, progress=rank0, frames=frames), window_cfg)
+        dataset, left_out = weighted_windows(args.bags, split, window_cfg, args.weights, progress=rank0, frames=frames)
+        for bag, short in zip(args.bags, left_out):
             if short and rank0:
                 print(f"{bag}: left out {len(short)} sequence(s) shorter than one window ({window_cfg.length} "
                       f"frames): {', '.join(short[:3])}{' ...' if len(short) > 3 else ''}", file=sys.stderr)
-            per_folder.append(kept)
-        seqs = [s for group in per_folder for s in group]
-        groups = [g for g, group in enumerate(per_folder) for _ in group]
-        dataset = WindowDataset(seqs, window_cfg, groups=groups, group_weights=args.weights)
     except (BagError, WindowError, ValueError) as exc:
         fail(str(exc))
     # the contact regions the model learns from: the node's fallback trusts it only on these
-    info = {"command": "coopdiff-train " + shlex.join(argv), "sequences": len(seqs),
+    info = {"command": "coopdiff-train " + shlex.join(argv), "sequences": len(dataset.sequences),
             "contact_support": training_contact_support(dataset)}
     try:
         path = train(model_cfg, train_cfg, dataset, args.out, stages=args.stages, info=info,

@@ -30,10 +30,11 @@ TRACKER_NOISE_M = (0.0, 0.01, 0.03)
 def with_tracker_noise(joints_past: torch.Tensor, levels=TRACKER_NOISE_M,
                        generator: torch.Generator | None = None) -> torch.Tensor:
     """(B, Tp, 22, 3) histories with Gaussian noise on every joint, one level of `levels` drawn per window."""
-    b = joints_past.shape[0]
-    sigma = torch.as_tensor(levels, dtype=joints_past.dtype)[torch.randint(len(levels), (b,), generator=generator)]
-    noise = torch.randn(joints_past.shape, generator=generator, dtype=joints_past.dtype)
-    return joints_past + (noise * sigma.reshape(b, 1, 1, 1)).to(joints_past.device)
+    b, dtype, device = joints_past.shape[0], joints_past.dtype, joints_past.device
+    pick = torch.randint(len(levels), (b,), generator=generator, device=device)
+    sigma = torch.as_tensor(levels, dtype=dtype, device=device)[pick]
+    noise = torch.randn(joints_past.shape, generator=generator, dtype=dtype, device=device)
+    return joints_past + noise * sigma.reshape(b, 1, 1, 1)
 
 
 def feature_dim(past: int) -> int:
