@@ -13,8 +13,8 @@ from coopdiff_core.metrics import aggregate, window_metrics
 from coopdiff_core.predictor import History, Prediction, Predictor, canonical_of, history_frame
 from coopdiff_core.history import Frame
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S,
-                                   SPREAD_QUANTILE, Fallback, QualityMonitor, calibration, correlation,
-                                   truth_from_window)
+                                   PART_ERRORS, SPREAD_QUANTILE, ConstantVelocityParts, Fallback, QualityMonitor,
+                                   calibration, combined, correlation, truth_from_window)
 from coopdiff_core.sequence import Sequence
 from coopdiff_core.support import DEFAULT_MIN_SHARE
 from coopdiff_core.tracked_input import TrackedInput
@@ -178,13 +178,13 @@ def stream_predictions(seq: Sequence, model: Predictor, cv: Predictor, cfg: Wind
 def monitored(seq: Sequence, predictions: list, cfg: WindowConfig, window_s: float):
     """The node's QualityMonitor over a stream (`stream_predictions`): after each frame is seen (as the
     history ending there holds it: what the node observed) and its prediction submitted, yields (the
-    frame's stamp, the running summary)."""
+    frame's stamp, the monitor as it is then: read it before the next item)."""
     monitor = QualityMonitor(cfg, window_s)
     for i, history, model_pred, cv_pred, _ in predictions:
         monitor.observe(Frame(float(seq.stamps[i]), history.joints[-1], history.local_rotations[-1],
                               history.object_rotation[-1], history.object_translation[-1]))
         monitor.submit(history, model_pred, cv_pred)
-        yield float(seq.stamps[i]), monitor.summary()
+        yield float(seq.stamps[i]), monitor
 
 
 def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], cfg: WindowConfig,
@@ -195,23 +195,24 @@ def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], c
     predicts from and scores against the tracked stream; the chosen predictions are put in the true
     history's canonical frame, as `predict_windows` does."""
     chosen: dict[tuple[int, int], Prediction] = {}  # (sequence, last history frame) -> the published one
-    on_cv: dict[tuple[int, int], bool] = {}
+    on_cv: dict[tuple[int, int], ConstantVelocityParts] = {}
     counts = {"stream_histories": 0, "unsupported_histories": 0, "fallback_switches": 0}
     sequences = list({id(seq): seq for seq, _ in windows}.values())
     for seq in tqdm(sequences, desc=guarded.name, disable=not progress, leave=False):
         preds = stream_predictions(seq, guarded.model, guarded.cv, cfg, batch_size, tracked)
         fallback = Fallback("auto", guarded.margin, guarded.hold_s, guarded.min_scored, guarded.model.support,
                             guarded.min_support)
-        for (end, _, model_pred, cv_pred, labels), (stamp, summary) in zip(preds, monitored(seq, preds, cfg,
-                                                                                             guarded.window_s)):
+        for (end, history, model_pred, cv_pred, labels), (stamp, monitor) in zip(preds, monitored(seq, preds, cfg,
+                                                                                                  guarded.window_s)):
             # the node's order: publish by the state so far, then update it with what this frame completes
-            on_cv[(id(seq), end)] = fallback.choose(labels)[0]
-            chosen[(id(seq), end)] = cv_pred if on_cv[(id(seq), end)] else model_pred
-            fallback.update(stamp, summary)
+            parts = on_cv[(id(seq), end)] = fallback.choose(labels)[0]
+            chosen[(id(seq), end)] = combined(parts, model_pred, cv_pred, guarded.model, history.template)
+            fallback.update(stamp, monitor.scores)
         counts["stream_histories"] += len(preds)
         counts["unsupported_histories"] += fallback.unsupported_histories
         counts["fallback_switches"] += fallback.switches
     ends = [(id(seq), start + (cfg.past - 1) * frame_step(seq, cfg.fps)) for seq, start in windows]
-    guarded.counts = {**counts, "windows_on_cv": int(sum(on_cv[e] for e in ends))}
+    guarded.counts = {**counts, **{f"windows_{part}_on_cv": int(sum(getattr(on_cv[e], part) for e in ends))
+                                   for part in PART_ERRORS}}
     return [in_true_frame(chosen[end], history_of(seq, start, cfg), tracked)
             for end, (seq, start) in zip(ends, windows)]

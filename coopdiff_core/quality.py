@@ -27,7 +27,7 @@ from coopdiff_core.data.windows import WindowConfig, object_point_sample, window
 from coopdiff_core.geometry import sixd_to_matrix
 from coopdiff_core.history import Frame
 from coopdiff_core.metrics import window_metrics
-from coopdiff_core.predictor import History, Prediction
+from coopdiff_core.predictor import History, Prediction, Predictor
 from coopdiff_core.support import DEFAULT_MIN_SHARE, ContactSupport
 
 SCORED = ("mpjpe_h_mm", "trans_mm", "rot_q1e3", "contact_dist_mm")
@@ -125,9 +125,7 @@ class QualityMonitor:
                 continue
             done.append(self._score(history, future, model, cv))
         self.scores.extend(done)
-        if done:
-            while self.scores and self.scores[0].stamp < done[-1].stamp - self.window_s:
-                self.scores.popleft()
+        trim(self.scores, self.window_s)
         return done
 
     def observe_history(self, history: History) -> list[Score]:
@@ -188,26 +186,86 @@ class QualityMonitor:
         return out
 
 
-class Fallback:
-    """Constant velocity instead of the model while the model is worse.
+# The parts of a prediction the fallback switches on their own, each with the error that judges it: a
+# model can be better than constant velocity on the body and worse on the object (a person unlike the
+# training data may be, handling an object it is not): one switch for both would give up one of them.
+PART_ERRORS = {"body": "mpjpe_h_mm", "object": "trans_mm"}
 
-    auto: switch to constant velocity once the model's running mpjpe_h_mm or trans_mm has
-    exceeded constant velocity's by more than `margin` (a fraction) for `hold_s` of stream
-    time, with at least `min_scored` scored predictions in the window; switch back once the model
-    has been no worse than constant velocity on both for `hold_s` (the gap between the two
-    thresholds is the hysteresis). Besides, a history touching contact regions that the model's
-    training did not (`coopdiff_core.support`) gets constant velocity at once (`choose`).
+
+@dataclass(frozen=True)
+class ConstantVelocityParts:
+    """Which parts of a published prediction constant velocity gives; the model gives the rest."""
+
+    body: bool = False
+    object: bool = False
+
+    @property
+    def any(self) -> bool:
+        return self.body or self.object
+
+
+def trim(scores: deque, window_s: float) -> None:
+    """Drop the scores more than `window_s` older than the newest (by their predictions' stamps)."""
+    while scores and scores[0].stamp < scores[-1].stamp - window_s:
+        scores.popleft()
+
+
+def combined(parts: ConstantVelocityParts, model: Prediction, cv: Prediction, predictor: Predictor,
+             template) -> Prediction:
+    """What is published: the model's prediction, constant velocity's, or the body of one with the object of the
+    other (contacts made again for the pair, `Predictor.combine`)."""
+    if parts.body == parts.object:
+        return cv if parts.body else model
+    return predictor.combine(cv, model, template) if parts.body else predictor.combine(model, cv, template)
+
+
+class _PartSwitch:
+    """One part's switch (`Fallback`): whether constant velocity gives it, and since when the condition to
+    change has held."""
+
+    def __init__(self, error: str):
+        self.error, self.active, self.switches = error, False, 0
+        self.since: float | None = None    # when the condition for switching began to hold
+        self.decided = float("-inf")       # the last switch's stamp: only predictions made after it count
+
+    def update(self, stamp: float, scores, margin: float, hold_s: float, min_scored: int) -> None:
+        evidence = [s for s in scores if s.stamp > self.decided]
+        model = np.array([s.model[self.error] for s in evidence], float)
+        cv = np.array([s.cv[self.error] for s in evidence], float)
+        if len(evidence) < min_scored or not cv.mean() > 0:
+            self.since = None
+            return
+        ratio = model.mean() / cv.mean()
+        wants_switch = ratio <= 1.0 if self.active else ratio > 1 + margin
+        if not wants_switch:
+            self.since = None
+        elif self.since is None:
+            self.since = stamp
+        if wants_switch and stamp - self.since >= hold_s:
+            self.active, self.since, self.decided = not self.active, None, stamp
+            self.switches += 1
+
+
+class Fallback:
+    """Constant velocity instead of the model, per part, while the model is worse.
+
+    auto: the body and the object (`PART_ERRORS`) switch on their own. A part switches to constant
+    velocity once the model's running error on it (mpjpe_h_mm, trans_mm) has exceeded constant
+    velocity's by more than `margin` (a fraction) for `hold_s` of stream time, with at least `min_scored`
+    scored predictions; it switches back once the model has been no worse for `hold_s` (the gap between
+    the two thresholds is the hysteresis). After a switch only the predictions made since count: the
+    scores that caused it are not evidence again. Besides, a history touching contact regions that the
+    model's training did not (`coopdiff_core.support`) gets constant velocity's object at once
+    (`choose`): what the model has not seen is the object there, not the person.
     always: constant velocity throughout; off: the model."""
 
     def __init__(self, mode: str = "off", margin: float = DEFAULT_MARGIN, hold_s: float = DEFAULT_HOLD_S,
                  min_scored: int = DEFAULT_MIN_SCORED, support: ContactSupport | None = None,
                  min_support: float = DEFAULT_MIN_SHARE):
         self.support = support
-        self.set(mode, margin, hold_s, min_scored, min_support)
-        self.active = mode == "always"
-        self.switches = 0
+        self.parts = {part: _PartSwitch(error) for part, error in PART_ERRORS.items()}
         self.unsupported_histories = 0
-        self._since: float | None = None  # when the condition for switching began to hold
+        self.set(mode, margin, hold_s, min_scored, min_support)
 
     def set(self, mode: str, margin: float, hold_s: float, min_scored: int,
             min_support: float = DEFAULT_MIN_SHARE) -> None:
@@ -222,34 +280,32 @@ class Fallback:
         self.mode, self.margin, self.hold_s, self.min_scored = mode, margin, hold_s, min_scored
         self.min_support = min_support
         if mode != "auto":
-            self.active, self._since = mode == "always", None
+            for switch in self.parts.values():
+                switch.active, switch.since, switch.decided = mode == "always", None, float("-inf")
 
-    def choose(self, contact_labels: np.ndarray) -> tuple[bool, list[int]]:
-        """For a history about to be predicted, with its (Tp, 22) contact labels: (publish constant
-        velocity?, the regions it touches that the model did not learn, `support`). auto publishes
-        constant velocity for such a history whatever the running scores; off and always ignore them."""
+    @property
+    def active(self) -> ConstantVelocityParts:
+        """The parts on constant velocity by the running scores (the contact check aside)."""
+        return ConstantVelocityParts(**{part: switch.active for part, switch in self.parts.items()})
+
+    @property
+    def switches(self) -> int:
+        return sum(switch.switches for switch in self.parts.values())
+
+    def choose(self, contact_labels: np.ndarray) -> tuple[ConstantVelocityParts, list[int]]:
+        """For a history about to be predicted, with its (Tp, 22) contact labels: (the parts constant
+        velocity gives, the regions it touches that the model did not learn, `support`). auto gives
+        constant velocity's object for such a history whatever the running scores; off and always
+        ignore them."""
         regions = ([] if self.mode != "auto" or self.support is None else
                    self.support.unsupported(contact_labels, self.min_support))
         self.unsupported_histories += bool(regions)
-        return self.active or bool(regions), regions
+        active = self.active
+        return ConstantVelocityParts(body=active.body, object=active.object or bool(regions)), regions
 
-    def update(self, stamp: float, summary: dict) -> bool:
-        """The state after the scores up to `stamp`; True: publish constant velocity."""
-        if self.mode != "auto":
-            return self.active
-        if summary["scored"] < self.min_scored:
-            self._since = None
-            return self.active
-        ratios = [summary[f"model_{k}"] / summary[f"cv_{k}"] for k in ("mpjpe_h_mm", "trans_mm")
-                  if summary[f"cv_{k}"] > 0]
-        worse = any(r > 1 + self.margin for r in ratios)
-        recovered = all(r <= 1.0 for r in ratios)
-        wants_switch = recovered if self.active else worse
-        if not wants_switch:
-            self._since = None
-        elif self._since is None:
-            self._since = stamp
-        if wants_switch and stamp - self._since >= self.hold_s:
-            self.active, self._since = not self.active, None
-            self.switches += 1
+    def update(self, stamp: float, scores) -> ConstantVelocityParts:
+        """The state after `scores` (the quality window's `Score`s, oldest first) up to `stamp`."""
+        if self.mode == "auto":
+            for switch in self.parts.values():
+                switch.update(stamp, scores, self.margin, self.hold_s, self.min_scored)
         return self.active

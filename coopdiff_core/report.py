@@ -20,9 +20,10 @@ def markdown_table(result: dict, title: str = "") -> str:
     for name, m in methods.items():
         lines.append(f"| {name} | " + " | ".join(_fmt(m.get(c)) for c in cols) + " |")
     for name, m in methods.items():
-        if "windows_on_cv" in m:
-            lines.append(f"\n{name}: constant velocity published in {m['windows_on_cv']} of {result['windows']} "
-                         f"windows; {m['unsupported_histories']} of {m['stream_histories']} stream histories touched "
+        if "windows_body_on_cv" in m:
+            lines.append(f"\n{name}: constant velocity's body published in {m['windows_body_on_cv']} and its object "
+                         f"in {m['windows_object_on_cv']} of {result['windows']} windows; "
+                         f"{m['unsupported_histories']} of {m['stream_histories']} stream histories touched "
                          f"contact regions unseen in training; {m['fallback_switches']} fallback switches")
     return "\n".join(lines) + "\n"
 

@@ -14,27 +14,35 @@ from __future__ import annotations
 
 import argparse
 import itertools
+from collections import deque
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
 from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, window_starts
-from coopdiff_core.evaluate import ground_truth, monitored, stream_predictions
+from coopdiff_core.evaluate import ground_truth, stream_predictions
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import Predictor
-from coopdiff_core.quality import DEFAULT_MIN_SCORED, Fallback
+from coopdiff_core.history import Frame
+from coopdiff_core.quality import DEFAULT_MIN_SCORED, PART_ERRORS, Fallback, QualityMonitor, trim
 from coopdiff_core.io.datasets import load_sequences
 from coopdiff_core.support import DEFAULT_MIN_SHARE
 
 KEYS = ("mpjpe_h_mm", "trans_mm")
 
 
-def sequence_timeline(seq, model: Predictor, cv: Predictor, cfg: WindowConfig, windows_s: list[float]):
-    """Per quality window, the (stamp, running summary) after each stream frame, as the node sees them;
-    per evaluation window: (index of its last history frame in the stream, model metrics, cv metrics)."""
+def sequence_timeline(seq, model: Predictor, cv: Predictor, cfg: WindowConfig):
+    """Per stream frame: (its stamp, the scores it completes, its history's contact labels), as the node
+    sees them; per evaluation window: (index of its last history frame in the stream, model metrics, cv
+    metrics)."""
     preds = stream_predictions(seq, model, cv, cfg)
-    summaries = {window_s: list(monitored(seq, preds, cfg, window_s)) for window_s in windows_s}
+    monitor, frames = QualityMonitor(cfg), []
+    for i, history, model_pred, cv_pred, labels in preds:
+        done = monitor.observe(Frame(float(seq.stamps[i]), history.joints[-1], history.local_rotations[-1],
+                                     history.object_rotation[-1], history.object_translation[-1]))
+        monitor.submit(history, model_pred, cv_pred)
+        frames.append((float(seq.stamps[i]), done, labels))
     position = {end: k for k, (end, *_) in enumerate(preds)}
     windows = []
     for start in window_starts(seq, cfg, test=True):
@@ -43,7 +51,7 @@ def sequence_timeline(seq, model: Predictor, cv: Predictor, cfg: WindowConfig, w
         _, _, m, c, _ = preds[k]
         windows.append((k, window_metrics(m.canonical, gt, points, surface=False),
                         window_metrics(c.canonical, gt, points, surface=False)))
-    return summaries, windows, [labels for *_, labels in preds]
+    return frames, windows
 
 
 def main() -> None:
@@ -57,35 +65,41 @@ def main() -> None:
     p.add_argument("--min-scored", nargs="+", type=int, default=[DEFAULT_MIN_SCORED],
                    help="scores needed before a decision")
     p.add_argument("--min-support", type=float, default=DEFAULT_MIN_SHARE,
-                   help="constant velocity for histories touching regions below this training share (0: off)")
+                   help="constant velocity's object for histories touching regions below this training share "
+                        "(0: off)")
     args = p.parse_args()
     torch.set_num_threads(1)
     cfg = WindowConfig()
     model, cv = Predictor.from_checkpoint(args.checkpoint), Predictor.baseline("constant_velocity", cfg)
     seqs, _ = long_enough(load_sequences(args.bags, None if args.split == "all" else args.split, progress=False), cfg)
-    timelines = [sequence_timeline(s, model, cv, cfg, args.windows) for s in tqdm(seqs, desc="sequences")]
-    model_mean = {k: np.mean([m[k][0] for _, w, _ in timelines for _, m, _ in w]) for k in KEYS}
-    cv_mean = {k: np.mean([c[k][0] for _, w, _ in timelines for _, _, c in w]) for k in KEYS}
-    n = sum(len(w) for _, w, _ in timelines)
+    timelines = [sequence_timeline(s, model, cv, cfg) for s in tqdm(seqs, desc="sequences")]
+    model_mean = {k: np.mean([m[k][0] for _, w in timelines for _, m, _ in w]) for k in KEYS}
+    cv_mean = {k: np.mean([c[k][0] for _, w in timelines for _, _, c in w]) for k in KEYS}
+    n = sum(len(w) for _, w in timelines)
     print(f"{len(seqs)} sequences, {n} windows; model {model_mean}, constant velocity {cv_mean}")
-    print("| margin | hold s | window s | min scored | mpjpe_h_mm | vs better | trans_mm | vs better | windows on cv |")
+    print("| margin | hold s | window s | min scored | mpjpe_h_mm | vs better | trans_mm | vs better "
+          "| windows on cv: body, object |")
     print("|---|---|---|---|---|---|---|---|---|")
     better = {k: min(model_mean[k], cv_mean[k]) for k in KEYS}
     for margin, hold, window_s, min_scored in itertools.product(args.margins, args.holds, args.windows,
                                                                 args.min_scored):
-        picked, on_cv = {k: [] for k in KEYS}, 0
-        for summaries, windows, labels in timelines:
-            fallback, states = Fallback("auto", margin, hold, min_scored, model.support, args.min_support), []
-            for (stamp, summary), history_labels in zip(summaries[window_s], labels):
+        picked, on_cv = {k: [] for k in KEYS}, {part: 0 for part in PART_ERRORS}
+        for frames, windows in timelines:
+            fallback = Fallback("auto", margin, hold, min_scored, model.support, args.min_support)
+            states, scores = [], deque()
+            for stamp, done, history_labels in frames:
                 states.append(fallback.choose(history_labels)[0])  # before this frame's scores, as the node
-                fallback.update(stamp, summary)
+                scores.extend(done)
+                trim(scores, window_s)
+                fallback.update(stamp, scores)
             for k_end, m, c in windows:
-                use_cv = states[k_end]
-                on_cv += use_cv
-                for k in KEYS:
-                    picked[k].append((c if use_cv else m)[k][0])
+                for part, key in PART_ERRORS.items():
+                    use_cv = getattr(states[k_end], part)
+                    on_cv[part] += use_cv
+                    picked[key].append((c if use_cv else m)[key][0])
         row = [f"{np.mean(picked[k]):.1f} | {100 * (np.mean(picked[k]) / better[k] - 1):+.1f}%" for k in KEYS]
-        print(f"| {margin:g} | {hold:g} | {window_s:g} | {min_scored} | {row[0]} | {row[1]} | {on_cv}/{n} |")
+        print(f"| {margin:g} | {hold:g} | {window_s:g} | {min_scored} | {row[0]} | {row[1]} "
+              f"| {on_cv['body']}, {on_cv['object']} of {n} |")
 
 
 if __name__ == "__main__":

@@ -77,8 +77,9 @@ def test_contacts_of_the_worn_backpack(converted):
 
 
 def test_the_worn_backpack_is_beyond_the_shipped_models_contacts(converted):
-    """No training clip carries an object on the back: the fallback publishes constant velocity for
-    most of the sample's histories (the spine touches the backpack), whatever the running scores."""
+    """No training clip carries an object on the back: the fallback publishes constant velocity's object
+    for most of the sample's histories (the spine touches the backpack), whatever the running scores, and
+    leaves the body to the model."""
     from coopdiff_core.evaluate import history_of
     from coopdiff_core.predictor import Predictor
     from coopdiff_core.quality import Fallback
@@ -88,7 +89,7 @@ def test_the_worn_backpack_is_beyond_the_shipped_models_contacts(converted):
     fallback = Fallback("auto", support=model.support)
     chosen = [fallback.choose(model.history_window(history_of(seq, start, model.cfg))["contact_labels"])
               for start in range(0, len(seq) - model.cfg.past, 10)]
-    assert np.mean([use_cv for use_cv, _ in chosen]) > 0.5
+    assert np.mean([parts.object for parts, _ in chosen]) > 0.5 and not any(parts.body for parts, _ in chosen)
     assert JOINT["spine1"] in {j for _, regions in chosen for j in regions}
     assert JOINT["right_wrist"] not in {j for _, regions in chosen for j in regions}
 

@@ -311,7 +311,8 @@ def test_the_quality_topic_agrees_with_offline_scores_and_the_fallback_switches(
     """Zero velocity as the node's "model" on the handmade bag, where the box slides at constant
     speed: the node scores each prediction once its future is seen (11 of the 36 histories have
     their whole future in the bag), as the offline evaluation scores the same windows, and falls
-    back to constant velocity at the 10th score."""
+    back to constant velocity's object at the 10th score; the person stands still, so zero velocity's
+    body is as good as constant velocity's and stays."""
     from coopdiff_core.data.windows import WindowConfig
     from coopdiff_core.evaluate import ground_truth, history_of
     from coopdiff_core.metrics import window_metrics
@@ -343,11 +344,13 @@ def test_the_quality_topic_agrees_with_offline_scores_and_the_fallback_switches(
                 assert getattr(q, f"{side}_{key}") == pytest.approx(expected, rel=1e-4, abs=1e-3), (side, key)
         assert q.cv_trans_mm < 1.0 < 50 < q.model_trans_mm
         assert q.fallback == "auto" and q.fallback_active and q.fallback_switches == 1
-        assert q.method == "constant_velocity" and q.model == "zero_velocity"
-        methods = [m.method for m in sorted(planner.predictions, key=lambda m: conv.stamp_seconds(m.header.stamp))]
+        assert q.object_method == "constant_velocity" and q.method == q.model == "zero_velocity"
+        ordered = sorted(planner.predictions, key=lambda m: conv.stamp_seconds(m.header.stamp))
+        methods = [m.object_method for m in ordered]
         assert methods[-1] == "constant_velocity" and methods[0] == "zero_velocity", methods
-        assert planner.wait_for(lambda: "publishing constant velocity" in planner.last_status().message, 3.0)
-        assert "fallback on" in node.text()
+        assert {m.method for m in ordered} == {"zero_velocity"}
+        assert planner.wait_for(lambda: "publishing constant velocity's object" in planner.last_status().message, 3.0)
+        assert "fallback on for the object" in node.text()
         stop_playing(player, spinner)
     finally:
         planner.close()
@@ -381,7 +384,8 @@ def test_the_node_publishes_constant_velocity_for_contacts_beyond_its_models_tra
         player, spinner = play(read_bag(bag), rate=1.0)
         assert planner.wait_for(lambda: len(planner.predictions) >= 10 and planner.last_status() is not None
                                 and int(values(planner).get("unsupported_histories", 0)) >= 10, 20.0), node.text()[-2000:]
-        assert {m.method for m in planner.predictions} == {"constant_velocity"}
+        assert {m.object_method for m in planner.predictions} == {"constant_velocity"}
+        assert {m.method for m in planner.predictions} == {"coopdiff"}  # the body: the model's
         assert planner.wait_for(lambda: "contact outside the model's training" in planner.last_status().message, 3.0)
         assert "(0.00% of training histories)" in planner.last_status().message
         assert values(planner)["fallback_switches"] == "0"  # not the running scores: the contacts

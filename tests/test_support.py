@@ -10,7 +10,7 @@ from coopdiff_core.body import JOINT
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.evaluate import Guarded, evaluate, evaluation_windows, guarded_predictions, predict_windows
 from coopdiff_core.predictor import Predictor
-from coopdiff_core.quality import Fallback
+from coopdiff_core.quality import ConstantVelocityParts, Fallback
 from coopdiff_core.support import DEFAULT_MIN_SHARE, ContactSupport, training_contact_support
 
 from .test_bags import handmade_sequence
@@ -47,25 +47,28 @@ def test_unsupported_regions_and_the_fallbacks_choice():
     assert support.unsupported(labels, 0.0) == [] and support.unsupported(labels, 0.0005) == []
     assert support.unsupported(np.zeros_like(labels), DEFAULT_MIN_SHARE) == []
     assert "right_shoulder (0.10% of training histories)" in support.describe([SHOULDER])
+    model, object_only = ConstantVelocityParts(), ConstantVelocityParts(object=True)
+    both = ConstantVelocityParts(body=True, object=True)
     fallback = Fallback("auto", support=support)
-    assert fallback.choose(labels) == (True, [SHOULDER]) and fallback.unsupported_histories == 1
-    assert fallback.choose(np.zeros_like(labels)) == (False, []) and not fallback.active  # per history, no state
-    assert Fallback("off", support=support).choose(labels) == (False, [])
-    assert Fallback("always", support=support).choose(labels) == (True, [])
-    assert Fallback("auto").choose(labels) == (False, [])  # a model that records no support: the scores alone
+    # the object the model has not seen handled so: constant velocity's object, the model's body
+    assert fallback.choose(labels) == (object_only, [SHOULDER]) and fallback.unsupported_histories == 1
+    assert fallback.choose(np.zeros_like(labels)) == (model, []) and not fallback.active.any  # per history
+    assert Fallback("off", support=support).choose(labels) == (model, [])
+    assert Fallback("always", support=support).choose(labels) == (both, [])
+    assert Fallback("auto").choose(labels) == (model, [])  # a model that records no support: the scores alone
     fallback.set("auto", 0.1, 0.5, 60, min_support=0.0)  # as `ros2 param set ... fallback_min_support 0.0`
-    assert fallback.choose(labels) == (False, [])
+    assert fallback.choose(labels) == (model, [])
     with pytest.raises(ValueError, match="min_support must be a share"):
         Fallback("auto", min_support=2.0)
     with pytest.raises(ValueError, match="contact_support must be 22"):
         ContactSupport([0.5] * 21)
 
 
-def test_guarded_uses_constant_velocity_from_the_first_history_beyond_the_support():
+def test_guarded_uses_constant_velocitys_object_from_the_first_history_beyond_the_support():
     """Zero velocity as the "model", told it never saw the right arm touch anything: every history of
     the handmade sequence touches the right elbow or wrist (as the body model finds them), so constant
-    velocity is published from the first window on, before any score; with the check off, the first
-    windows are the model's."""
+    velocity's object is published from the first window on, before any score, with the model's body;
+    with the check off, the first windows are the model's."""
     seq = handmade_sequence(120)
     zero, cv = Predictor.baseline("zero_velocity", CFG), Predictor.baseline("constant_velocity", CFG)
     arm = np.ones(22)
@@ -73,16 +76,19 @@ def test_guarded_uses_constant_velocity_from_the_first_history_beyond_the_suppor
     zero.support = ContactSupport(arm)
     windows = evaluation_windows([seq], CFG)
     by_zero, by_cv = predict_windows(zero, windows, CFG), predict_windows(cv, windows, CFG)
-    same = lambda a, b: np.array_equal(a["joints"], b["joints"])  # noqa: E731
+    same = lambda a, b, key="joints": np.array_equal(a[key], b[key])  # noqa: E731
     guarded = Guarded(zero, min_scored=10)
-    assert all(same(c, v) for c, v in zip(guarded_predictions(guarded, windows, CFG), by_cv))
+    chosen = guarded_predictions(guarded, windows, CFG)
+    assert all(same(c, v, "object_translation") for c, v in zip(chosen, by_cv))
+    assert all(same(c, z) for c, z in zip(chosen, by_zero))  # the body: the model's (no switch by the scores)
     assert guarded.counts["unsupported_histories"] == guarded.counts["stream_histories"] == 120 - CFG.past + 1
-    assert guarded.counts["windows_on_cv"] == len(windows) and guarded.counts["fallback_switches"] == 0
+    assert guarded.counts["windows_object_on_cv"] == len(windows)
+    assert guarded.counts["windows_body_on_cv"] == 0 and guarded.counts["fallback_switches"] == 0
     unchecked = Guarded(zero, min_scored=10, min_support=0.0)
     chosen = guarded_predictions(unchecked, windows, CFG)
     assert same(chosen[0], by_zero[0]) and unchecked.counts["unsupported_histories"] == 0
     result = evaluate({"guarded": Guarded(zero, min_scored=10)}, [seq], CFG, progress=False)["methods"]["guarded"]
-    assert result["windows_on_cv"] == len(windows)
+    assert result["windows_object_on_cv"] == len(windows)
 
 
 def test_the_shipped_model_records_the_contacts_it_learned_from():

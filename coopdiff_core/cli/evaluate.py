@@ -86,10 +86,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--fallback-hold", type=float, default=DEFAULT_HOLD_S, help="guarded: seconds a condition must hold")
     p.add_argument("--quality-window", type=float, default=DEFAULT_WINDOW_S, help="guarded: seconds of running scores")
     p.add_argument("--fallback-min-scored", type=int, default=DEFAULT_MIN_SCORED,
-                   help="guarded: scored predictions in the window before any switch")
+                   help="guarded: scored predictions in the window, made since the part's last switch, "
+                        "before it may switch")
     p.add_argument("--fallback-min-support", type=float, default=DEFAULT_MIN_SHARE, metavar="SHARE",
-                   help="guarded: constant velocity for a history touching a contact region that fewer than this "
-                        "share of the model's training histories touched (0: never)")
+                   help="guarded: constant velocity's object for a history touching a contact region that fewer "
+                        "than this share of the model's training histories touched (0: never)")
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)

@@ -204,9 +204,10 @@ def contact_regions_array(msg, num_vertices: int) -> np.ndarray:
     return out
 
 
-def prediction_msg(types: TypeLookup, seconds: float, frame_id: str, object_id: str, pred, method: str = "") -> object:
+def prediction_msg(types: TypeLookup, seconds: float, frame_id: str, object_id: str, pred, method: str = "",
+                   object_method: str | None = None) -> object:
     """coopdiff_core.predictor.Prediction -> HOIPrediction (layouts in the .msg file);
-    `method`: the name of what predicted it."""
+    `method`: the name of what predicted the body, `object_method` the object's (default: `method`)."""
     k, t = pred.joints.shape[:2]
     origin = np.asarray(pred.joints[0, 0, 0], dtype=np.float64)  # float32 offsets from here keep millimetres
     poses = pose_msgs(types, pred.object_rotation.reshape(k * t, 3, 3), pred.object_translation.reshape(k * t, 3))
@@ -215,6 +216,7 @@ def prediction_msg(types: TypeLookup, seconds: float, frame_id: str, object_id: 
         header=header_msg(types, seconds, frame_id),
         frame_period=duration_msg(types, pred.frame_period),
         horizon=t, num_samples=k, object_id=object_id, method=method,
+        object_method=method if object_method is None else object_method,
         origin=point_msgs(types, origin[None])[0], joint_names=list(JOINT_NAMES),
         joint_positions=np.asarray(pred.joints - origin, dtype=np.float32).ravel(),
         joint_rotations=np.asarray(quats, dtype=np.float32).ravel(),

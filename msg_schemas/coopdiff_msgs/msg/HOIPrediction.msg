@@ -10,8 +10,10 @@ builtin_interfaces/Duration frame_period
 uint32 horizon                         # T_f, future frames per sample
 uint32 num_samples                     # K; sample 0 is the central estimate (from zero noise), 1..K-1 random draws
 string object_id
-string method                          # what predicted these futures: the model (e.g. coopdiff), or
-                                       # constant_velocity while the node's fallback is active
+string method                          # what predicted the human's futures: the model (e.g. coopdiff), or
+                                       # constant_velocity while the node's fallback gives the body
+string object_method                   # what predicted the object's futures (the same names); contacts are
+                                       # those of this body with this object
 
 # Positions in the float32 arrays are offsets from `origin` (float64), so they
 # keep millimetres at any world coordinates: position = origin + offset.

@@ -6,10 +6,12 @@
 
 std_msgs/Header header                 # stamp: the newest scored prediction's
 builtin_interfaces/Duration window
-string method                          # what hoi/prediction carries now: the model or constant_velocity
+string method                          # what hoi/prediction's body comes from now: the model or constant_velocity
+string object_method                   # what hoi/prediction's object comes from now
 string model                           # the model's name (e.g. coopdiff)
 string fallback                        # off | auto | always
-bool fallback_active                   # constant velocity is published instead of the model
+bool fallback_active                   # by the running scores, constant velocity gives the body, the object
+                                       # or both (the contact check aside: see method and object_method)
 uint32 fallback_switches               # since the node started
 uint32 scored                          # predictions scored in the window
 uint32 unscored                        # since start: predictions whose future was not seen whole

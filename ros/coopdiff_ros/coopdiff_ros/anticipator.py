@@ -16,9 +16,9 @@ than the input, the newest history replaces the waiting one (counted as
 dropped), so nothing queues without bound and callbacks return at once.
 The worker also scores each published prediction once its future has been
 seen (coopdiff_core.quality) and, with `fallback` auto, publishes constant
-velocity instead of the model while the model is the worse of the two, and
-for any history touching contact regions the model did not learn
-(coopdiff_core.support).
+velocity's body or object instead of the model's while the model is the
+worse of the two on it, and constant velocity's object for any history
+touching contact regions the model did not learn (coopdiff_core.support).
 """
 
 from __future__ import annotations
@@ -52,7 +52,8 @@ from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_core.skeleton_fit import fit_rotations
 from coopdiff_core.skeletons import SKELETONS, Skeleton
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S,
-                                   FALLBACK_MODES, SCORED, SPREAD_QUANTILE, Fallback, QualityMonitor)
+                                   FALLBACK_MODES, PART_ERRORS, SCORED, SPREAD_QUANTILE, Fallback,
+                                   QualityMonitor, combined)
 from coopdiff_core.support import DEFAULT_MIN_SHARE
 from coopdiff_msgs.msg import HOIPrediction, HumanPose, PredictionQuality
 from coopdiff_core.io import messages as conv
@@ -129,7 +130,8 @@ class Anticipator(Node):
         self.fallback = Fallback(p["fallback"], p["fallback_margin"], p["fallback_hold"], p["fallback_min_scored"],
                                  self.predictor.support, p["fallback_min_support"])
         self.unsupported: list[int] = []  # the last history's regions unseen in training (fallback auto)
-        self.method = "constant_velocity" if self.fallback.active else self.predictor.name  # the last published
+        # what gave the last published body and object
+        self.method = self.object_method = "constant_velocity" if p["fallback"] == "always" else self.predictor.name
         self.quality: dict | None = None  # the monitor's latest summary, written by the worker
         self._seen_resets = 0
         self.horizon = p["horizon"] or cfg.future
@@ -236,17 +238,20 @@ class Anticipator(Node):
                                             "history", **floats(0.1, 1e6))),
             "max_mesh_vertices": (200_000, desc("a larger object mesh is refused (counted, logged)",
                                                 **ints(3, 100_000_000))),
-            "fallback": ("auto", desc("publish constant velocity instead of the model: off, auto (while the model "
-                                      "scores worse, see fallback_margin) or always")),
-            "fallback_margin": (DEFAULT_MARGIN, desc("auto: fall back once the model's running body or object "
-                                                     "error exceeds constant velocity's by this fraction",
+            "fallback": ("auto", desc("publish constant velocity instead of the model: off, auto (the body and "
+                                      "the object each while the model scores worse on it, see fallback_margin) "
+                                      "or always")),
+            "fallback_margin": (DEFAULT_MARGIN, desc("auto: fall back on the body (object) once the model's running "
+                                                     "body (object) error exceeds constant velocity's by this fraction",
                                                      **floats(0.0, 10.0))),
             "fallback_hold": (DEFAULT_HOLD_S, desc("auto: seconds (stream time) a condition must hold before a "
                                                    "switch", **floats(0.0, 60.0))),
-            "fallback_min_scored": (DEFAULT_MIN_SCORED, desc("auto: scored predictions in the window before any "
-                                                             "switch (60: 2 s at 30 Hz)", **ints(1, 100_000))),
-            "fallback_min_support": (DEFAULT_MIN_SHARE, desc("auto: constant velocity for a history touching a "
-                                                             "contact region that fewer than this share of the "
+            "fallback_min_scored": (DEFAULT_MIN_SCORED, desc("auto: scored predictions in the window, made since "
+                                                             "the part's last switch, before it may switch (60: 2 s "
+                                                             "at 30 Hz)", **ints(1, 100_000))),
+            "fallback_min_support": (DEFAULT_MIN_SHARE, desc("auto: constant velocity's object for a history "
+                                                             "touching a contact region that fewer than this share "
+                                                             "of the "
                                                              "model's training histories touched (0: never)",
                                                              **floats(0.0, 1.0))),
             "quality_window": (DEFAULT_WINDOW_S, desc("seconds (stream time) of scored predictions in the running "
@@ -487,26 +492,27 @@ class Anticipator(Node):
                     started = time.perf_counter()
                     # one canonical window for the model, constant velocity and the fallback's contact check
                     window = self.predictor.history_window(history)
-                    use_cv, self.unsupported = self.fallback.choose(window["contact_labels"])
+                    parts, self.unsupported = self.fallback.choose(window["contact_labels"])
                     pred = self._predict(self.predictor, history, None if self._rolls_out() else window)
                     self.latencies.append(1000 * (time.perf_counter() - started))
                     # behind: a newer history already waits. Then this one is left unscored, and constant
                     # velocity (scored beside the model, published under fallback) is made only if published
                     behind = self._pending is not None
                     cv = (self._predict(self.cv, history, None if self._rolls_out() else window)
-                          if use_cv or not behind else None)
+                          if parts.any or not behind else None)
+                    published = combined(parts, pred, cv, self.predictor, template) if parts.any else pred
             except Exception as exc:  # a bad history must not kill the worker
                 self.get_logger().error(f"prediction failed: {exc}", throttle_duration_sec=THROTTLE_S)
                 continue
             # the fallback state as of the previous history: scoring comes after publishing, off the latency
-            published, method = (cv, "constant_velocity") if use_cv else (pred, self.predictor.name)
-            self.method = method
+            self.method, self.object_method = ("constant_velocity" if on_cv else self.predictor.name
+                                               for on_cv in (parts.body, parts.object))
             if self.unsupported:
                 self.get_logger().warning(
-                    f"publishing constant velocity: the history touches contact regions the model did not learn: "
-                    f"{self.fallback.support.describe(self.unsupported)}", throttle_duration_sec=THROTTLE_S)
+                    f"publishing constant velocity's object: the history touches contact regions the model did not "
+                    f"learn: {self.fallback.support.describe(self.unsupported)}", throttle_duration_sec=THROTTLE_S)
             self.pub_prediction.publish(conv.prediction_msg(live_types, stamp, frame_id, object_id, published,
-                                                            method))
+                                                            self.method, self.object_method))
             if self.pub_markers.get_subscription_count():  # markers cost time: only when someone looks
                 self.pub_markers.publish(prediction_markers(stamp, frame_id, published, template))
             self.counts["predictions"] += 1
@@ -530,7 +536,7 @@ class Anticipator(Node):
         if resets != self._seen_resets:  # the history restarted: pending futures will not come
             self._seen_resets = resets
             self.monitor.reset()
-        was_active = self.fallback.active
+        was = self.fallback.active
         self.monitor.observe_history(history)
         if not self._rolls_out():
             if cv is None:
@@ -538,12 +544,14 @@ class Anticipator(Node):
             else:
                 self.monitor.submit(history, pred, cv)
         summary = self.monitor.summary()
-        use_cv = self.fallback.update(float(history.stamps[-1]), summary)
-        if use_cv != was_active:
-            self.get_logger().warning(
-                f"fallback {'on: publishing constant velocity' if use_cv else 'off: publishing the model'} "
-                f"(running body error {summary['model_mpjpe_h_mm']:.0f} mm against {summary['cv_mpjpe_h_mm']:.0f} "
-                f"for constant velocity, object {summary['model_trans_mm']:.0f} against {summary['cv_trans_mm']:.0f})")
+        now = self.fallback.update(float(history.stamps[-1]), self.monitor.scores)
+        for part, error in PART_ERRORS.items():
+            if getattr(now, part) != getattr(was, part):
+                self.get_logger().warning(
+                    f"fallback {'on' if getattr(now, part) else 'off'} for the {part}: publishing "
+                    f"{'constant velocity' if getattr(now, part) else 'the model'}'s {part} ({error} over the "
+                    f"window: the model {summary[f'model_{error}']:.0f} against {summary[f'cv_{error}']:.0f} for "
+                    f"constant velocity; the switch judged the predictions since the part's last switch)")
         self.quality = summary
 
     def destroy_node(self):
@@ -577,11 +585,14 @@ class Anticipator(Node):
             waited = f"for {now - last:.1f} s" if self.last_prediction_wall else "yet"
             return DiagnosticStatus.WARN, (f"no prediction {waited} while input arrives "
                                            f"(last history restart: {self.buffer.last_reset_reason})")
-        if self.fallback.active and self.fallback.mode == "auto":
-            return DiagnosticStatus.WARN, "the model scores worse than constant velocity: publishing constant velocity"
+        active = self.fallback.active
+        if active.any and self.fallback.mode == "auto":
+            parts = " and ".join(part for part in PART_ERRORS if getattr(active, part))
+            return DiagnosticStatus.WARN, (f"the model scores worse than constant velocity on the {parts}: "
+                                           f"publishing constant velocity's {parts}")
         if self.unsupported:
             return DiagnosticStatus.WARN, ("contact outside the model's training (" + self.fallback.support.describe(
-                self.unsupported) + "): publishing constant velocity")
+                self.unsupported) + "): publishing constant velocity's object")
         return DiagnosticStatus.OK, "predicting"
 
     def publish_quality(self) -> None:
@@ -593,8 +604,8 @@ class Anticipator(Node):
         msg = PredictionQuality(
             header=conv.header_msg(live_types, stamp, self.frame_id or self.input_frame),
             window=conv.duration_msg(live_types, self.monitor.window_s),
-            method=self.method,
-            model=self.predictor.name, fallback=self.fallback.mode, fallback_active=self.fallback.active,
+            method=self.method, object_method=self.object_method,
+            model=self.predictor.name, fallback=self.fallback.mode, fallback_active=self.fallback.active.any,
             fallback_switches=self.fallback.switches, scored=q["scored"], unscored=q["unscored"],
             num_samples=self.predictor.num_samples, spread_quantile=SPREAD_QUANTILE,
             joint_coverage=q["joint_coverage"], object_coverage=q["object_coverage"], spread_mm=q["spread_mm"],
@@ -609,7 +620,8 @@ class Anticipator(Node):
         values = {"inference_latency_ms_p50": p50, "inference_latency_ms_p95": p95,
                   "buffer_fill": f"{self.buffer.fill:.2f}", "history_resets": str(self.buffer.resets),
                   "last_reset_reason": self.buffer.last_reset_reason, "method": self.predictor.name,
-                  "fallback": self.fallback.mode, "fallback_active": str(self.fallback.active),
+                  "fallback": self.fallback.mode, "fallback_body": str(self.fallback.active.body),
+                  "fallback_object": str(self.fallback.active.object),
                   "fallback_switches": str(self.fallback.switches),
                   "unsupported_histories": str(self.fallback.unsupported_histories),
                   **{k: str(v) for k, v in self.counts.items()}}

@@ -28,7 +28,7 @@ PARAMETERS = {
     "seed": (int, "sampler seed"),
     "device": (str, "torch device"),
     "frame_id": (str, "frame of the outputs; empty: the input's"),
-    "fallback": (str, "constant velocity instead of the model: off, auto or always"),
+    "fallback": (str, "constant velocity's body or object instead of the model's: off, auto or always"),
 }
 
 
