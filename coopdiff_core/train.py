@@ -108,15 +108,22 @@ def stages_for(cfg: ModelConfig) -> list[int]:
 
 def _load_init(model: CoopDiff, path: str | Path, device) -> bool:
     """Load checkpoint `path` into `model` (the same network; the loss fields may differ, and a body
-    prior may be added to a checkpoint without one). True when the checkpoint brought a fitted prior."""
+    prior or a rotation prior may be added to a checkpoint without one). True when the checkpoint brought a
+    fitted body prior. An added rotation prior starts with the object head's rotation rows at zero, so the
+    model starts from constant velocity's rotation."""
     start = load_checkpoint(path, device=device)[0]
     diff = model.cfg.network_differences(start.cfg)
-    adding_prior = diff.get("body_prior") == (True, False)
-    if adding_prior:
-        del diff["body_prior"]
+    added = {name for name in ("body_prior", "rotation_prior") if diff.get(name) == (True, False)}
+    for name in added:
+        del diff[name]
     if diff:
         raise CheckpointError(f"{path}: checkpoint was trained with another config (expected, found): {diff}")
-    model.load_state_dict(start.state_dict(), strict=not adding_prior)
+    model.load_state_dict(start.state_dict(), strict="body_prior" not in added)
+    if "rotation_prior" in added:
+        head, rows = model.object_rotation_rows()
+        with torch.no_grad():
+            head.weight[rows].zero_()
+            head.bias[rows].zero_()
     return start.cfg.body_prior
 
 

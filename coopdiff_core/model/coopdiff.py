@@ -25,7 +25,9 @@ is listed, with its run, in docs/experiments.md, "Options tried and not adopted"
   the object (its centroid); masked out of L_consistency (losses.py);
   with `body_prior` (the shipped model) the human head's joint positions are
   added to a fixed linear prediction of the body from its history
-  (body_prior.py): the network estimates what that prediction misses.
+  (body_prior.py): the network estimates what that prediction misses;
+  with `rotation_prior` the object head's rotation (6D) is added to constant
+  velocity's (the history's last relative rotation repeated, `rotation_reference`).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from torch import nn
 
 from coopdiff_core.body import NUM_JOINTS
 from coopdiff_core.data.windows import WindowConfig
+from coopdiff_core.geometry import matrix_to_6d, sixd_to_matrix
 from coopdiff_core.model import body_prior
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.layers import (ContactTokens, DecoderBlock, Encoder, SetEncoder, keys_values,
@@ -91,6 +94,7 @@ class ModelConfig:
     lambda_consistency: float = 0.1         # chosen on the validation split (docs/results.md); 1.0 costs accuracy
     contact_weight: float = 1.0             # the contacts' weight in L_human (see the module docstring)
     body_prior: bool = False                # the head adds a fixed linear prediction of the body (body_prior.py)
+    rotation_prior: bool = False            # the object head adds constant velocity's rotation (rotation_reference)
 
     def __post_init__(self):
         if isinstance(self.window, dict):
@@ -160,6 +164,17 @@ class ModelConfig:
     @property
     def state_dim(self) -> int:
         return self.human_stream_dim + feat.OBJECT_DIM
+
+
+def rotation_reference(rot6d_past: torch.Tensor, future: int) -> torch.Tensor:
+    """(B, Tp, 6) history rotations -> (B, Tp + Tf, 6): the history, then constant velocity's future (the last
+    relative rotation repeated), in torch so that it is part of the exported encoder graph."""
+    rots = sixd_to_matrix(rot6d_past)
+    step, current, out = rots[:, -1] @ rots[:, -2].transpose(-1, -2), rots[:, -1], []
+    for _ in range(future):
+        current = step @ current
+        out.append(current)
+    return torch.cat([rot6d_past, matrix_to_6d(torch.stack(out, dim=1))], dim=1)
 
 
 class Condition:
@@ -270,8 +285,11 @@ class CoopDiff(nn.Module):
         shape = self.shape(batch["object_points"])
         reference = (body_prior.reference(batch["joints"][:, :p], self.prior_weight, self.prior_bias)
                      if self.cfg.body_prior else None)
+        rotation = (rotation_reference(batch["obj_rot6d"][:, :p], self.cfg.window.future)
+                    if self.cfg.rotation_prior else None)
         if not self.cfg.flags["decoupled"]:
-            return Condition(memory=self.encoder(hist, shape), body_reference=reference)
+            return Condition(memory=self.encoder(hist, shape), body_reference=reference,
+                             rotation_reference=rotation)
         contact_hist = torch.cat([feat.contacts(batch), feat.labels(batch)], dim=-1)[:, :p]
         human_in = torch.cat([hist, contact_hist], -1) if self.human_raw else hist
         object_in = torch.cat([hist, contact_hist], -1) if self.object_raw else hist
@@ -281,6 +299,7 @@ class CoopDiff(nn.Module):
             human_tokens=self.human_tokens(contact_hist) if self.human_tok else None,
             object_tokens=self.object_tokens(contact_hist) if self.object_tok else None,
             body_reference=reference,
+            rotation_reference=rotation,
         )
 
     def cross_attentions(self) -> list[tuple[nn.MultiheadAttention, str]]:
@@ -302,6 +321,13 @@ class CoopDiff(nn.Module):
         """Keys and values of every `cross_attentions` entry: what the denoising steps reuse."""
         return [keys_values(mha, cond[name]) for mha, name in self.cross_attentions()]
 
+    def object_rotation_rows(self) -> tuple[nn.Linear, slice]:
+        """The layer whose outputs hold the object's rotation, and those rows."""
+        if self.cfg.flags["decoupled"]:
+            return self.object_decoder.head, slice(3, 9)
+        r = self.cfg.human_stream_dim + 3
+        return self.decoder.head, slice(r, r + 6)
+
     @property
     def human_head(self) -> nn.Linear:
         """The layer whose first outputs are the body's joint positions."""
@@ -314,6 +340,9 @@ class CoopDiff(nn.Module):
         if self.cfg.body_prior:
             n = body_prior.POSITIONS
             out = torch.cat([out[..., :n] + cond["body_reference"], out[..., n:]], dim=-1)
+        if self.cfg.rotation_prior:
+            r = self.cfg.human_stream_dim + 3  # the object stream: centroid (3), then rotation (6)
+            out = torch.cat([out[..., :r], out[..., r:] + cond["rotation_reference"]], dim=-1)
         return out
 
     def _estimate(self, x_t: torch.Tensor, t: torch.Tensor, cond: Condition) -> torch.Tensor:

@@ -72,9 +72,15 @@ def example_batch(model: CoopDiff, size: int = 2) -> dict[str, torch.Tensor]:
     return batch
 
 
+def references(model: CoopDiff) -> list[str]:
+    """The condition's prior references the model has (CoopDiff.encode), in the graphs' order."""
+    return [name for name, used in (("body_reference", model.cfg.body_prior),
+                                    ("rotation_reference", model.cfg.rotation_prior)) if used]
+
+
 class _EncodeGraph(nn.Module):
     """History batch -> the keys and values of every cross-attention (CoopDiff.memory_keys_values),
-    then the body prior's reference where the model has one."""
+    then the prior references where the model has them (`references`)."""
 
     def __init__(self, model: CoopDiff):
         super().__init__()
@@ -82,22 +88,24 @@ class _EncodeGraph(nn.Module):
 
     def forward(self, *inputs):
         cond = self.model.encode(dict(zip(ENCODER_INPUTS, inputs)))
-        prior = (cond["body_reference"],) if self.model.cfg.body_prior else ()
+        prior = tuple(cond[name] for name in references(self.model))
         return (*(x for kv in self.model.memory_keys_values(cond) for x in kv), *prior)
 
 
 class _DenoiseGraph(nn.Module):
-    """(x_t, t, keys and values[, body reference]) -> the x0 estimate."""
+    """(x_t, t, keys and values[, prior references]) -> the x0 estimate."""
 
     def __init__(self, model: CoopDiff):
         super().__init__()
         self.model = model
 
     def forward(self, x_t, t, *inputs):
-        prior = self.model.cfg.body_prior
-        keys_values = inputs[:-1] if prior else inputs
+        names = references(self.model)
+        keys_values = inputs[:len(inputs) - len(names)]
+        given = dict(zip(names, inputs[len(keys_values):]))
         cond = Condition(memory=None, human=None, object=None, human_tokens=None, object_tokens=None,
-                         body_reference=inputs[-1] if prior else None)
+                         body_reference=given.get("body_reference"),
+                         rotation_reference=given.get("rotation_reference"))
         pairs = zip(keys_values[0::2], keys_values[1::2])
         cond.cache = {id(mha): kv for (mha, _), kv in zip(self.model.cross_attentions(), pairs)}
         return self.model(x_t, t, cond)
@@ -134,9 +142,9 @@ def export_graphs(model: CoopDiff, root: Path | None = None) -> dict[str, Path]:
         cond = model.encode(batch)
         kv = [x for pair in model.memory_keys_values(cond) for x in pair]
     names = [f"{kind}{i}" for i in range(len(kv) // 2) for kind in ("k", "v")]
-    if model.cfg.body_prior:
-        kv.append(cond["body_reference"])
-        names.append("body_reference")
+    for name in references(model):
+        kv.append(cond[name])
+        names.append(name)
     # history batches of one size and denoising batches of another, so the export keeps both free
     rows = 3
     x_t = torch.randn(rows, model.cfg.window.length, model.cfg.state_dim)
