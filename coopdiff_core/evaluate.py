@@ -178,13 +178,13 @@ def stream_predictions(seq: Sequence, model: Predictor, cv: Predictor, cfg: Wind
 def monitored(seq: Sequence, predictions: list, cfg: WindowConfig, window_s: float):
     """The node's QualityMonitor over a stream (`stream_predictions`): after each frame is seen (as the
     history ending there holds it: what the node observed) and its prediction submitted, yields (the
-    frame's stamp, the monitor as it is then: read it before the next item)."""
+    frame's stamp, the monitor as it is then: read it before the next item, the scores this frame completed)."""
     monitor = QualityMonitor(cfg, window_s)
     for i, history, model_pred, cv_pred, _ in predictions:
-        monitor.observe(Frame(float(seq.stamps[i]), history.joints[-1], history.local_rotations[-1],
-                              history.object_rotation[-1], history.object_translation[-1]))
+        done = monitor.observe(Frame(float(seq.stamps[i]), history.joints[-1], history.local_rotations[-1],
+                                     history.object_rotation[-1], history.object_translation[-1]))
         monitor.submit(history, model_pred, cv_pred)
-        yield float(seq.stamps[i]), monitor
+        yield float(seq.stamps[i]), monitor, done
 
 
 def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], cfg: WindowConfig,
@@ -202,8 +202,8 @@ def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], c
         preds = stream_predictions(seq, guarded.model, guarded.cv, cfg, batch_size, tracked)
         fallback = Fallback("auto", guarded.margin, guarded.hold_s, guarded.min_scored, guarded.model.support,
                             guarded.min_support)
-        for (end, history, model_pred, cv_pred, labels), (stamp, monitor) in zip(preds, monitored(seq, preds, cfg,
-                                                                                                  guarded.window_s)):
+        for (end, history, model_pred, cv_pred, labels), (stamp, monitor, _) in zip(
+                preds, monitored(seq, preds, cfg, guarded.window_s)):
             # the node's order: publish by the state so far, then update it with what this frame completes
             parts = on_cv[(id(seq), end)] = fallback.choose(labels)[0]
             chosen[(id(seq), end)] = combined(parts, model_pred, cv_pred, guarded.model, history.template)

@@ -277,24 +277,25 @@ class Predictor:
         rep = lambda a: np.repeat(a, k // len(a), axis=0)  # noqa: E731
         joints, glob = rep(body.joints), rep(body.global_rotations)
         obj_rot, obj_trans = rep(obj.object_rotation), rep(obj.object_translation)
-        labels, nearest_points = self._contacts(joints, glob, obj_rot, obj_trans, template)
+        labels = self._contact_labels(joints, glob, obj_rot, obj_trans, template)
         canonical = {**{f: rep(body.canonical[f]) for f in ("joints", "local_rotations", "global_rotations")},
                      **{f: rep(obj.canonical[f]) for f in ("object_rotation", "object_translation")},
                      "contact_labels": labels}
         return Prediction(joints=joints, local_rotations=rep(body.local_rotations), global_rotations=glob,
-                          object_rotation=obj_rot, object_translation=obj_trans, contact_points=nearest_points(),
+                          object_rotation=obj_rot, object_translation=obj_trans,
+                          contact_points=self._nearest_object_points(joints, obj_rot, obj_trans, template),
                           contact_labels=labels, frame_period=body.frame_period, canonical=canonical)
 
-    def _contacts(self, joints, glob, obj_rot, obj_trans, template: ObjectTemplate):
-        """(K, Tf, 22) contact labels of a predicted body and object, and a function giving each joint's
-        nearest point of the posed object (the contact points of a method without a contact head)."""
-        points = self._object_points(template)
-        labels = sampled_labels(self.body, joints, glob, obj_rot, obj_trans, points)
+    def _contact_labels(self, joints, glob, obj_rot, obj_trans, template: ObjectTemplate) -> np.ndarray:
+        """(K, Tf, 22) contact labels of a predicted body and object, from the object's point sample."""
+        return sampled_labels(self.body, joints, glob, obj_rot, obj_trans, self._object_points(template))
 
-        def nearest_points():
-            posed = np.einsum("ktab,pb->ktpa", obj_rot, points) + obj_trans[..., None, :]
-            return np.take_along_axis(posed, nearest(joints, posed)[..., None], axis=2)
-        return labels, nearest_points
+    def _nearest_object_points(self, joints, obj_rot, obj_trans, template: ObjectTemplate) -> np.ndarray:
+        """(K, Tf, 22, 3) each joint's nearest point of the posed object sample (the contact points of a
+        method without a contact head)."""
+        points = self._object_points(template)
+        posed = np.einsum("ktab,pb->ktpa", obj_rot, points) + obj_trans[..., None, :]
+        return np.take_along_axis(posed, nearest(joints, posed)[..., None], axis=2)
 
     def _to_world(self, i: int, window: dict, template: ObjectTemplate, out: dict) -> Prediction:
         frame = CanonicalFrame(window["canon_rot"].astype(np.float64), window["canon_origin"].astype(np.float64))
@@ -309,9 +310,9 @@ class Predictor:
         joints = frame.points_out(joints_c)
         obj_rot = frame.rotations_out(obj_rot_c)
         obj_trans = frame.points_out(obj_trans_c)
-        labels, nearest_points = self._contacts(joints, glob, obj_rot, obj_trans, template)
-        # no contact head: the predicted object point nearest to each joint
-        contact_points = frame.points_out(out["contacts"][i]) if "contacts" in out else nearest_points()
+        labels = self._contact_labels(joints, glob, obj_rot, obj_trans, template)
+        contact_points = (frame.points_out(out["contacts"][i]) if "contacts" in out else
+                          self._nearest_object_points(joints, obj_rot, obj_trans, template))
         canonical["contact_labels"] = labels
         return Prediction(joints=joints, local_rotations=local, global_rotations=glob, object_rotation=obj_rot,
                           object_translation=obj_trans, contact_points=contact_points,

@@ -229,13 +229,12 @@ class _PartSwitch:
         self.decided = float("-inf")       # the last switch's stamp: only predictions made after it count
 
     def update(self, stamp: float, scores, margin: float, hold_s: float, min_scored: int) -> None:
-        evidence = [s for s in scores if s.stamp > self.decided]
-        model = np.array([s.model[self.error] for s in evidence], float)
-        cv = np.array([s.cv[self.error] for s in evidence], float)
-        if len(evidence) < min_scored or not cv.mean() > 0:
+        evidence = [(s.model[self.error], s.cv[self.error]) for s in scores if s.stamp > self.decided]
+        model, cv = np.mean(evidence, axis=0) if len(evidence) >= min_scored else (np.nan, np.nan)
+        if not cv > 0:  # too few scores to judge (or nothing to compare with)
             self.since = None
             return
-        ratio = model.mean() / cv.mean()
+        ratio = model / cv
         wants_switch = ratio <= 1.0 if self.active else ratio > 1 + margin
         if not wants_switch:
             self.since = None

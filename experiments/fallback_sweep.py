@@ -21,11 +21,10 @@ import torch
 from tqdm import tqdm
 
 from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, window_starts
-from coopdiff_core.evaluate import ground_truth, stream_predictions
+from coopdiff_core.evaluate import ground_truth, monitored, stream_predictions
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import Predictor
-from coopdiff_core.history import Frame
-from coopdiff_core.quality import DEFAULT_MIN_SCORED, PART_ERRORS, Fallback, QualityMonitor, trim
+from coopdiff_core.quality import DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S, PART_ERRORS, Fallback, trim
 from coopdiff_core.io.datasets import load_sequences
 from coopdiff_core.support import DEFAULT_MIN_SHARE
 
@@ -37,12 +36,8 @@ def sequence_timeline(seq, model: Predictor, cv: Predictor, cfg: WindowConfig):
     sees them; per evaluation window: (index of its last history frame in the stream, model metrics, cv
     metrics)."""
     preds = stream_predictions(seq, model, cv, cfg)
-    monitor, frames = QualityMonitor(cfg), []
-    for i, history, model_pred, cv_pred, labels in preds:
-        done = monitor.observe(Frame(float(seq.stamps[i]), history.joints[-1], history.local_rotations[-1],
-                                     history.object_rotation[-1], history.object_translation[-1]))
-        monitor.submit(history, model_pred, cv_pred)
-        frames.append((float(seq.stamps[i]), done, labels))
+    frames = [(stamp, done, labels) for (stamp, _, done), (*_, labels) in
+              zip(monitored(seq, preds, cfg, DEFAULT_WINDOW_S), preds)]
     position = {end: k for k, (end, *_) in enumerate(preds)}
     windows = []
     for start in window_starts(seq, cfg, test=True):

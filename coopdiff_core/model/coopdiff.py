@@ -165,6 +165,11 @@ class ModelConfig:
     def state_dim(self) -> int:
         return self.human_stream_dim + feat.OBJECT_DIM
 
+    @property
+    def object_rotation_columns(self) -> slice:
+        """The object's rotation (6D) in the state: the object stream is its centroid (3), then its rotation."""
+        return slice(self.human_stream_dim + 3, self.state_dim)
+
 
 def rotation_reference(rot6d_past: torch.Tensor, future: int) -> torch.Tensor:
     """(B, Tp, 6) history rotations -> (B, Tp + Tf, 6): the history, then constant velocity's future (the last
@@ -323,10 +328,11 @@ class CoopDiff(nn.Module):
 
     def object_rotation_rows(self) -> tuple[nn.Linear, slice]:
         """The layer whose outputs hold the object's rotation, and those rows."""
-        if self.cfg.flags["decoupled"]:
-            return self.object_decoder.head, slice(3, 9)
-        r = self.cfg.human_stream_dim + 3
-        return self.decoder.head, slice(r, r + 6)
+        columns = self.cfg.object_rotation_columns
+        if self.cfg.flags["decoupled"]:  # the object head outputs the object stream alone
+            start = self.cfg.human_stream_dim
+            return self.object_decoder.head, slice(columns.start - start, columns.stop - start)
+        return self.decoder.head, columns
 
     @property
     def human_head(self) -> nn.Linear:
@@ -341,8 +347,8 @@ class CoopDiff(nn.Module):
             n = body_prior.POSITIONS
             out = torch.cat([out[..., :n] + cond["body_reference"], out[..., n:]], dim=-1)
         if self.cfg.rotation_prior:
-            r = self.cfg.human_stream_dim + 3  # the object stream: centroid (3), then rotation (6)
-            out = torch.cat([out[..., :r], out[..., r:] + cond["rotation_reference"]], dim=-1)
+            r = self.cfg.object_rotation_columns
+            out = torch.cat([out[..., :r.start], out[..., r] + cond["rotation_reference"]], dim=-1)
         return out
 
     def _estimate(self, x_t: torch.Tensor, t: torch.Tensor, cond: Condition) -> torch.Tensor:

@@ -500,7 +500,7 @@ class Anticipator(Node):
                     behind = self._pending is not None
                     cv = (self._predict(self.cv, history, None if self._rolls_out() else window)
                           if parts.any or not behind else None)
-                    published = combined(parts, pred, cv, self.predictor, template) if parts.any else pred
+                    published = combined(parts, pred, cv, self.predictor, template)
             except Exception as exc:  # a bad history must not kill the worker
                 self.get_logger().error(f"prediction failed: {exc}", throttle_duration_sec=THROTTLE_S)
                 continue
