@@ -102,29 +102,25 @@ def init_him_from_object_branch(model: CoopDiff) -> None:
     model.him.load_state_dict(copy.deepcopy(state))
 
 
-# Each object prior and the ModelConfig property naming the state columns it adds to.
-OBJECT_PRIORS = {"rotation_prior": "object_rotation_columns", "translation_prior": "object_translation_columns"}
-
-
 def stages_for(cfg: ModelConfig) -> list[int]:
     return [1, 2, 3] if cfg.flags["him"] else [1]
 
 
 def _load_init(model: CoopDiff, path: str | Path, device) -> bool:
     """Load checkpoint `path` into `model` (the same network; the loss fields may differ, and a body
-    prior, a rotation prior or a translation prior may be added to a checkpoint without one). True when
-    the checkpoint brought a fitted body prior. An added object prior starts with the object head's rows
-    of its columns at zero, so the model starts from constant velocity's rotation or translation."""
+    prior or a rotation prior may be added to a checkpoint without one). True when the checkpoint brought a
+    fitted body prior. An added rotation prior starts with the object head's rotation rows at zero, so the
+    model starts from constant velocity's rotation."""
     start = load_checkpoint(path, device=device)[0]
     diff = model.cfg.network_differences(start.cfg)
-    added = {name for name in ("body_prior", *OBJECT_PRIORS) if diff.get(name) == (True, False)}
+    added = {name for name in ("body_prior", "rotation_prior") if diff.get(name) == (True, False)}
     for name in added:
         del diff[name]
     if diff:
         raise CheckpointError(f"{path}: checkpoint was trained with another config (expected, found): {diff}")
     model.load_state_dict(start.state_dict(), strict="body_prior" not in added)
-    for name in added & set(OBJECT_PRIORS):
-        head, rows = model.object_head_rows(getattr(model.cfg, OBJECT_PRIORS[name]))
+    if "rotation_prior" in added:
+        head, rows = model.object_rotation_rows()
         with torch.no_grad():
             head.weight[rows].zero_()
             head.bias[rows].zero_()

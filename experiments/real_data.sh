@@ -10,7 +10,6 @@
 #   bash experiments/real_data.sh prior      # the body prior's fine-tune of the model before it, its validation
 #   bash experiments/real_data.sh noise      # the prior refitted and fine-tuned under tracker noise, its validation
 #   bash experiments/real_data.sh rotation   # a rotation prior added to that model and fine-tuned, its validation
-#   bash experiments/real_data.sh translation  # a translation prior added to that model and fine-tuned, its validation
 # (`test` expects the chosen checkpoint embedded, and the one shipped before it at out/real/old_embedded.safetensors:
 #  git show e3f246a:coopdiff_core/checkpoints/coopdiff_cpu.safetensors > out/real/old_embedded.safetensors)
 set -euo pipefail
@@ -139,23 +138,6 @@ rotation() {  # the shipped model since 2026-12-21 (evening): a rotation prior (
     --out out/real/val_rotation_tracked
 }
 
-translation() {  # a translation prior (the object head's translation added to constant velocity's,
-  # ModelConfig.translation_prior) added to the rotation-prior model, its translation rows zeroed, then 6,000
-  # steps of stage 3 as `rotation`; validated clean and from noisy positions
-  local before=out/real/before_translation.safetensors
-  [[ -f $before ]] || git show 419740b:coopdiff_core/checkpoints/coopdiff_cpu.safetensors > $before
-  [[ -f runs/real/ft_translation/model.safetensors ]] || $BIN/coopdiff-train $REAL bags/synthetic/train \
-    --weights 1 1 0.1 0.7 --init $before --stages 3 --steps 12000 4000 6000 --lr 1.5e-4 --seed 7 --threads 1 \
-    --snapshot-every 2000 --out runs/real/ft_translation \
-    --model-config '{"contact_weight": 0.25, "lambda_object": 2.0, "body_prior": true, "rotation_prior": true,
-                     "translation_prior": true}' > runs/real/ft_translation.log 2>&1
-  local snaps=(before=$before ft_translation_step6000=runs/real/ft_translation/model.safetensors)
-  for s in 2000 4000; do snaps+=("ft_translation_step$s=runs/real/ft_translation/model_stage3_step$s.safetensors"); done
-  $EVAL constant_velocity "${snaps[@]}" --split val --out out/real/val_translation
-  $EVAL constant_velocity "${snaps[@]}" --split val --input positions --noise 0.01 --missing 0.1 \
-    --out out/real/val_translation_tracked
-}
-
 case "${1:-}" in
   convert) convert ;;
   train) mkdir -p runs/real; train ;;
@@ -165,6 +147,5 @@ case "${1:-}" in
   prior) mkdir -p runs/real; prior ;;
   noise) mkdir -p runs/real; noise ;;
   rotation) mkdir -p runs/real; rotation ;;
-  translation) mkdir -p runs/real; translation ;;
-  *) echo "usage: $0 convert|train|validate|test|trust|prior|noise|rotation|translation" >&2; exit 2 ;;
+  *) echo "usage: $0 convert|train|validate|test|trust|prior|noise|rotation" >&2; exit 2 ;;
 esac
