@@ -53,8 +53,12 @@ def test_targets_run_writes_every_target_and_prints_them(tmp_path, capsys):
     assert result["max_abs_difference_m"] < 1e-2  # the two paths predict the same futures
     node = result["node"]
     assert node["busy_core"] and node["parameters"]["correction"] == "true" and node["predictions"] > 0
+    floor = result["arithmetic_floor"]  # K = 8 does 8 times K = 1's arithmetic
+    assert floor["k1_gflop"] > 0 and abs(floor["k8_gflop"] / floor["k1_gflop"] - 8) < 0.5
+    assert abs(floor["k8_ms"] - 1000 * floor["k8_gflop"] / floor["peak_gflops"]) < 0.05
     printed = capsys.readouterr().out
     assert "| k1_p50_ms | <= 5.0 |" in printed and "| node_history_resets | <= 0 |" in printed
+    assert "arithmetic alone at this core's peak" in printed
 
 
 def test_recovery_run_times_each_class_and_counts_it(tmp_path, capsys):

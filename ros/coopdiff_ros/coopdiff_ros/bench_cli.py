@@ -10,7 +10,9 @@
 path at K = 1 and K = 8 with the correction off and on (DDIM 5, the shipped
 model), how far apart their predictions are, and the node replaying a bag at
 30 Hz with the correction on while another process keeps one core busy
-(--node-seconds long). It prints the targets as a table.
+(--node-seconds long). It prints the targets as a table, and the arithmetic
+floor: the network's FLOPs (torch's counter) at this core's peak matmul rate,
+what no runtime can go below.
 
 Rows: the shipped model and the paper-size config (untrained weights: timing
 only), each with DDIM 5/10/20/50 steps and 1000-step DDPM, K = 1 and K = 8.
@@ -160,6 +162,18 @@ def target_rows(model, cfg, histories, repeats: int) -> tuple[list[dict], float]
             for key in ("joints", "object_translation"):
                 difference = max(difference, float(np.abs(getattr(ref, key) - getattr(fast, key)).max()))
     return rows, difference
+
+
+def arithmetic_floor(model, cfg, history, peak_gflops: float) -> dict:
+    """What the arithmetic alone costs at the core's peak matmul rate: the floor under any runtime's
+    latency for this network (DDIM 5, correction off), at K = 1 and 8."""
+    out = {"peak_gflops": round(peak_gflops, 2)}
+    for k in (1, 8):
+        reference = Predictor(DiffusionMethod(model, SamplingConfig(num_samples=k, runtime="torch")), cfg)
+        gflop = gflop_per_prediction(reference, history)
+        out[f"k{k}_gflop"] = round(gflop, 4)
+        out[f"k{k}_ms"] = round(1000 * gflop / peak_gflops, 2)
+    return out
 
 
 def targets_summary(rows: list[dict], node: dict) -> dict:
@@ -418,10 +432,14 @@ def main(argv: list[str] | None = None) -> None:
         except RuntimeError as exc:
             fail(f"node run: {exc}")
         targets = targets_summary(rows, node)
-        result = {"machine": machine_info(), "peak_gflops": round(peak_matmul_gflops(), 2), "rows": rows,
-                  "max_abs_difference_m": difference, "node": node, "targets": targets}
+        peak = peak_matmul_gflops()
+        floor = arithmetic_floor(shipped.method.model, shipped.cfg, histories[0], peak)
+        result = {"machine": machine_info(), "peak_gflops": round(peak, 2), "rows": rows,
+                  "max_abs_difference_m": difference, "node": node, "targets": targets, "arithmetic_floor": floor}
         write_text_atomic(out, json.dumps(result, indent=2))
         print(targets_table(targets))
+        print(f"arithmetic alone at this core's peak ({floor['peak_gflops']} GFLOP/s): K = 1 {floor['k1_ms']} ms "
+              f"({floor['k1_gflop']} GFLOP), K = 8 {floor['k8_ms']} ms ({floor['k8_gflop']} GFLOP)")
         print(f"largest difference between the torch and ONNX Runtime predictions: {difference:.2e} m")
         print(f"wrote {out}")
         return
