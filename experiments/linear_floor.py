@@ -6,6 +6,10 @@ The issue's floor: a learned model must clear this by a margin.
 
     .venv/bin/python experiments/linear_floor.py out/real/bags/* --split test
     .venv/bin/python experiments/linear_floor.py out/real/bags/OMOMO --test-bags out/real/behave --split all
+    .venv/bin/python experiments/linear_floor.py out/real/bags/* --split test --features steps
+
+`--features` (body_prior.FEATURES): what the regression reads of the history, its joint positions and their
+steps (the issue's floor) or the steps alone.
 """
 
 from __future__ import annotations
@@ -16,11 +20,11 @@ import numpy as np
 import torch
 
 from coopdiff_core.data.windows import WindowConfig, WindowDataset, long_enough
-from coopdiff_core.model import baselines
+from coopdiff_core.model import baselines, body_prior
 from coopdiff_core.io.datasets import load_sequences
 
 
-def arrays(seqs, cfg: WindowConfig, test: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def arrays(seqs, cfg: WindowConfig, test: bool, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(history features, future joints, constant-velocity future joints), canonical frame."""
     ds = WindowDataset(long_enough(seqs, cfg)[0], cfg, test=test)
     feats, futures, cvs = [], [], []
@@ -28,8 +32,7 @@ def arrays(seqs, cfg: WindowConfig, test: bool) -> tuple[np.ndarray, np.ndarray,
         w = ds[i]
         batch = {k: v[None] for k, v in w.items()}
         cv = baselines.extrapolate(batch, cfg.past, cfg.future, True)["joints"][0, 0].numpy()
-        past = w["joints"][: cfg.past].numpy()
-        feats.append(np.concatenate([past.reshape(-1), (past[1:] - past[:-1]).reshape(-1)]))
+        feats.append(body_prior.features(w["joints"][None, : cfg.past].double(), kind)[0].numpy())
         futures.append(w["joints"][cfg.past:].numpy())
         cvs.append(cv)
     return np.array(feats), np.array(futures), np.array(cvs)
@@ -41,16 +44,17 @@ def main() -> None:
     p.add_argument("--test-bags", nargs="+", help="score on these instead (default: the same bags)")
     p.add_argument("--split", default="test", help="split scored (test, val or all)")
     p.add_argument("--ridge", type=float, default=1.0)
+    p.add_argument("--features", default=body_prior.FEATURES[0], choices=body_prior.FEATURES)
     args = p.parse_args()
     torch.set_num_threads(1)
     cfg = WindowConfig()
-    x, y, cv = arrays(load_sequences(args.bags, "train", progress=False), cfg, test=False)
+    x, y, cv = arrays(load_sequences(args.bags, "train", progress=False), cfg, False, args.features)
     mean = x.mean(0)
     xc = np.concatenate([x - mean, np.ones((len(x), 1))], axis=1)
     target = (y - cv).reshape(len(y), -1)
     weights = np.linalg.solve(xc.T @ xc + args.ridge * np.eye(xc.shape[1]), xc.T @ target)
     split = None if args.split == "all" else args.split
-    xt, yt, cvt = arrays(load_sequences(args.test_bags or args.bags, split, progress=False), cfg, test=True)
+    xt, yt, cvt = arrays(load_sequences(args.test_bags or args.bags, split, progress=False), cfg, True, args.features)
     pred = cvt + (np.concatenate([xt - mean, np.ones((len(xt), 1))], axis=1) @ weights).reshape(cvt.shape)
     err = lambda a: 1000 * np.linalg.norm(a - yt, axis=-1).mean()  # noqa: E731
     print(f"train windows {len(x)}, scored windows {len(xt)}")
