@@ -8,8 +8,8 @@ The issue's floor: a learned model must clear this by a margin.
     .venv/bin/python experiments/linear_floor.py out/real/bags/OMOMO --test-bags out/real/behave --split all
     .venv/bin/python experiments/linear_floor.py out/real/bags/* --split test --features steps
 
-`--features` (body_prior.FEATURES): what the regression reads of the history, its joint positions and their
-steps (the issue's floor) or the steps alone.
+`--features`: what the regression reads of the history, its joint positions and their steps (the issue's
+floor, and the shipped model's body prior) or the steps alone (docs/results.md, "The body prior's features").
 """
 
 from __future__ import annotations
@@ -20,11 +20,14 @@ import numpy as np
 import torch
 
 from coopdiff_core.data.windows import WindowConfig, WindowDataset, long_enough
-from coopdiff_core.model import baselines, body_prior
+from coopdiff_core.model import baselines
 from coopdiff_core.io.datasets import load_sequences
 
 
-def arrays(seqs, cfg: WindowConfig, test: bool, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+FEATURES = ("positions_and_steps", "steps")
+
+
+def arrays(seqs, cfg: WindowConfig, test: bool, features: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(history features, future joints, constant-velocity future joints), canonical frame."""
     ds = WindowDataset(long_enough(seqs, cfg)[0], cfg, test=test)
     feats, futures, cvs = [], [], []
@@ -32,7 +35,9 @@ def arrays(seqs, cfg: WindowConfig, test: bool, kind: str) -> tuple[np.ndarray, 
         w = ds[i]
         batch = {k: v[None] for k, v in w.items()}
         cv = baselines.extrapolate(batch, cfg.past, cfg.future, True)["joints"][0, 0].numpy()
-        feats.append(body_prior.features(w["joints"][None, : cfg.past].double(), kind)[0].numpy())
+        past = w["joints"][: cfg.past].numpy()
+        steps = (past[1:] - past[:-1]).reshape(-1)
+        feats.append(steps if features == "steps" else np.concatenate([past.reshape(-1), steps]))
         futures.append(w["joints"][cfg.past:].numpy())
         cvs.append(cv)
     return np.array(feats), np.array(futures), np.array(cvs)
@@ -44,7 +49,7 @@ def main() -> None:
     p.add_argument("--test-bags", nargs="+", help="score on these instead (default: the same bags)")
     p.add_argument("--split", default="test", help="split scored (test, val or all)")
     p.add_argument("--ridge", type=float, default=1.0)
-    p.add_argument("--features", default=body_prior.FEATURES[0], choices=body_prior.FEATURES)
+    p.add_argument("--features", default=FEATURES[0], choices=FEATURES)
     args = p.parse_args()
     torch.set_num_threads(1)
     cfg = WindowConfig()
