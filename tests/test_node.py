@@ -327,7 +327,8 @@ def test_the_quality_topic_agrees_with_offline_scores_and_the_fallback_switches(
     try:
         wait_node_ready(planner, node)
         player, spinner = play(read_bag(bag), rate=0.25)  # slow enough that no history is superseded
-        assert planner.wait_for(lambda: quality and quality[-1].scored == 11, 10.0), (
+        # the replay alone takes 6 s; a machine busy with other work may take much longer to score
+        assert planner.wait_for(lambda: quality and quality[-1].scored == 11, 30.0), (
             [q.scored for q in quality], node.text()[-2000:])
         q = quality[-1]
         cfg, seq = WindowConfig(), handmade_sequence(45)
