@@ -329,7 +329,7 @@ def test_the_quality_topic_agrees_with_offline_scores_and_the_fallback_switches(
         player, spinner = play(read_bag(bag), rate=0.25)  # slow enough that no history is superseded
         # the replay alone takes 6 s; a machine busy with other work may take much longer to score
         assert planner.wait_for(lambda: quality and quality[-1].scored == 11, 30.0), (
-            [q.scored for q in quality], node.text()[-2000:])
+            [q.scored for q in quality][-8:], node.text()[-2000:])
         q = quality[-1]
         cfg, seq = WindowConfig(), handmade_sequence(45)
         zero, cv = Predictor.baseline("zero_velocity", cfg), Predictor.baseline("constant_velocity", cfg)
