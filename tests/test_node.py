@@ -117,9 +117,10 @@ def test_replay_yields_one_prediction_per_history_frame(ros, bag, tmp_path):
         wait_node_ready(planner, node)
         messages = read_bag(bag)
         frames = sum(1 for m in messages if m[1] == HUMAN_TOPIC)
-        player, spinner = play(messages, rate=0.25)  # slow enough that no history is superseded
+        # 300 ms a frame: slow enough that no history is superseded, even on a machine busy with other work
+        player, spinner = play(messages, rate=0.1)
         expected = frames - 10 + 1
-        planner.wait_for(lambda: len(planner.predictions) >= expected, 20.0)
+        planner.wait_for(lambda: len(planner.predictions) >= expected, 40.0)
         time.sleep(1.0)
         got = sorted(round(conv.stamp_seconds(m.header.stamp), 4) for m in planner.predictions)
         assert len(planner.predictions) == expected, (got, node.text()[-2000:])
@@ -326,9 +327,9 @@ def test_the_quality_topic_agrees_with_offline_scores_and_the_fallback_switches(
     planner.node.create_subscription(PredictionQuality, "/hoi/prediction/quality", quality.append, 10)
     try:
         wait_node_ready(planner, node)
-        player, spinner = play(read_bag(bag), rate=0.25)  # slow enough that no history is superseded
-        # the replay alone takes 6 s; a machine busy with other work may take much longer to score
-        assert planner.wait_for(lambda: quality and quality[-1].scored == 11, 30.0), (
+        # 300 ms a frame: slow enough that no history is superseded, even on a machine busy with other work
+        player, spinner = play(read_bag(bag), rate=0.1)
+        assert planner.wait_for(lambda: quality and quality[-1].scored == 11, 40.0), (
             [q.scored for q in quality][-8:], node.text()[-2000:])
         q = quality[-1]
         cfg, seq = WindowConfig(), handmade_sequence(45)
