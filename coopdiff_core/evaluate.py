@@ -8,7 +8,8 @@ from dataclasses import replace
 import numpy as np
 from tqdm import tqdm
 
-from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, make_window, window_starts
+from coopdiff_core.data.windows import (WindowConfig, frame_step, long_enough, make_window, window_frames,
+                                         window_starts)
 from coopdiff_core.metrics import aggregate, window_metrics
 from coopdiff_core.predictor import History, Prediction, Predictor, canonical_of, history_frame
 from coopdiff_core.history import Frame
@@ -32,7 +33,7 @@ def history_of(seq: Sequence, start: int, cfg: WindowConfig) -> History:
 
     History contacts are left to the Predictor, which computes them from the
     poses exactly as the live node does, so offline and live predictions agree."""
-    frames = start + frame_step(seq, cfg.fps) * np.arange(cfg.past)
+    frames = window_frames(seq, start, cfg)[: cfg.past]
     return History(seq.joints[frames], seq.local_rotations[frames], seq.object_rotation[frames],
                    seq.object_translation[frames], seq.template, None, seq.stamps[frames])
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from coopdiff_core.body import JOINT, NUM_JOINTS
 from coopdiff_core.contacts import region_labels
-from coopdiff_core.data.windows import frame_step
+from coopdiff_core.data.windows import window_frames
 
 REGION_NAMES = {index: name for name, index in JOINT.items()}
 # A region touched in fewer than 1 in 100 training histories counts as unseen. Set before any
@@ -34,7 +34,7 @@ def training_contact_support(dataset) -> list[float]:
         seq = dataset.sequences[seq_i]
         if seq_i not in labels:
             labels[seq_i] = region_labels(seq.contact_regions, NUM_JOINTS)
-        frames = start + frame_step(seq, cfg.fps) * np.arange(cfg.past)
+        frames = window_frames(seq, start, cfg)[: cfg.past]
         touched[row] = labels[seq_i][frames].any(axis=0)
     weights = np.ones(len(touched)) if dataset.window_weights is None else np.asarray(dataset.window_weights)
     shares = (weights[:, None] * touched).sum(axis=0) / weights.sum()

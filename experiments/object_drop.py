@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from coopdiff_core.body import JOINT
-from coopdiff_core.data.windows import frame_step, long_enough
+from coopdiff_core.data.windows import long_enough, window_frames
 from coopdiff_core.evaluate import evaluation_windows, history_of
 from coopdiff_core.io.datasets import load_sequences
 from coopdiff_core.predictor import Predictor
@@ -51,9 +51,8 @@ def main() -> None:
         for variant, lift in variants if name == "model" else variants[:1]:
             last, mean = [], []
             for seq, start in windows:
-                step = frame_step(seq, cfg.fps)
-                frames = start + step * np.arange(cfg.past)
-                future = start + step * np.arange(cfg.past, cfg.past + cfg.future)
+                frames = window_frames(seq, start, cfg)
+                frames, future = frames[: cfg.past], frames[cfg.past:]
                 history = history_of(seq, start, cfg)
                 history.contact_regions = variant_regions(seq.contact_regions[frames], variant)
                 shift = np.array([0.0, 0.0, lift])

@@ -75,6 +75,12 @@ def window_span(seq: Sequence, cfg: WindowConfig) -> int:
     return (cfg.length - 1) * frame_step(seq, cfg.fps) + 1
 
 
+def window_frames(seq: Sequence, start: int, cfg: WindowConfig) -> np.ndarray:
+    """Indices in `seq` of the window at `start`'s `cfg.length` frames, at the config's rate: the history's
+    `cfg.past` first, then the future's."""
+    return start + frame_step(seq, cfg.fps) * np.arange(cfg.length)
+
+
 def window_starts(seq: Sequence, cfg: WindowConfig, test: bool) -> np.ndarray:
     """First frames (in the sequence's own frame indices) of its windows."""
     step = frame_step(seq, cfg.fps)
@@ -104,7 +110,7 @@ def object_point_sample(template: ObjectTemplate, count: int) -> np.ndarray:
 
 def make_window(seq: Sequence, start: int, cfg: WindowConfig) -> dict[str, np.ndarray]:
     """One canonicalised window of `seq` starting at frame `start`."""
-    frames = start + frame_step(seq, cfg.fps) * np.arange(cfg.length)
+    frames = window_frames(seq, start, cfg)
     return window_arrays(seq.joints[frames], seq.local_rotations[frames], seq.object_rotation[frames],
                          seq.object_translation[frames], seq.contact_regions[frames], seq.template.vertices,
                          object_point_sample(seq.template, cfg.object_points), cfg,

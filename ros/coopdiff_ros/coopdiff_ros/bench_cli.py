@@ -53,7 +53,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from coopdiff_core.benchmark import gflop_per_prediction, latency_ms, machine_info, peak_matmul_gflops
 from coopdiff_core.body import FreeBody
 from coopdiff_core.contacts import extract_contacts
-from coopdiff_core.data.windows import frame_step
+from coopdiff_core.data.windows import window_frames
 from coopdiff_core.evaluate import evaluate, evaluation_windows, history_of
 from coopdiff_core.files import REPOSITORY, write_text_atomic
 from coopdiff_core.report import performance_table, plot_tradeoff
@@ -83,7 +83,7 @@ def histories_with_contacts(sequences, cfg, count: int):
     out = []
     for seq, start in evaluation_windows(sequences, cfg)[:count]:
         h = history_of(seq, start, cfg)
-        frames = start + frame_step(seq, cfg.fps) * np.arange(cfg.past)  # as history_of picks them
+        frames = window_frames(seq, start, cfg)[: cfg.past]  # as history_of picks them
         h.contact_regions = seq.contact_regions[frames]
         out.append(h)
     return out
