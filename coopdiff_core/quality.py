@@ -39,8 +39,9 @@ COVERAGE_TOLERANCE_M = 0.001
 FALLBACK_MODES = ("off", "auto", "always")
 # The fallback's defaults (node and `guarded`), chosen on the validation split with the shipped model and
 # with a model no better than constant velocity (docs/results.md "Trust", experiments/fallback_sweep.py).
-# 60 scores are 2 s of predictions at 30 Hz: the first scores of a stream are too few to tell the two apart.
-DEFAULT_MARGIN, DEFAULT_HOLD_S, DEFAULT_WINDOW_S, DEFAULT_MIN_SCORED = 0.1, 0.5, 10.0, 60
+# A switch waits for 30 scores (1 s of predictions at 30 Hz) and a 1 s hold: the first scores of a stream
+# are too few to tell the two apart.
+DEFAULT_MARGIN, DEFAULT_HOLD_S, DEFAULT_WINDOW_S, DEFAULT_MIN_SCORED = 0.1, 1.0, 10.0, 30
 
 
 def truth_from_window(w: dict, cfg: WindowConfig) -> tuple[dict, np.ndarray]:

@@ -107,30 +107,35 @@ def stages_for(cfg: ModelConfig) -> list[int]:
 
 
 def _load_init(model: CoopDiff, path: str | Path, device) -> bool:
-    """Load checkpoint `path` into `model` (the same network; the loss fields may differ, and a body
-    prior or a rotation prior may be added to a checkpoint without one). True when the checkpoint brought a
-    fitted body prior. An added rotation prior starts with the object head's rotation rows at zero, so the
-    model starts from constant velocity's rotation."""
+    """Load checkpoint `path` into `model` (the same network; the loss fields may differ, a body prior or
+    a rotation prior may be added to a checkpoint without one, and a body prior may change what it reads,
+    `body_prior_features`). True when the checkpoint brought a fitted body prior the model can use. An added
+    rotation prior starts with the object head's rotation rows at zero, so the model starts from constant
+    velocity's rotation."""
     start = load_checkpoint(path, device=device)[0]
     diff = model.cfg.network_differences(start.cfg)
     added = {name for name in ("body_prior", "rotation_prior") if diff.get(name) == (True, False)}
     for name in added:
         del diff[name]
+    refit = diff.pop("body_prior_features", None) is not None and model.cfg.body_prior
     if diff:
         raise CheckpointError(f"{path}: checkpoint was trained with another config (expected, found): {diff}")
-    model.load_state_dict(start.state_dict(), strict="body_prior" not in added)
+    state = start.state_dict()
+    if refit:  # another prior's weights, of another shape: fitted again when training starts
+        state = {k: v for k, v in state.items() if k not in ("prior_weight", "prior_bias")}
+    model.load_state_dict(state, strict="body_prior" not in added and not refit)
     if "rotation_prior" in added:
         head, rows = model.object_rotation_rows()
         with torch.no_grad():
             head.weight[rows].zero_()
             head.bias[rows].zero_()
-    return start.cfg.body_prior
+    return start.cfg.body_prior and not refit
 
 
 def fit_body_prior(model: CoopDiff, dataset: Dataset, progress: bool = True) -> None:
     """Fit the model's body prior on `dataset` and zero its head's joint-position outputs, so the model
     starts as the prior's prediction (coopdiff_core.model.body_prior)."""
-    weight, bias = body_prior.fit(dataset, progress=progress)
+    weight, bias = body_prior.fit(dataset, progress=progress, kind=model.cfg.body_prior_features)
     with torch.no_grad():
         model.prior_weight.copy_(weight)
         model.prior_bias.copy_(bias)

@@ -9,7 +9,7 @@ The issue's floor: a learned model must clear this by a margin.
     .venv/bin/python experiments/linear_floor.py out/real/bags/* --split test --features steps
 
 `--features`: what the regression reads of the history, its joint positions and their steps (the issue's
-floor, and the shipped model's body prior) or the steps alone (docs/results.md, "The body prior's features").
+floor) or the steps alone (the shipped model's body prior; docs/results.md, "The body prior's features").
 """
 
 from __future__ import annotations
@@ -21,10 +21,8 @@ import torch
 
 from coopdiff_core.data.windows import WindowConfig, WindowDataset, long_enough
 from coopdiff_core.model import baselines
+from coopdiff_core.model.body_prior import FEATURES
 from coopdiff_core.io.datasets import load_sequences
-
-
-FEATURES = ("positions_and_steps", "steps")
 
 
 def arrays(seqs, cfg: WindowConfig, test: bool, features: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -10,6 +10,8 @@
 #   bash experiments/real_data.sh prior      # the body prior's fine-tune of the model before it, its validation
 #   bash experiments/real_data.sh noise      # the prior refitted and fine-tuned under tracker noise, its validation
 #   bash experiments/real_data.sh rotation   # a rotation prior added to that model and fine-tuned, its validation
+#   bash experiments/real_data.sh steps      # the body prior refitted on the history's steps alone, fine-tuned, its
+#                                            # validation and the skeleton benchmark's recordings (cross-capture)
 # (`test` expects the chosen checkpoint embedded, and the one shipped before it at out/real/old_embedded.safetensors:
 #  git show e3f246a:coopdiff_core/checkpoints/coopdiff_cpu.safetensors > out/real/old_embedded.safetensors)
 set -euo pipefail
@@ -138,6 +140,27 @@ rotation() {  # the shipped model since 2026-12-21 (evening): a rotation prior (
     --out out/real/val_rotation_tracked
 }
 
+steps() {  # the shipped model since 2026-12-23: the body prior reading the history's steps alone
+  # (ModelConfig.body_prior_features "steps"), refitted under tracker noise when the run starts, the human head's
+  # joint-position rows zeroed, then 6,000 steps of stage 3 as `rotation` (the 4,000-step snapshot ships); validated
+  # clean, from noisy positions, and on the skeleton benchmark's recordings. Seed 8 (runs/real/ft_steps) was row 149.
+  local before=out/real/before_steps.safetensors hoi=out/hoi/bags
+  [[ -f $before ]] || git show 419740b:coopdiff_core/checkpoints/coopdiff_cpu.safetensors > $before
+  [[ -d $hoi ]] || $BIN/coopdiff-convert-hoi-skeleton $RD/hoi_skeleton $hoi --all-phases
+  [[ -f runs/real/ft_steps2/model.safetensors ]] || $BIN/coopdiff-train $REAL bags/synthetic/train \
+    --weights 1 1 0.1 0.7 --init $before --stages 3 --steps 12000 4000 6000 --lr 1.5e-4 --seed 9 --threads 1 \
+    --snapshot-every 2000 --out runs/real/ft_steps2 \
+    --model-config '{"contact_weight": 0.25, "lambda_object": 2.0, "body_prior": true, "rotation_prior": true,
+                     "body_prior_features": "steps"}' > runs/real/ft_steps2.log 2>&1
+  local snaps=(before=$before ft_steps2_step6000=runs/real/ft_steps2/model.safetensors)
+  for s in 2000 4000; do snaps+=("ft_steps2_step$s=runs/real/ft_steps2/model_stage3_step$s.safetensors"); done
+  $EVAL constant_velocity "${snaps[@]}" --split val --out out/real/val_steps
+  $EVAL constant_velocity "${snaps[@]}" --split val --input positions --noise 0.01 --missing 0.1 \
+    --out out/real/val_steps_tracked
+  .venv/bin/python experiments/hoi_skeleton_eval.py $hoi --methods constant_velocity "${snaps[@]}" \
+    --json out/real/val_steps_hoi.json
+}
+
 case "${1:-}" in
   convert) convert ;;
   train) mkdir -p runs/real; train ;;
@@ -147,5 +170,6 @@ case "${1:-}" in
   prior) mkdir -p runs/real; prior ;;
   noise) mkdir -p runs/real; noise ;;
   rotation) mkdir -p runs/real; rotation ;;
-  *) echo "usage: $0 convert|train|validate|test|trust|prior|noise|rotation" >&2; exit 2 ;;
+  steps) mkdir -p runs/real; steps ;;
+  *) echo "usage: $0 convert|train|validate|test|trust|prior|noise|rotation|steps" >&2; exit 2 ;;
 esac

@@ -29,7 +29,7 @@ def main() -> None:
     if not model.cfg.body_prior:
         p.error(f"{args.checkpoint}: has no body prior (ModelConfig.body_prior)")
     dataset = weighted_windows(args.bags, "train", window, args.weights, progress=False)[0]
-    weight, bias = body_prior.fit(dataset)
+    weight, bias = body_prior.fit(dataset, kind=model.cfg.body_prior_features)
     with torch.no_grad():
         model.prior_weight.copy_(weight)
         model.prior_bias.copy_(bias)

@@ -160,3 +160,47 @@ def test_train_adds_a_fitted_prior_to_a_checkpoint_without_one(bags, tmp_path, c
         train_main(base + ["--model-config", json.dumps(tiny), "--out", str(tmp_path / "dropped"), "--init",
                            str(tmp_path / "prior" / "model.safetensors"), "--stages", "3"])
     assert exc.value.code == 2 and "body_prior" in capsys.readouterr().err
+
+
+def test_a_prior_on_steps_alone_moves_with_the_history():
+    """`body_prior_features` "steps": the prediction of a history shifted by a constant offset is the
+    prediction shifted by it (the prior reads no positions), and it still recovers a linear future."""
+    cfg = WindowConfig()
+    train, test = AcceleratingJoints(400, cfg), AcceleratingJoints(50, cfg)
+    weight, bias = body_prior.fit(train, ridge=1e-6, progress=False, levels=(0.0,), kind="steps")
+    assert weight.shape == (cfg.future * 66, body_prior.feature_dim(cfg.past, "steps")) == (cfg.future * 66,
+                                                                                            (cfg.past - 1) * 66)
+    history = test.joints[:, : cfg.past]
+    offset = torch.tensor([0.3, -1.2, 0.5]).repeat(22)
+    ref = body_prior.reference(history, weight, bias, "steps")
+    shifted = body_prior.reference(history + offset.reshape(22, 3), weight, bias, "steps")
+    torch.testing.assert_close(shifted, ref + offset, atol=1e-4, rtol=0)
+    assert (ref[:, cfg.past:] - test.joints[:, cfg.past:].reshape(50, cfg.future, 66)).abs().max() < 1e-3
+    # a prior on positions and steps does read the positions (weights at random: the fit above would find
+    # these windows' futures independent of them)
+    g = torch.Generator().manual_seed(0)
+    positions = torch.randn(cfg.future * 66, body_prior.feature_dim(cfg.past), generator=g)
+    moved = body_prior.reference(history + offset.reshape(22, 3), 0.01 * positions, bias)
+    assert (moved - body_prior.reference(history, 0.01 * positions, bias) - offset).abs().max() > 1e-2
+
+
+def test_an_unknown_prior_feature_set_is_refused():
+    with pytest.raises(ValueError, match="body_prior_features"):
+        ModelConfig(body_prior=True, body_prior_features="velocities")
+
+
+def test_train_refits_a_prior_that_reads_other_features(bags, tmp_path):
+    tiny = dict(width=32, heads=2, encoder_layers=1, decoder_layers=1, contact_tokens=4, object_points=32,
+                body_prior=True)
+    base = [str(bags), "--steps", "2", "1", "1", "--batch-size", "4"]
+    train_main(base + ["--model-config", json.dumps(tiny), "--out", str(tmp_path / "positions")])
+    start_path = tmp_path / "positions" / "model.safetensors"
+    train_main(base + ["--model-config", json.dumps({**tiny, "body_prior_features": "steps"}), "--out",
+                       str(tmp_path / "steps"), "--init", str(start_path), "--stages", "3", "--lr", "0"])
+    start, model = load_checkpoint(start_path)[0], load_checkpoint(tmp_path / "steps" / "model.safetensors")[0]
+    assert model.cfg.body_prior_features == "steps"
+    assert model.prior_weight.shape == (25 * 66, 9 * 66) and model.prior_weight.abs().sum() > 0
+    assert torch.equal(model.human_head.weight[:66], torch.zeros(66, 32))  # the network starts as the new prior
+    after, before = model.state_dict(), start.state_dict()
+    kept = [k for k in before if "human_decoder.head" not in k and not k.startswith("prior_")]
+    assert kept and all(torch.equal(after[k], before[k]) for k in kept)

@@ -12,7 +12,8 @@ from coopdiff_core.evaluate import (Guarded, evaluate, evaluation_windows, groun
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import Predictor
 from coopdiff_core.history import Frame
-from coopdiff_core.quality import ConstantVelocityParts, Fallback, QualityMonitor, Score, calibration, combined
+from coopdiff_core.quality import (DEFAULT_MIN_SCORED, ConstantVelocityParts, Fallback, QualityMonitor, Score,
+                                   calibration, combined)
 from coopdiff_core.io.bags import read_sequence_bag
 from coopdiff_core.tracked_input import TrackedInput
 
@@ -101,8 +102,9 @@ def test_the_fallback_switches_after_the_hold_and_back_with_hysteresis():
     states = [s.any for s in replay(fb, t[52:], 90, 100, scores=scores)]
     # since the switch the mean is no worse from the fifth score of 90 (10 x 105 + 5 x 90), and 1 s later back
     assert states.index(False) == 14 and fb.switches == 4
-    assert not Fallback("auto", hold_s=0.0).update(0.0, scored(500, 100, np.zeros(59))).any  # too few to judge
-    assert Fallback("auto", hold_s=0.0).update(0.0, scored(500, 100, np.zeros(60))).object  # the default: 60
+    too_few, enough = np.zeros(DEFAULT_MIN_SCORED - 1), np.zeros(DEFAULT_MIN_SCORED)  # the default count
+    assert not Fallback("auto", hold_s=0.0).update(0.0, scored(500, 100, too_few)).any  # too few to judge
+    assert Fallback("auto", hold_s=0.0).update(0.0, scored(500, 100, enough)).object
     fb = Fallback("auto", hold_s=0.0)
     fb.set("auto", 0.1, 0.0, min_scored=5)  # as the node does for `ros2 param set ... fallback_min_scored 5`
     assert fb.update(0.0, scored(500, 100, np.zeros(5))).body
@@ -171,7 +173,8 @@ def test_guarded_falls_back_from_a_bad_model_offline():
     assert "neither" not in {p for pair in parts for p in pair}
     assert guarded.counts["windows_body_on_cv"] == sum(b == "cv" for b, _ in parts) >= 1
     assert guarded.counts["windows_object_on_cv"] == sum(o == "cv" for _, o in parts) >= 1
-    result = evaluate({"zero_velocity": zero, "constant_velocity": cv, "guarded": Guarded(zero, min_scored=10)},
+    result = evaluate({"zero_velocity": zero, "constant_velocity": cv,
+                       "guarded": Guarded(zero, hold_s=0.5, min_scored=10)},
                       [seq], CFG, progress=False)["methods"]
     for key in ("mpjpe_h_mm", "trans_mm"):
         assert result["constant_velocity"][key] < result["guarded"][key] < result["zero_velocity"][key], key

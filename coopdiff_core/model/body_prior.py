@@ -25,6 +25,10 @@ DEFAULT_RIDGE = 1.0
 # prior is fitted from. Constant velocity repeats the last step's noise over the whole future; a fit on
 # clean histories alone keeps that amplification, one on noisy ones learns to damp it (docs/experiments.md).
 TRACKER_NOISE_M = (0.0, 0.01, 0.03)
+# What the linear function reads of the history: its joint positions and their frame-to-frame steps, or the
+# steps alone. Positions carry the skeleton's proportions and posture, which differ between capture systems;
+# steps carry the motion only (docs/results.md, "The body prior's features").
+FEATURES = ("positions_and_steps", "steps")
 
 
 def with_tracker_noise(joints_past: torch.Tensor, levels=TRACKER_NOISE_M,
@@ -37,15 +41,18 @@ def with_tracker_noise(joints_past: torch.Tensor, levels=TRACKER_NOISE_M,
     return joints_past + noise * sigma.reshape(b, 1, 1, 1)
 
 
-def feature_dim(past: int) -> int:
-    return past * POSITIONS + (past - 1) * POSITIONS
+def feature_dim(past: int, kind: str = FEATURES[0]) -> int:
+    steps = (past - 1) * POSITIONS
+    return steps if kind == "steps" else past * POSITIONS + steps
 
 
-def features(joints_past: torch.Tensor) -> torch.Tensor:
-    """(B, Tp, 22, 3) canonical history joints -> (B, feature_dim): the positions and their frame-to-frame steps."""
+def features(joints_past: torch.Tensor, kind: str = FEATURES[0]) -> torch.Tensor:
+    """(B, Tp, 22, 3) canonical history joints -> (B, feature_dim): the positions and their frame-to-frame
+    steps, or the steps alone (`FEATURES`)."""
     b, p = joints_past.shape[:2]
     flat = joints_past.reshape(b, p, POSITIONS)
-    return torch.cat([flat.reshape(b, -1), (flat[:, 1:] - flat[:, :-1]).reshape(b, -1)], dim=1)
+    steps = (flat[:, 1:] - flat[:, :-1]).reshape(b, -1)
+    return steps if kind == "steps" else torch.cat([flat.reshape(b, -1), steps], dim=1)
 
 
 def constant_velocity(joints_past: torch.Tensor, future: int) -> torch.Tensor:
@@ -56,16 +63,17 @@ def constant_velocity(joints_past: torch.Tensor, future: int) -> torch.Tensor:
     return flat[:, -1:] + (flat[:, -1:] - flat[:, -2:-1]) * k
 
 
-def reference(joints_past: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+def reference(joints_past: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor,
+              kind: str = FEATURES[0]) -> torch.Tensor:
     """(B, Tp, 22, 3) history -> (B, Tp + Tf, 66): the history's joint positions, then the prior's future."""
     b, p = joints_past.shape[:2]
     future = bias.shape[0] // POSITIONS
-    residual = (features(joints_past) @ weight.T + bias).reshape(b, future, POSITIONS)
+    residual = (features(joints_past, kind) @ weight.T + bias).reshape(b, future, POSITIONS)
     return torch.cat([joints_past.reshape(b, p, POSITIONS), constant_velocity(joints_past, future) + residual], dim=1)
 
 
 def fit(dataset, ridge: float = DEFAULT_RIDGE, progress: bool = True, levels=TRACKER_NOISE_M,
-        seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+        seed: int = 0, kind: str = FEATURES[0]) -> tuple[torch.Tensor, torch.Tensor]:
     """(weight (Tf*66, F), bias (Tf*66,)) of the ridge regression of the true future joints' residual over
     constant velocity, from every window of `dataset` (a WindowDataset) with its history under tracker
     noise of `levels` (`with_tracker_noise`, drawn from `seed`), each row weighted by its draw weight;
@@ -74,12 +82,12 @@ def fit(dataset, ridge: float = DEFAULT_RIDGE, progress: bool = True, levels=TRA
     p, f = cfg.past, cfg.future
     n = len(dataset)
     generator = torch.Generator().manual_seed(seed)
-    x = np.empty((n, feature_dim(p)), dtype=np.float64)
+    x = np.empty((n, feature_dim(p, kind)), dtype=np.float64)
     y = np.empty((n, f * POSITIONS), dtype=np.float64)
     for i in tqdm(range(n), desc="fitting the body prior", unit="window", disable=not progress, leave=False):
         joints = dataset[i]["joints"][None].double()
         past = with_tracker_noise(joints[:, :p], levels, generator)
-        x[i] = features(past)[0].numpy()
+        x[i] = features(past, kind)[0].numpy()
         y[i] = (joints[:, p:].reshape(1, f, POSITIONS) - constant_velocity(past, f))[0].reshape(-1).numpy()
     w = np.ones(n) if dataset.window_weights is None else np.asarray(dataset.window_weights, dtype=np.float64)
     w = w / w.mean()

@@ -94,6 +94,7 @@ class ModelConfig:
     lambda_consistency: float = 0.1         # chosen on the validation split (docs/results.md); 1.0 costs accuracy
     contact_weight: float = 1.0             # the contacts' weight in L_human (see the module docstring)
     body_prior: bool = False                # the head adds a fixed linear prediction of the body (body_prior.py)
+    body_prior_features: str = "positions_and_steps"  # what it reads of the history (body_prior.FEATURES)
     rotation_prior: bool = False            # the object head adds constant velocity's rotation (rotation_reference)
 
     def __post_init__(self):
@@ -105,6 +106,9 @@ class ModelConfig:
             raise ValueError(f"contact_weight must be >= 0, got {self.contact_weight}")
         if self.width % self.heads:
             raise ValueError(f"width {self.width} is not divisible by heads {self.heads}")
+        if self.body_prior_features not in body_prior.FEATURES:
+            raise ValueError(f"unknown body_prior_features '{self.body_prior_features}', expected one of "
+                             f"{', '.join(body_prior.FEATURES)}")
 
     @classmethod
     def paper(cls, **overrides) -> "ModelConfig":
@@ -234,7 +238,7 @@ class CoopDiff(nn.Module):
         self.shape = SetEncoder(w)
         if cfg.body_prior:  # fitted when training starts (coopdiff_core.train), fixed after
             p, out = cfg.window.past, cfg.window.future * body_prior.POSITIONS
-            self.register_buffer("prior_weight", torch.zeros(out, body_prior.feature_dim(p)))
+            self.register_buffer("prior_weight", torch.zeros(out, body_prior.feature_dim(p, cfg.body_prior_features)))
             self.register_buffer("prior_bias", torch.zeros(out))
         if not f["decoupled"]:
             self.encoder = Encoder(hist_dim, cfg.window.past, **enc)
@@ -288,8 +292,8 @@ class CoopDiff(nn.Module):
         p = self.cfg.window.past
         hist = torch.cat([feat.human(batch), feat.object_(batch)], dim=-1)[:, :p]
         shape = self.shape(batch["object_points"])
-        reference = (body_prior.reference(batch["joints"][:, :p], self.prior_weight, self.prior_bias)
-                     if self.cfg.body_prior else None)
+        reference = (body_prior.reference(batch["joints"][:, :p], self.prior_weight, self.prior_bias,
+                                          self.cfg.body_prior_features) if self.cfg.body_prior else None)
         rotation = (rotation_reference(batch["obj_rot6d"][:, :p], self.cfg.window.future)
                     if self.cfg.rotation_prior else None)
         if not self.cfg.flags["decoupled"]:

@@ -24,8 +24,8 @@
     frame_id: ""              # run-time: frame of the outputs; empty: the input's
     fallback: auto            # run-time: constant velocity instead of the model: off, auto (body, object each while worse), always
     fallback_margin: 0.1      # run-time: auto falls back when the model is worse than constant velocity by this
-    fallback_hold: 0.5        # run-time: s a condition must hold before a switch
-    fallback_min_scored: 60   # run-time: scored predictions since a part's last switch before it may switch (2 s at 30 Hz)
+    fallback_hold: 1.0        # run-time: s a condition must hold before a switch
+    fallback_min_scored: 30   # run-time: scored predictions since a part's last switch before it may switch (1 s at 30 Hz)
     fallback_min_support: 0.01  # run-time: auto uses constant velocity's object for a history touching a contact region
                                 #   that fewer than this share of the training histories touched (0: never)
     quality_window: 10.0      # run-time: s of scored predictions in hoi/prediction/quality's running means

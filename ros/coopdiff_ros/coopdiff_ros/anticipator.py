@@ -247,7 +247,7 @@ class Anticipator(Node):
             "fallback_hold": (DEFAULT_HOLD_S, desc("auto: seconds (stream time) a condition must hold before a "
                                                    "switch", **floats(0.0, 60.0))),
             "fallback_min_scored": (DEFAULT_MIN_SCORED, desc("auto: scored predictions in the window, made since "
-                                                             "the part's last switch, before it may switch (60: 2 s "
+                                                             "the part's last switch, before it may switch (30: 1 s "
                                                              "at 30 Hz)", **ints(1, 100_000))),
             "fallback_min_support": (DEFAULT_MIN_SHARE, desc("auto: constant velocity's object for a history "
                                                              "touching a contact region that fewer than this share "
