@@ -2,6 +2,10 @@
 that moves when the history's contacts are removed or put on the wrists, or the object is raised or
 lowered against the body (the whole history and the true future shifted alike). World frame, z up.
 
+Then whether the object would do better carried by the body: its last seen position moved as the joints
+it touches at the last history frame move (their mean displacement), in the model's predicted body and,
+an oracle, in the true future body; a history without contacts keeps the model's object. K = 1.
+
     .venv/bin/python experiments/object_drop.py out/real/behave [--checkpoint C] [--split test]
 """
 
@@ -19,6 +23,12 @@ from coopdiff_core.io.datasets import load_sequences
 from coopdiff_core.predictor import Predictor
 
 WRISTS = (JOINT["left_wrist"], JOINT["right_wrist"])
+
+
+def carried(last_translation: np.ndarray, last_joints: np.ndarray, future_joints: np.ndarray,
+            touching: np.ndarray) -> np.ndarray:
+    """(Tf, 3): the last translation moved by the mean displacement of the `touching` joints."""
+    return last_translation + (future_joints[:, touching] - last_joints[touching]).mean(axis=1)
 
 
 def variant_regions(regions: np.ndarray, variant: str) -> np.ndarray:
@@ -62,6 +72,34 @@ def main() -> None:
                 mean.append(np.linalg.norm(error, axis=-1).mean())
             x, y, z = 1000 * np.mean(last, axis=0)
             print(f"| {name} | {variant} | {x:.1f}, {y:.1f}, {z:.1f} | {1000 * np.mean(mean):.1f} |")
+    print_carried(windows, model, cv)
+
+
+def print_carried(windows, model: Predictor, cv: Predictor) -> None:
+    cfg = model.cfg
+    errors = {"constant velocity": [], "model": [], "carried by the touching joints": [],
+              "carried by the true body (oracle)": []}
+    with_contacts = 0
+    for seq, start in windows:
+        frames = window_frames(seq, start, cfg)
+        past, future = frames[: cfg.past], frames[cfg.past:]
+        history = history_of(seq, start, cfg)
+        pred = model.predict(history)
+        touching = np.unique(seq.contact_regions[past[-1]])
+        touching = touching[touching >= 0]
+        ours = oracle = pred.object_translation[0]
+        if len(touching):
+            with_contacts += 1
+            ours = carried(history.object_translation[-1], history.joints[-1], pred.joints[0], touching)
+            oracle = carried(history.object_translation[-1], history.joints[-1], seq.joints[future], touching)
+        for name, value in (("constant velocity", cv.predict(history).object_translation[0]),
+                            ("model", pred.object_translation[0]), ("carried by the touching joints", ours),
+                            ("carried by the true body (oracle)", oracle)):
+            errors[name].append(1000 * np.linalg.norm(value - seq.object_translation[future], axis=-1).mean())
+    print(f"\n{with_contacts} of {len(windows)} windows touch at the last history frame")
+    print("| object translation | trans_mm |\n|---|---|")
+    for name, values in errors.items():
+        print(f"| {name} | {np.mean(values):.1f} |")
 
 
 if __name__ == "__main__":
