@@ -123,7 +123,7 @@ noise() {  # the shipped model since 2026-12-21: the body prior refitted under t
     --out out/real/val_noise_tracked
 }
 
-rotation() {  # the shipped model since 2026-12-21 (evening): a rotation prior (the object head's rotation added to
+rotation() {  # the model shipped 2026-12-21 (evening) to 2026-12-23: a rotation prior (the object head's rotation added to
   # constant velocity's, ModelConfig.rotation_prior) added to the tracker-noise model, its rotation rows zeroed,
   # then 6,000 steps of stage 3 as `noise`; validated clean and from noisy positions
   local before=out/real/before_rotation.safetensors
