@@ -94,7 +94,7 @@ trust() {  # choose the fallback's settings on validation (results.md, "Trust"),
     --json $out/behave_chosen.json
 }
 
-prior() {  # the shipped model since 2026-12-20: a body prior added to the one before it, then 8,000 steps of stage 3
+prior() {  # the model shipped 2026-12-20: a body prior added to the one before it, then 8,000 steps of stage 3
   local before=out/real/before_prior.safetensors
   [[ -f $before ]] || git show 917cdcc:coopdiff_core/checkpoints/coopdiff_cpu.safetensors > $before
   [[ -f runs/real/ft_prior/model.safetensors ]] || $BIN/coopdiff-train $REAL bags/synthetic/train \
@@ -106,7 +106,7 @@ prior() {  # the shipped model since 2026-12-20: a body prior added to the one b
   $EVAL constant_velocity "${snaps[@]}" --split val --out out/real/val_prior
 }
 
-noise() {  # the shipped model since 2026-12-21: the body prior refitted under tracker noise, then 6,000 steps of
+noise() {  # the model shipped on 2026-12-21: the body prior refitted under tracker noise, then 6,000 steps of
   # stage 3 conditioned on noisy histories (TrainConfig.tracker_noise_m); validated clean and from noisy positions
   local before=out/real/before_noise.safetensors refit=out/real/noise_refit.safetensors
   [[ -f $before ]] || git show c77ccc1:coopdiff_core/checkpoints/coopdiff_cpu.safetensors > $before
