@@ -1,4 +1,5 @@
-"""coopdiff-convert-interact: InterAct / InterMimic clips (<dataset>/<clip>.pt) -> one rosbag2/MCAP bag each."""
+"""coopdiff-convert-interact: InterAct / InterMimic clips (<dataset>/<clip>.pt, the plain (T, 591) tensor or the
+dict form with n objects) -> one rosbag2/MCAP bag each."""
 
 from __future__ import annotations
 
@@ -24,13 +25,14 @@ def main(argv: list[str] | None = None) -> None:
         fail(str(exc))
     templates: dict[str, tuple] = {}
 
-    def read(clip: Path):
-        name = interact.object_name(clip)
+    def read(path: Path):
+        clip = interact.load_interact_clip(path)
+        name = clip.object
         if name not in templates:
             templates[name] = interact.load_object(objects, name)
             if "convex hull" in templates[name][2]:
                 print(f"object '{name}': {templates[name][2]}")
-        return interact.read_clip(clip, objects, templates[name])
+        return interact.read_clip(path, objects, templates[name], clip)
 
     convert(clips, read, args.out_dir, args.overwrite)
 

@@ -1,14 +1,22 @@
-"""Read InterAct / InterMimic clips (`<dataset>/<clip>.pt`, one (T, 591) float tensor) into `Sequence`s.
+"""Read InterAct / InterMimic clips (`<dataset>/<clip>.pt`) into `Sequence`s.
 
-Layout (world z-up, metres, quaternions x y z w): 162:318 the 52 MJCF body
-positions (order of the format's `omomo.xml`), 318:321 the object position,
-321:325 its orientation, 330 the clip's own contact flag. The object pose maps
-the template (`<objects>/<name>/<name>.obj`, else the convex hull of
-`sample_points.npy`) to the world as R p + t. 30 fps.
+Two forms (world z-up, metres, quaternions x y z w, 30 fps):
+- plain: one (T, 591) float tensor. 162:318 the 52 MJCF body positions (order of
+  the format's `omomo.xml`), 318:321 the object position, 321:325 its
+  orientation, 330 the clip's own contact flag. The object is named by the file
+  (`<subject>_<object>_<take>`).
+- dict: `{"data": (T, 526 + 65 n), "objects": [n names, the handled one first,
+  "<name>_base"], "metadata": ..., "joints": ...}`. Columns 0:526 are the plain
+  form's without its object columns (the body positions at 162:318), then one
+  65-column block per object: position 0:3, quaternion 3:7, a contact value at 12
+  (nonzero while touched). The first (handled) object is read.
+The object pose maps the template (`<objects>/<name>/<name>.obj`, else the
+convex hull of `sample_points.npy`) to the world as R p + t.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +30,8 @@ from coopdiff_core.sequence import Sequence
 
 FPS = 30.0
 COLUMNS = 591
+DICT_BODY_COLUMNS, DICT_OBJECT_COLUMNS = 526, 65  # the dict form: body columns, then one block per object
+DICT_KEYS = ("data", "objects")
 # The 22 SMPL-H body joints among the 52 MJCF bodies (Pelvis, L_Hip, L_Knee, L_Ankle, L_Toe, R_Hip, ...,
 # Torso, Spine, Chest, Neck, Head, L_Thorax, L_Shoulder, L_Elbow, L_Wrist, 15 left fingers, R_Thorax, ...).
 BODY_NAMES = ("Pelvis", "L_Hip", "L_Knee", "L_Ankle", "L_Toe", "R_Hip", "R_Knee", "R_Ankle", "R_Toe", "Torso",
@@ -42,16 +52,25 @@ def object_name(clip: Path) -> str:
     return "_".join(parts[1:-1])
 
 
-def load_clip_tensor(path: Path, columns: int | tuple[int, ...]) -> np.ndarray:
-    """One plain float tensor of (frames, columns) (one of `columns`), loaded without unpickling code."""
-    allowed = (columns,) if isinstance(columns, int) else columns
+def _load_torch_file(path: Path):
+    """What a torch file holds, loaded without unpickling code (plain tensors, lists, dicts, strings)."""
     try:
-        data = torch.load(path, weights_only=True, map_location="cpu")
+        return torch.load(path, weights_only=True, map_location="cpu")
     except Exception as exc:  # torch raises several types for bad or truncated files
         raise ClipFormatError(f"{path}: not a readable tensor file: truncated, not a torch file, or holding more "
                               f"than plain tensors ({type(exc).__name__})") from exc
+
+
+def load_clip_tensor(path: Path, columns: int | tuple[int, ...]) -> np.ndarray:
+    """One plain float tensor of (frames, columns) (one of `columns`), loaded without unpickling code."""
+    data = _load_torch_file(path)
     if not isinstance(data, torch.Tensor):
         raise ClipFormatError(f"{path}: holds a {type(data).__name__}, expected one tensor")
+    return _checked_frames(path, data, (columns,) if isinstance(columns, int) else columns)
+
+
+def _checked_frames(path: Path, data: torch.Tensor, allowed: tuple[int, ...]) -> np.ndarray:
+    """(frames, columns) float64 from a tensor whose column count is one of `allowed` and whose values are finite."""
     data = data.detach().double().numpy()
     if data.ndim != 2 or data.shape[1] not in allowed:
         raise ClipFormatError(f"{path}: tensor of shape {tuple(data.shape)}, expected (frames, "
@@ -61,6 +80,49 @@ def load_clip_tensor(path: Path, columns: int | tuple[int, ...]) -> np.ndarray:
     if not np.all(np.isfinite(data)):
         raise ClipFormatError(f"{path}: contains NaN or inf (first at frame {int(np.argwhere(~np.isfinite(data))[0][0])})")
     return data
+
+
+@dataclass(frozen=True)
+class InterActClip:
+    """One clip's frames, in either form, with where its handled object's columns are."""
+
+    frames: np.ndarray   # (T, columns) float64
+    object: str          # the handled object's template name
+    object_column: int   # its position at object_column + 0:3, its quaternion (x y z w) at + 3:7
+    contact_column: int  # nonzero while the object is touched
+
+
+def load_interact_clip(path: str | Path) -> InterActClip:
+    """Read a clip of either InterAct form (module docstring).
+
+    Args:
+        path: a `.pt` file: a (T, 591) tensor named `<subject>_<object>_<take>`, or the dict form.
+
+    Raises:
+        ClipFormatError: one line naming the file and what is wrong with it.
+    """
+    path = Path(path)
+    data = _load_torch_file(path)
+    if isinstance(data, torch.Tensor):
+        return InterActClip(_checked_frames(path, data, (COLUMNS,)), object_name(path), 318, 330)
+    if not isinstance(data, dict):
+        raise ClipFormatError(f"{path}: holds a {type(data).__name__}, expected a tensor or an InterAct dict")
+    missing = [k for k in DICT_KEYS if k not in data]
+    if missing:
+        raise ClipFormatError(f"{path}: an InterAct dict without {' and '.join(repr(k) for k in missing)}")
+    objects, frames = data["objects"], data["data"]
+    if not isinstance(objects, (list, tuple)) or not objects or not all(isinstance(o, str) and o for o in objects):
+        raise ClipFormatError(f"{path}: 'objects' must be a non-empty list of object names, got {objects!r:.80}")
+    if not isinstance(frames, torch.Tensor):
+        raise ClipFormatError(f"{path}: 'data' holds a {type(frames).__name__}, expected a tensor")
+    n = len(objects)
+    columns = DICT_BODY_COLUMNS + DICT_OBJECT_COLUMNS * n
+    if frames.ndim == 2 and frames.shape[1] != columns:
+        found = (frames.shape[1] - DICT_BODY_COLUMNS) / DICT_OBJECT_COLUMNS
+        raise ClipFormatError(f"{path}: 'data' has {frames.shape[1]} columns, expected {columns} for the {n} "
+                              f"object(s) in 'objects' ({found:g} object blocks of {DICT_OBJECT_COLUMNS})")
+    name = objects[0].removesuffix("_base")
+    return InterActClip(_checked_frames(path, frames, (columns,)), name, DICT_BODY_COLUMNS, DICT_BODY_COLUMNS + 12)
 
 
 def load_object(objects_dir: Path, name: str) -> tuple[ObjectTemplate, np.ndarray, str]:
@@ -86,20 +148,31 @@ def load_object(objects_dir: Path, name: str) -> tuple[ObjectTemplate, np.ndarra
 
 
 def contact_flag(path: Path) -> np.ndarray:
-    """(T,) the clip's own object-contact flag (column 330)."""
-    return load_clip_tensor(path, COLUMNS)[:, 330] > 0.5
+    """(T,) the clip's own object-contact flag (the plain form's column 330, the dict form's contact value)."""
+    clip = load_interact_clip(path)
+    return clip.frames[:, clip.contact_column] > 0.5
 
 
-def read_clip(path: str | Path, objects_dir: str | Path, template: tuple | None = None) -> Sequence:
-    """One clip as a Sequence named after the file (`template`: a `load_object` result to reuse)."""
+def read_clip(path: str | Path, objects_dir: str | Path, template: tuple | None = None,
+              clip: InterActClip | None = None) -> Sequence:
+    """One clip, of either form, as a Sequence named after the file.
+
+    Args:
+        path: the clip file.
+        objects_dir: the object templates, `<objects_dir>/<name>/<name>.obj` (or `sample_points.npy`).
+        template: a `load_object` result to reuse for the clip's object.
+        clip: the clip already read by `load_interact_clip`.
+    """
     path = Path(path)
-    data = load_clip_tensor(path, COLUMNS)
+    clip = clip or load_interact_clip(path)
+    data, c = clip.frames, clip.object_column
     t = len(data)
-    template, centre, _ = template or load_object(Path(objects_dir), object_name(path))
+    template, centre, _ = template or load_object(Path(objects_dir), clip.object)
     bodies = data[:, 162:318].reshape(t, 52, 3)
-    rot = quaternion_to_matrix(data[:, 321:325])
-    norms = np.linalg.norm(data[:, 321:325], axis=1)
+    quaternions = data[:, c + 3:c + 7]
+    norms = np.linalg.norm(quaternions, axis=1)
     if np.any(np.abs(norms - 1) > 1e-2):
         raise ClipFormatError(f"{path}: object quaternion is not unit (norm {norms.min():.3f}..{norms.max():.3f})")
-    trans = data[:, 318:321] + np.einsum("tij,j->ti", rot, centre)
+    rot = quaternion_to_matrix(quaternions)
+    trans = data[:, c:c + 3] + np.einsum("tij,j->ti", rot, centre)
     return measured_sequence(path, FPS, bodies[:, JOINT_INDEX], rot, trans, template)
