@@ -22,13 +22,13 @@ from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_core.io.datasets import load_sequences
 from coopdiff_core.tracked_input import INPUTS, TrackedInput
 
-REAL = ["out/real/bags/OMOMO", "out/real/bags/BallPlay-M", "out/real/bags/ParaHome"]
+REAL = ["out/real/bags/OMOMO", "out/real/bags/BallPlay-M", "out/real/bags/ParaHome", "out/real/bags/ParaHome-InterAct"]
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("methods", nargs="+", help="baseline names, 'embedded' or NAME=CHECKPOINT")
-    p.add_argument("--split", required=True, choices=["val", "test", "behave"])
+    p.add_argument("--split", required=True, choices=["val", "test", "test_indomain", "behave"])
     p.add_argument("--out", required=True)
     p.add_argument("--num-samples", nargs="+", type=int, default=[1])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="sampling seeds (K > 1 only: sample 0, "

@@ -140,11 +140,39 @@ def test_split_lists_each_clip_once_and_excludes_repeats():
 
     from coopdiff_core.data.splits import REAL_SPLIT_FILE, split_of
 
-    table = json.loads(REAL_SPLIT_FILE.read_text())
+    table = json.loads(REAL_SPLIT_FILE.read_text())["splits"]
     names = [c for dataset in table.values() for clips in dataset.values() for c in clips]
     assert len(names) == len(set(names))
     assert split_of("023pickle_layup_7") == "excluded" and split_of("034_023pickle_layup_007_019") == "train"
     assert split_of("010_s6_pour_kettlecup_1650_1860") == "excluded"
+
+
+def test_the_split_holds_out_whole_people_scenes_and_objects():
+    """No val or test subject, scene or object of a dataset is among its training clips (the rule written in
+    real_split.json), and the lists are what the rule gives."""
+    import json
+
+    from coopdiff_core.data.splits import REAL_SPLIT_FILE, clip_group, make_real_split
+
+    table = json.loads(REAL_SPLIT_FILE.read_text())
+    splits = table["splits"]
+    objects = {"OMOMO": lambda c: c.split("_")[1], "ParaHome-InterAct": lambda c: c.split("_")[2].split(",")[0]}
+    for dataset, held in table["held_out"].items():
+        train = splits[dataset]["train"]
+        train_groups = {clip_group(dataset, c) for c in train}
+        train_objects = {objects[dataset](c) for c in train}
+        for side in ("val", "test"):
+            clips = splits[dataset][side]
+            assert clips and {clip_group(dataset, c) for c in clips} == set(held[side])
+            assert not {clip_group(dataset, c) for c in clips} & train_groups
+            new = [c for c in clips if objects[dataset](c) not in train_objects]
+            assert len(new) >= len(clips) - 1, (dataset, side)  # at most one clip of a known object (sub1's table)
+        assert not set(held["val"]) & set(held["test"])
+    clips = {d: [c for s in v.values() for c in s] for d, v in splits.items()}
+    indomain = {d: v.get("test_indomain", []) for d, v in splits.items()}
+    excluded = {d: v.get("excluded", []) for d, v in splits.items()}
+    assert make_real_split(clips, table["held_out"], indomain, excluded) == splits
+    assert "BEHAVE" in table["left_out_datasets"] and "BEHAVE" not in splits
 
 
 def test_no_frame_of_one_side_reappears_on_another(realdata):
@@ -152,14 +180,15 @@ def test_no_frame_of_one_side_reappears_on_another(realdata):
     from coopdiff_core.data.splits import split_of
 
     layouts = [("interact/OMOMO/*.pt", slice(162, 318)), ("skillmimic/BallPlay-M/*/*.pt", slice(165, 324)),
-               ("skillmimic/ParaHome/*/*.pt", slice(189, 402))]
+               ("skillmimic/ParaHome/*/*.pt", slice(189, 402)), ("interact/ParaHome/*.pt", slice(162, 318))]
     for pattern, cols in layouts:
         seen: dict[bytes, str] = {}
         for clip in sorted(realdata.glob(pattern)):
             side = split_of(clip.stem)
             if side == "excluded":
                 continue
-            frames = torch.load(clip, weights_only=True, map_location="cpu").detach().numpy()[:, cols].round(5)
+            frames = interact.load_interact_clip(clip).frames[:, cols].round(5) if "interact" in pattern else \
+                torch.load(clip, weights_only=True, map_location="cpu").detach().numpy()[:, cols].round(5)
             for row in frames:
                 other = seen.setdefault(row.tobytes(), side)
                 assert other == side, f"{clip.stem} ({side}) repeats a frame of a {other} clip"

@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> None:
     add_sampling_arguments(p, correction_choices=("off", "on", "both"))
     p.add_argument("--threads", type=int, default=1,
                    help="torch CPU threads (0: torch's default); one avoids OpenMP stalls on a shared CPU")
-    p.add_argument("--split", default="test", choices=["test", "val", "train", "all"],
+    p.add_argument("--split", default="test", choices=["test", "val", "test_indomain", "train", "all"],
                    help="which sequences (default: the test split)")
     p.add_argument("--title", default="", help="caption for the markdown table")
     p.add_argument("--frames", nargs=2, type=float, metavar=("FROM", "TO"),
