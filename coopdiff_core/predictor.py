@@ -98,9 +98,13 @@ class DiffusionMethod:
         self.network = OnnxNetwork(model) if sampling.network_runtime == "onnxruntime" else None
         self.configure(sampling)
 
-    def configure(self, sampling: SamplingConfig, changed=()) -> None:
+    def check(self, sampling: SamplingConfig, changed=()) -> None:
+        """Raise ValueError if `sampling` cannot replace the current settings."""
         if (sampling.network_runtime, sampling.device) != (self.sampling.network_runtime, self.sampling.device):
             raise ValueError("runtime and device are chosen at start-up and cannot change")
+
+    def configure(self, sampling: SamplingConfig, changed=()) -> None:
+        self.check(sampling, changed)
         self.sampling = sampling
         self.correction = InteractionCorrection(sampling.correction) if sampling.correction else None
         self.name = (self.model.cfg.variant + ("+correction" if sampling.correction else "")
@@ -127,12 +131,15 @@ class BaselineMethod:
         self.name, self.past, self.future = name, past, future
         self.sampling = SamplingConfig(num_samples=num_samples)
 
-    def configure(self, sampling: SamplingConfig, changed=()) -> None:
+    def check(self, sampling: SamplingConfig, changed=()) -> None:
         """Only `num_samples` and `seed` apply; any sampling setting named in `changed` is refused
         (correction only when turned on: off is what a baseline does anyway)."""
         for setting in changed:
             if setting in ("sampling_steps", "sampler", "anchor") or (setting == "correction" and sampling.correction):
                 raise ValueError(f"{setting}: {self.name} does not sample (learned methods only)")
+
+    def configure(self, sampling: SamplingConfig, changed=()) -> None:
+        self.check(sampling, changed)
         self.sampling = sampling
 
     def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
@@ -162,9 +169,17 @@ class Predictor:
     def seed(self) -> int:
         return self.sampling.seed
 
+    def check(self, **changes) -> None:
+        """Raise ValueError, changing nothing, if `configure(**changes)` would refuse them."""
+        self.method.check(replace(self.sampling, **changes), changed=set(changes))
+
     def configure(self, **changes) -> None:
         """Change sampling settings between predictions (the node's run-time parameters); a bad
-        value or one the method does not take is refused with ValueError and changes nothing."""
+        value or one the method does not take is refused with ValueError and changes nothing.
+
+        Args:
+            **changes: SamplingConfig fields and their new values (num_samples, sampling_steps, seed, correction).
+        """
         self.method.configure(replace(self.sampling, **changes), changed=set(changes))
         if "seed" in changes:
             self.generator = torch.Generator(device=self.device).manual_seed(self.seed)

@@ -191,6 +191,11 @@ class QualityMonitor:
 # model can be better than constant velocity on the body and worse on the object (a person unlike the
 # training data may be, handling an object it is not): one switch for both would give up one of them.
 PART_ERRORS = {"body": "mpjpe_h_mm", "object": "trans_mm"}
+# The parts a stream starts on constant velocity in `auto`, until the model has shown it is better. The
+# object: on people and objects that training did not have, the model's object is worse than a straight
+# line (docs/model_card.md), and before any prediction has been scored nothing tells which case a stream
+# is; the body: the model's is better than constant velocity's on new people too, so it starts on the model.
+STARTS_ON_CV = {"body": False, "object": True}
 
 
 @dataclass(frozen=True)
@@ -224,8 +229,9 @@ class _PartSwitch:
     """One part's switch (`Fallback`): whether constant velocity gives it, and since when the condition to
     change has held."""
 
-    def __init__(self, error: str):
-        self.error, self.active, self.switches = error, False, 0
+    def __init__(self, error: str, active: bool = False):
+        self.error, self.active, self.switches = error, active, 0
+        self.started_on_cv = active  # while it has not switched: on constant velocity unproven, not for its scores
         self.since: float | None = None    # when the condition for switching began to hold
         self.decided = float("-inf")       # the last switch's stamp: only predictions made after it count
 
@@ -249,7 +255,8 @@ class _PartSwitch:
 class Fallback:
     """Constant velocity instead of the model, per part, while the model is worse.
 
-    auto: the body and the object (`PART_ERRORS`) switch on their own. A part switches to constant
+    auto: the body and the object (`PART_ERRORS`) switch on their own, from `starts_on_cv` at the start
+    (`STARTS_ON_CV`: the object on constant velocity, the body on the model). A part switches to constant
     velocity once the model's running error on it (mpjpe_h_mm, trans_mm) has exceeded constant
     velocity's by more than `margin` (a fraction) for `hold_s` of stream time, with at least `min_scored`
     scored predictions; it switches back once the model has been no worse for `hold_s` (the gap between
@@ -261,9 +268,10 @@ class Fallback:
 
     def __init__(self, mode: str = "off", margin: float = DEFAULT_MARGIN, hold_s: float = DEFAULT_HOLD_S,
                  min_scored: int = DEFAULT_MIN_SCORED, support: ContactSupport | None = None,
-                 min_support: float = DEFAULT_MIN_SHARE):
+                 min_support: float = DEFAULT_MIN_SHARE, starts_on_cv: dict[str, bool] = STARTS_ON_CV):
         self.support = support
-        self.parts = {part: _PartSwitch(error) for part, error in PART_ERRORS.items()}
+        self.parts = {part: _PartSwitch(error, mode == "auto" and starts_on_cv[part])
+                      for part, error in PART_ERRORS.items()}
         self.unsupported_histories = 0
         self.set(mode, margin, hold_s, min_scored, min_support)
 
@@ -291,6 +299,13 @@ class Fallback:
     @property
     def switches(self) -> int:
         return sum(switch.switches for switch in self.parts.values())
+
+    @property
+    def unproven(self) -> list[str]:
+        """The parts on constant velocity since the stream started (`STARTS_ON_CV`), the model not yet shown
+        better on them, rather than for the model's scores."""
+        return [part for part, switch in self.parts.items() if switch.active and switch.started_on_cv
+                and switch.switches == 0]
 
     def choose(self, contact_labels: np.ndarray) -> tuple[ConstantVelocityParts, list[int]]:
         """For a history about to be predicted, with its (Tp, 22) contact labels: (the parts constant

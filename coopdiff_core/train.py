@@ -102,19 +102,23 @@ def init_him_from_object_branch(model: CoopDiff) -> None:
     model.him.load_state_dict(copy.deepcopy(state))
 
 
+# Each object prior and the ModelConfig property naming the state columns it adds to.
+OBJECT_PRIORS = {"rotation_prior": "object_rotation_columns", "translation_prior": "object_translation_columns"}
+
+
 def stages_for(cfg: ModelConfig) -> list[int]:
     return [1, 2, 3] if cfg.flags["him"] else [1]
 
 
 def _load_init(model: CoopDiff, path: str | Path, device) -> bool:
-    """Load checkpoint `path` into `model` (the same network; the loss fields may differ, a body prior or
-    a rotation prior may be added to a checkpoint without one, and a body prior may change what it reads,
-    `body_prior_features`). True when the checkpoint brought a fitted body prior the model can use. An added
-    rotation prior starts with the object head's rotation rows at zero, so the model starts from constant
-    velocity's rotation."""
+    """Load checkpoint `path` into `model` (the same network; the loss fields may differ, a body prior, a
+    rotation prior or a translation prior may be added to a checkpoint without one, and a body prior may
+    change what it reads, `body_prior_features`). True when the checkpoint brought a fitted body prior the
+    model can use. An added object prior starts with the object head's rows of its columns at zero, so the
+    model starts from constant velocity's rotation or translation."""
     start = load_checkpoint(path, device=device)[0]
     diff = model.cfg.network_differences(start.cfg)
-    added = {name for name in ("body_prior", "rotation_prior") if diff.get(name) == (True, False)}
+    added = {name for name in ("body_prior", *OBJECT_PRIORS) if diff.get(name) == (True, False)}
     for name in added:
         del diff[name]
     refit = diff.pop("body_prior_features", None) is not None and model.cfg.body_prior
@@ -124,8 +128,8 @@ def _load_init(model: CoopDiff, path: str | Path, device) -> bool:
     if refit:  # another prior's weights, of another shape: fitted again when training starts
         state = {k: v for k, v in state.items() if k not in ("prior_weight", "prior_bias")}
     model.load_state_dict(state, strict="body_prior" not in added and not refit)
-    if "rotation_prior" in added:
-        head, rows = model.object_rotation_rows()
+    for name in added & set(OBJECT_PRIORS):
+        head, rows = model.object_head_rows(getattr(model.cfg, OBJECT_PRIORS[name]))
         with torch.no_grad():
             head.weight[rows].zero_()
             head.bias[rows].zero_()

@@ -24,7 +24,7 @@ from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, wi
 from coopdiff_core.evaluate import ground_truth, monitored, stream_predictions
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import Predictor
-from coopdiff_core.quality import DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S, PART_ERRORS, Fallback, trim
+from coopdiff_core.quality import DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S, PART_ERRORS, STARTS_ON_CV, Fallback, trim
 from coopdiff_core.io.datasets import load_sequences
 from coopdiff_core.support import DEFAULT_MIN_SHARE
 
@@ -59,6 +59,9 @@ def main() -> None:
     p.add_argument("--windows", nargs="+", type=float, default=[3.0, 10.0])
     p.add_argument("--min-scored", nargs="+", type=int, default=[DEFAULT_MIN_SCORED],
                    help="scores needed before a decision")
+    p.add_argument("--object-starts", nargs="+", choices=["cv", "model"],
+                   default=["cv" if STARTS_ON_CV["object"] else "model"],
+                   help="what gives a stream's object before the model has been scored")
     p.add_argument("--min-support", type=float, default=DEFAULT_MIN_SHARE,
                    help="constant velocity's object for histories touching regions below this training share "
                         "(0: off)")
@@ -72,15 +75,16 @@ def main() -> None:
     cv_mean = {k: np.mean([c[k][0] for _, w in timelines for _, _, c in w]) for k in KEYS}
     n = sum(len(w) for _, w in timelines)
     print(f"{len(seqs)} sequences, {n} windows; model {model_mean}, constant velocity {cv_mean}")
-    print("| margin | hold s | window s | min scored | mpjpe_h_mm | vs better | trans_mm | vs better "
+    print("| object starts | margin | hold s | window s | min scored | mpjpe_h_mm | vs better | trans_mm | vs better "
           "| windows on cv: body, object |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     better = {k: min(model_mean[k], cv_mean[k]) for k in KEYS}
-    for margin, hold, window_s, min_scored in itertools.product(args.margins, args.holds, args.windows,
-                                                                args.min_scored):
+    for start, margin, hold, window_s, min_scored in itertools.product(args.object_starts, args.margins, args.holds,
+                                                                       args.windows, args.min_scored):
+        starts_on_cv = {**STARTS_ON_CV, "object": start == "cv"}
         picked, on_cv = {k: [] for k in KEYS}, {part: 0 for part in PART_ERRORS}
         for frames, windows in timelines:
-            fallback = Fallback("auto", margin, hold, min_scored, model.support, args.min_support)
+            fallback = Fallback("auto", margin, hold, min_scored, model.support, args.min_support, starts_on_cv)
             states, scores = [], deque()
             for stamp, done, history_labels in frames:
                 states.append(fallback.choose(history_labels)[0])  # before this frame's scores, as the node
@@ -93,7 +97,7 @@ def main() -> None:
                     on_cv[part] += use_cv
                     picked[key].append((c if use_cv else m)[key][0])
         row = [f"{np.mean(picked[k]):.1f} | {100 * (np.mean(picked[k]) / better[k] - 1):+.1f}%" for k in KEYS]
-        print(f"| {margin:g} | {hold:g} | {window_s:g} | {min_scored} | {row[0]} | {row[1]} "
+        print(f"| {start} | {margin:g} | {hold:g} | {window_s:g} | {min_scored} | {row[0]} | {row[1]} "
               f"| {on_cv['body']}, {on_cv['object']} of {n} |")
 
 

@@ -19,7 +19,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 BIN=.venv/bin
 RD=../shared/realdata
 BAGS=out/real/bags
-REAL="$BAGS/OMOMO $BAGS/BallPlay-M $BAGS/ParaHome"
+REAL="$BAGS/OMOMO $BAGS/BallPlay-M $BAGS/ParaHome $BAGS/ParaHome-InterAct"
 SHIP=coopdiff_core/checkpoints/coopdiff_cpu.safetensors
 
 convert() {
@@ -28,6 +28,8 @@ convert() {
   # the ParaHome clips whose object mesh is published; pour_kettlecup repeats pour_kettle_2's frames
   [[ -d $BAGS/ParaHome ]] || $BIN/coopdiff-convert-skillmimic --objects $RD/skillmimic/objects \
     $RD/skillmimic/ParaHome/{place_kettle,place_pan,pour_kettle,pour_kettle_2} $BAGS/ParaHome
+  [[ -d $BAGS/ParaHome-InterAct ]] || $BIN/coopdiff-convert-interact $RD/interact/ParaHome $BAGS/ParaHome-InterAct \
+    --objects $RD/interact/objects
   [[ -d out/real/behave ]] || $BIN/coopdiff-convert-behave ../shared/behave_sample out/real/behave
 }
 
@@ -161,6 +163,17 @@ steps() {  # the shipped model since 2026-12-23: the body prior reading the hist
     --json out/real/val_steps_hoi.json
 }
 
+general() {  # the cross-group recipe (2026-12-23): the split that holds out whole subjects, scenes and objects
+  # (coopdiff_core/data/real_split.json), the InterAct dict ParaHome clips added, and a translation prior (the
+  # object head's translation added to constant velocity's, its rows zeroed at the start) on the shipped model;
+  # 4,000 steps of stage 3, snapshots every 1,000, chosen on the cross-group validation split
+  [[ -f runs/real/ft_general/model.safetensors ]] || $BIN/coopdiff-train $REAL bags/synthetic/train \
+    --weights 1 1 0.1 1 0.7 --init out/real/shipped_1223.safetensors --stages 3 --steps 12000 4000 4000 --lr 1.5e-4 --seed 10 --threads 1 \
+    --snapshot-every 1000 --out runs/real/ft_general \
+    --model-config '{"contact_weight": 0.25, "lambda_object": 2.0, "body_prior": true, "rotation_prior": true,
+                     "body_prior_features": "steps", "translation_prior": true}' > runs/real/ft_general.log 2>&1
+}
+
 case "${1:-}" in
   convert) convert ;;
   train) mkdir -p runs/real; train ;;
@@ -171,5 +184,6 @@ case "${1:-}" in
   noise) mkdir -p runs/real; noise ;;
   rotation) mkdir -p runs/real; rotation ;;
   steps) mkdir -p runs/real; steps ;;
-  *) echo "usage: $0 convert|train|validate|test|trust|prior|noise|rotation|steps" >&2; exit 2 ;;
+  general) mkdir -p runs/real; general ;;
+  *) echo "usage: $0 convert|train|validate|test|trust|prior|noise|rotation|steps|general" >&2; exit 2 ;;
 esac

@@ -281,11 +281,15 @@ if [[ -d "$ROS2_TOOLS" ]]; then
   if ! "$PY" -c 'import ros2cli, ros2launch, ros2param, ros2interface, launch_ros' 2>/dev/null; then
     log "installing the ros2 command line and launch from $ROS2_TOOLS"
     pip_install osrf-pycommon lark packaging psutil argcomplete pyyaml netifaces
-    T="$ROS2_TOOLS"
+    # built from a copy: setuptools writes build/ and *.egg-info beside the sources, and ../shared is read-only
+    T="$(mktemp -d)"
+    cp -r "$ROS2_TOOLS/rosidl_runtime_py" "$ROS2_TOOLS/ros2cli" "$ROS2_TOOLS/launch" "$ROS2_TOOLS/launch_ros" "$T/"
+    chmod -R u+w "$T"
     pip_install --no-deps --no-build-isolation "$T/rosidl_runtime_py" \
       "$T"/ros2cli/{ros2cli,ros2pkg,ros2run,ros2topic,ros2node,ros2interface,ros2param,ros2service} \
       "$T/launch/launch" "$T/launch/launch_xml" "$T/launch/launch_yaml" \
       "$T/launch_ros/launch_ros" "$T/launch_ros/ros2launch"
+    rm -rf "$T"
   fi
   install_interfaces composition_interfaces "$ROS2_TOOLS/rcl_interfaces/composition_interfaces"
 fi

@@ -34,14 +34,8 @@ if _OWN_CACHE:
 
 # Test tiers (pytest -m unit|integration|system): unit tests need nothing but the library, integration
 # tests write and read files (bags, checkpoints, converted data, training runs), system tests run ROS 2
-# over DDS, colcon or the benchmark. A module's tier is its default; a test may mark itself otherwise.
-TIERS = {
-    "system": ("test_node", "test_node_reliability", "test_node_startup", "test_colcon", "test_ros2_cli", "test_bench",
-               "test_live_types", "test_spinner", "test_mesh_gate"),
-    "integration": ("test_bad_input", "test_bags", "test_behave", "test_properties", "test_train", "test_evaluate",
-                    "test_realdata", "test_hoi_skeleton", "test_render", "test_synthetic", "test_correction",
-                    "test_onnx_network", "test_shipped_samples"),
-}
+# over DDS, colcon or the benchmark. Each module declares its tier (`pytestmark`); tests/test_layout.py checks.
+TIERS = ("unit", "integration", "system")
 
 # Under pytest-xdist (`-n 2 --dist loadgroup`, the README's test command) the tests that stream into a running
 # node run one after another on one worker: two of them side by side would share the CPU their nodes keep
@@ -52,9 +46,6 @@ STREAMING = ("test_node", "test_node_reliability", "test_bench", "test_ros2_cli"
 def pytest_collection_modifyitems(config, items):
     for item in items:
         module = item.module.__name__.rsplit(".", 1)[-1]
-        if not any(item.get_closest_marker(t) for t in ("unit", "integration", "system")):
-            tier = next((t for t, modules in TIERS.items() if module in modules), "unit")
-            item.add_marker(getattr(pytest.mark, tier))
         if module in STREAMING:
             item.add_marker(pytest.mark.xdist_group("streaming"))
 

@@ -7,6 +7,8 @@ from coopdiff_core.cli.convert_behave import main as convert_main
 
 from .conftest import SAMPLE_NAME
 
+pytestmark = pytest.mark.integration
+
 
 def rewrite(path, **changes):
     with np.load(path, allow_pickle=False) as data:

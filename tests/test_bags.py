@@ -14,6 +14,8 @@ from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.sequence import build_sequence
 from coopdiff_core.io import bags
 
+pytestmark = pytest.mark.integration
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -157,11 +159,11 @@ def test_bags_carry_what_rosbag2_writes(bag):
 
 
 def test_bags_written_before_a_message_field_was_added_are_read_in_todays_definition():
-    """The bundled bags were written before HumanPose had joint_confidence: their messages come
-    out of read_raw in today's definition (the field empty), for reading and for replay alike."""
+    """tests/fixtures/bag_before_joint_confidence was written before HumanPose had joint_confidence: its
+    messages come out of read_raw in today's definition (the field empty), for reading and for replay alike."""
     from rosbags.rosbag2 import Reader
 
-    bag = sorted((REPO / "bags" / "synthetic" / "test").iterdir())[0]
+    bag = REPO / "tests" / "fixtures" / "bag_before_joint_confidence"
     with Reader(bag) as reader:
         schema = next(c.msgdef.data for c in reader.connections if c.topic == bags.HUMAN_TOPIC)
     assert "joint_confidence" not in schema.split("\n=")[0]
@@ -169,3 +171,34 @@ def test_bags_written_before_a_message_field_was_added_are_read_in_todays_defini
     msg = bags.typestore().deserialize_cdr(raw, msgtype)
     assert len(msg.joint_confidence) == 0 and len(msg.joint_names) == 22
     assert bags._upgrader(msgtype, (bags.MSG_DIR / "HumanPose.msg").read_text()) is None  # today's: as is
+
+
+def definition_lines(text: str) -> list[str]:
+    """A message definition's field and constant lines, without comments and blank lines."""
+    lines = (line.split("#", 1)[0].strip() for line in text.splitlines())
+    return [" ".join(line.split()) for line in lines if line]
+
+
+def test_every_bundled_bag_carries_todays_message_definitions_and_deserializes_with_the_installed_types():
+    """`ros2 bag play` publishes a bag's messages as recorded: a bag in an older definition of HumanPose
+    reaches no node built from today's (remake them with bags/README.md's commands)."""
+    from rclpy.serialization import deserialize_message
+
+    from coopdiff_ros.message_types import live_types
+
+    for bag in sorted((REPO / "bags" / "synthetic").glob("*/*/")):
+        counts = {}
+        with open(next(bag.glob("*.mcap")), "rb") as f:
+            reader = make_reader(f)
+            for schema in reader.get_summary().schemas.values():
+                package, _, name = schema.name.partition("/msg/")
+                if package == "coopdiff_msgs":
+                    embedded = schema.data.decode().split("\n" + "=" * 80)[0]
+                    assert definition_lines(embedded) == definition_lines(
+                        (bags.MSG_DIR / f"{name}.msg").read_text()), (bag.name, name)
+            for schema, channel, message in reader.iter_messages():  # as recorded: no upgrade
+                deserialize_message(message.data, live_types(schema.name))
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+        assert counts.get(bags.HUMAN_TOPIC, 0) > 30 and counts.get(bags.OBJECT_TOPIC, 0) > 30, (bag.name, counts)
+
+

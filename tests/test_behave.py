@@ -12,6 +12,8 @@ from coopdiff_core.cli.convert_behave import main as convert_main
 
 from .conftest import SAMPLE_NAME
 
+pytestmark = pytest.mark.integration
+
 TORSO = [JOINT[n] for n in ("pelvis", "spine1", "spine2", "spine3", "neck", "left_collar", "right_collar")]
 
 

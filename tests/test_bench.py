@@ -7,6 +7,8 @@ import pytest
 
 from coopdiff_ros.bench_cli import main as bench_main
 
+pytestmark = pytest.mark.system
+
 
 @pytest.fixture(autouse=True)
 def own_domain(monkeypatch):

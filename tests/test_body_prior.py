@@ -23,6 +23,8 @@ from coopdiff_core.sequence import build_sequence
 from .test_bags import handmade_sequence
 from .test_onnx_network import TINY
 
+pytestmark = pytest.mark.unit
+
 
 class AcceleratingJoints:
     """Windows of joints each moving at its own constant acceleration: the future's residual over

@@ -16,7 +16,7 @@ from coopdiff_core.skeletons import SPINE2_BETWEEN
 
 from .conftest import REALDATA
 
-pytestmark = pytest.mark.integration  # writes and reads files (conftest's tiers)
+pytestmark = pytest.mark.integration  # writes and reads files
 
 BANDAI = REALDATA / "bodyonly" / "bandai_namco"
 

@@ -9,7 +9,11 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from .test_ros2_cli import clone_files, sourced_env
+
+pytestmark = pytest.mark.system
 
 
 def test_plain_colcon_build_of_a_clone_installs_both_packages_and_a_starting_anticipator(tmp_path):

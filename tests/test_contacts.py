@@ -1,8 +1,11 @@
 import numpy as np
+import pytest
 import trimesh
 
 from coopdiff_core.body import JOINT, FreeBody
 from coopdiff_core.contacts import extract_contacts, nearest, region_labels
+
+pytestmark = pytest.mark.unit
 
 
 def posed_rest(n=1):

@@ -23,6 +23,8 @@ from coopdiff_core.io.datasets import load_sequences
 from .test_bags import handmade_sequence
 from .test_model import TINY
 
+pytestmark = pytest.mark.integration
+
 REPO = Path(__file__).resolve().parents[1]
 TEST_BAGS = REPO / "bags" / "synthetic" / "test"
 

@@ -17,6 +17,8 @@ from coopdiff_core.cli.evaluate import main as evaluate_main
 
 from .test_bags import handmade_sequence
 
+pytestmark = pytest.mark.integration
+
 
 def far_future(t=5):
     """A body at rest and an object 3 m away from it (no contact, no penetration)."""

@@ -5,6 +5,8 @@ from scipy.spatial.transform import Rotation
 
 from coopdiff_core import geometry as g
 
+pytestmark = pytest.mark.unit
+
 RNG = np.random.default_rng(0)
 
 

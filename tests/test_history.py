@@ -5,6 +5,8 @@ from coopdiff_core.history import HistoryBuffer
 
 from .test_bags import handmade_sequence
 
+pytestmark = pytest.mark.unit
+
 SEQ = handmade_sequence(60)
 
 

@@ -18,6 +18,8 @@ from coopdiff_core.skeletons import Skeleton
 
 from .test_skeletons import posed_body
 
+pytestmark = pytest.mark.integration
+
 
 def made_recording(frames: int = 48, seed: int = 0) -> list:
     """A recording as the dataset stores it: y up, 21 joints walking along x, a box's 12 keypoints

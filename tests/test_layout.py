@@ -4,6 +4,10 @@ what touches ROS (each of its modules imports rclpy or ROS messages, or another 
 import ast
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.unit
+
 REPO = Path(__file__).resolve().parents[1]
 ROS_MODULES = ("rclpy", "coopdiff_msgs", "coopdiff_ros", "geometry_msgs", "std_msgs", "shape_msgs", "diagnostic_msgs",
                "visualization_msgs", "builtin_interfaces", "rosgraph_msgs", "rcl_interfaces", "rosidl_runtime_py", "launch", "launch_ros")
@@ -44,9 +48,32 @@ def test_every_ros_module_touches_ros():
     assert set(modules) - touching == set(), "modules in coopdiff_ros that do not touch ROS"
 
 
-def test_tests_that_run_ros_are_not_in_the_unit_tier():
+def declared_tiers(path: Path) -> list[str]:
+    """The tiers (conftest.TIERS) a test module's `pytestmark` names."""
     from .conftest import TIERS
 
+    for node in ast.parse(path.read_text(), str(path)).body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "pytestmark" for t in node.targets):
+            return [n.attr for n in ast.walk(node.value) if isinstance(n, ast.Attribute) and n.attr in TIERS]
+    return []
+
+
+def test_each_test_module_declares_one_tier_and_those_that_run_ros_are_not_unit():
     for path in (REPO / "tests").glob("test_*.py"):
-        if {"rclpy", "coopdiff_ros"} & imported(path) and path.stem != "test_layout":
-            assert path.stem in TIERS["system"] + TIERS["integration"], f"{path.name} runs ROS: not a unit test"
+        tiers = declared_tiers(path)
+        assert len(tiers) == 1, f"{path.name}: pytestmark names {tiers or 'no tier'}"
+        ros = "rclpy" in imported(path) or any(n.startswith("coopdiff_ros.") and n != "coopdiff_ros.parameters"
+                                               for n in imported(path))
+        if ros and path.stem != "test_layout":
+            assert tiers != ["unit"], f"{path.name} runs ROS: not a unit test"
+
+
+def test_set_up_leaves_shared_untouched():
+    """scripts/setup_env.sh (which ran before the tests) builds the ros2 tools from a copy: ../shared is
+    read-only, and setuptools would write build/ and *.egg-info beside the sources."""
+    tools = REPO.parent / "shared" / "ros2_tools"
+    if not tools.is_dir():
+        pytest.skip("no ../shared/ros2_tools")
+    written = [str(p.relative_to(tools)) for p in tools.rglob("*") if p.is_dir() and
+               (p.name == "build" or p.name.endswith(".egg-info"))]
+    assert not written, written

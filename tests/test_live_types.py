@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import rclpy
 from rclpy.serialization import deserialize_message, serialize_message
@@ -16,6 +17,8 @@ from coopdiff_core.io import bags, messages as conv
 from coopdiff_ros.message_types import live_types
 
 from .test_bags import handmade_sequence
+
+pytestmark = pytest.mark.system
 
 
 def test_live_and_bag_types_share_one_wire_format():

@@ -24,6 +24,8 @@ from coopdiff_ros.spinner import Spinner
 
 from .test_node import wait_for
 
+pytestmark = pytest.mark.system
+
 
 def mesh(vertices: int):
     rng = np.random.default_rng(vertices)

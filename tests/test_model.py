@@ -19,6 +19,8 @@ from coopdiff_core.predictor import EMBEDDED_CHECKPOINT
 
 from .test_bags import handmade_sequence
 
+pytestmark = pytest.mark.unit
+
 TINY = dict(width=32, heads=2, encoder_layers=1, decoder_layers=2, contact_tokens=4, window=WindowConfig(object_points=32))
 
 

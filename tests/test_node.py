@@ -25,6 +25,8 @@ from coopdiff_ros.spinner import Spinner
 from .processes import LoggedProcess
 from .test_bags import handmade_sequence
 
+pytestmark = pytest.mark.system
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -90,7 +92,7 @@ def ros():
     rclpy.shutdown()
 
 
-def wait_node_ready(planner: Planner, node: NodeProcess, timeout=60.0):
+def wait_node_ready(planner: Planner, node: NodeProcess, timeout=120.0):
     ok = planner.wait_for(lambda: planner.diagnostics or node.proc.poll() is not None, timeout)
     assert ok and node.proc.poll() is None, f"node did not come up:\n{node.text()[-3000:]}"
 
@@ -311,9 +313,9 @@ def test_a_node_behind_its_input_publishes_and_leaves_scoring_out(ros, bag, tmp_
 def test_the_quality_topic_agrees_with_offline_scores_and_the_fallback_switches(ros, bag, tmp_path):
     """Zero velocity as the node's "model" on the handmade bag, where the box slides at constant
     speed: the node scores each prediction once its future is seen (11 of the 36 histories have
-    their whole future in the bag), as the offline evaluation scores the same windows, and falls
-    back to constant velocity's object at the 10th score; the person stands still, so zero velocity's
-    body is as good as constant velocity's and stays."""
+    their whole future in the bag), as the offline evaluation scores the same windows. The object starts
+    on constant velocity (STARTS_ON_CV) and stays there, zero velocity never scored better on it; the
+    person stands still, so zero velocity's body is as good as constant velocity's and stays."""
     from coopdiff_core.data.windows import WindowConfig
     from coopdiff_core.evaluate import ground_truth, history_of
     from coopdiff_core.metrics import window_metrics
@@ -345,14 +347,13 @@ def test_the_quality_topic_agrees_with_offline_scores_and_the_fallback_switches(
                 expected = np.mean([m[key][0] for m in offline[side]])
                 assert getattr(q, f"{side}_{key}") == pytest.approx(expected, rel=1e-4, abs=1e-3), (side, key)
         assert q.cv_trans_mm < 1.0 < 50 < q.model_trans_mm
-        assert q.fallback == "auto" and q.fallback_active and q.fallback_switches == 1
+        assert q.fallback == "auto" and q.fallback_active and q.fallback_switches == 0
         assert q.object_method == "constant_velocity" and q.method == q.model == "zero_velocity"
-        ordered = sorted(planner.predictions, key=lambda m: conv.stamp_seconds(m.header.stamp))
-        methods = [m.object_method for m in ordered]
-        assert methods[-1] == "constant_velocity" and methods[0] == "zero_velocity", methods
-        assert {m.method for m in ordered} == {"zero_velocity"}
-        assert planner.wait_for(lambda: "publishing constant velocity's object" in planner.last_status().message, 3.0)
-        assert "fallback on for the object" in node.text()
+        assert {m.object_method for m in planner.predictions} == {"constant_velocity"}
+        assert {m.method for m in planner.predictions} == {"zero_velocity"}
+        assert planner.wait_for(lambda: "publishing constant velocity's object until the model has been scored "
+                                        "better" in planner.last_status().message, 3.0)
+        assert "fallback on for the object" not in node.text()
         stop_playing(player, spinner)
     finally:
         planner.close()

@@ -22,6 +22,8 @@ from coopdiff_ros.recovery import huge_mesh_cdr
 from .test_bags import handmade_sequence
 from .test_node import NodeProcess, Planner, values, wait_node_ready
 
+pytestmark = pytest.mark.system
+
 
 @pytest.fixture
 def ros():

@@ -18,6 +18,8 @@ from coopdiff_core.model.sampler import sample
 
 from .test_bags import handmade_sequence
 
+pytestmark = pytest.mark.integration
+
 TINY = dict(width=32, heads=2, encoder_layers=1, decoder_layers=2, contact_tokens=4, window=WindowConfig(object_points=32),
             diffusion_steps=50)
 

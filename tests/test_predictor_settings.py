@@ -7,6 +7,8 @@ from coopdiff_core.correction import CorrectionConfig
 from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import Predictor
 
+pytestmark = pytest.mark.unit
+
 
 def test_settings_change_the_learned_predictor_and_bad_values_are_refused():
     predictor = Predictor.from_checkpoint(None, SamplingConfig(runtime="torch"))

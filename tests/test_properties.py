@@ -5,6 +5,7 @@ never another exception and never a non-finite output."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -16,6 +17,8 @@ from coopdiff_core.history import HistoryBuffer
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.io import messages as conv
 from coopdiff_ros.message_types import live_types
+
+pytestmark = pytest.mark.integration
 
 T = live_types
 anything = st.floats(allow_nan=True, allow_infinity=True, width=64)

@@ -12,12 +12,14 @@ from coopdiff_core.evaluate import (Guarded, evaluate, evaluation_windows, groun
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import Predictor
 from coopdiff_core.history import Frame
-from coopdiff_core.quality import (DEFAULT_MIN_SCORED, ConstantVelocityParts, Fallback, QualityMonitor, Score,
-                                   calibration, combined)
+from coopdiff_core.quality import (DEFAULT_MIN_SCORED, STARTS_ON_CV, ConstantVelocityParts, Fallback, QualityMonitor,
+                                   Score, calibration, combined)
 from coopdiff_core.io.bags import read_sequence_bag
 from coopdiff_core.tracked_input import TrackedInput
 
 from .test_bags import handmade_sequence
+
+pytestmark = pytest.mark.unit
 
 CFG = WindowConfig()
 
@@ -89,8 +91,11 @@ def replay(fb, stamps, model, cv, body=None, scores=None):
     return out
 
 
+ON_MODEL = {"body": False, "object": False}  # both parts start on the model
+
+
 def test_the_fallback_switches_after_the_hold_and_back_with_hysteresis():
-    fb = Fallback("auto", margin=0.1, hold_s=1.0, min_scored=10)
+    fb = Fallback("auto", margin=0.1, hold_s=1.0, min_scored=10, starts_on_cv=ON_MODEL)
     t, scores = np.arange(0, 10, 0.1), deque()
     assert not any(s.any for s in replay(fb, t[:30], 105, 100, scores=scores))   # worse, but within the margin
     states = [s.body and s.object for s in replay(fb, t[30:42], 200, 100, scores=scores)]
@@ -103,8 +108,8 @@ def test_the_fallback_switches_after_the_hold_and_back_with_hysteresis():
     # since the switch the mean is no worse from the fifth score of 90 (10 x 105 + 5 x 90), and 1 s later back
     assert states.index(False) == 14 and fb.switches == 4
     too_few, enough = np.zeros(DEFAULT_MIN_SCORED - 1), np.zeros(DEFAULT_MIN_SCORED)  # the default count
-    assert not Fallback("auto", hold_s=0.0).update(0.0, scored(500, 100, too_few)).any  # too few to judge
-    assert Fallback("auto", hold_s=0.0).update(0.0, scored(500, 100, enough)).object
+    assert not Fallback("auto", hold_s=0.0, starts_on_cv=ON_MODEL).update(0.0, scored(500, 100, too_few)).any
+    assert Fallback("auto", hold_s=0.0, starts_on_cv=ON_MODEL).update(0.0, scored(500, 100, enough)).object
     fb = Fallback("auto", hold_s=0.0)
     fb.set("auto", 0.1, 0.0, min_scored=5)  # as the node does for `ros2 param set ... fallback_min_scored 5`
     assert fb.update(0.0, scored(500, 100, np.zeros(5))).body
@@ -120,7 +125,7 @@ def test_the_body_and_the_object_fall_back_on_their_own():
     """A model better than constant velocity on the body and worse on the object keeps its body; after a
     switch the scores that caused it are not evidence again, so a model that has become better gets its
     part back within the hold although the window's running mean is still the worse."""
-    fb = Fallback("auto", margin=0.1, hold_s=0.5, min_scored=10)
+    fb = Fallback("auto", margin=0.1, hold_s=0.5, min_scored=10, starts_on_cv=ON_MODEL)
     t, scores = np.arange(0, 4, 0.1), deque()
     states = replay(fb, t[:15], 300, 100, body=50, scores=scores)  # 10 scores, then the 0.5 s hold
     assert states[-1] == ConstantVelocityParts(body=False, object=True) and states[-2].object is False
@@ -131,6 +136,23 @@ def test_the_body_and_the_object_fall_back_on_their_own():
     then = list(scores)[:30]  # the window when the object came back
     window = np.mean([s.model["trans_mm"] for s in then]) / np.mean([s.cv["trans_mm"] for s in then])
     assert window > 1.1 and not any(s.body for s in states)
+
+
+def test_a_stream_starts_on_constant_velocitys_object_until_the_model_is_scored_better():
+    """`STARTS_ON_CV`: the object on constant velocity, the body on the model, before any score; the object
+    comes to the model once its running error has been no worse for the hold, and stays on constant
+    velocity while the model is worse (no switch: it never left)."""
+    assert STARTS_ON_CV == {"body": False, "object": True}
+    fb = Fallback("auto", margin=0.1, hold_s=0.5, min_scored=10)
+    assert fb.active == ConstantVelocityParts(body=False, object=True) and fb.unproven == ["object"]
+    t, scores = np.arange(0, 4, 0.1), deque()
+    states = replay(fb, t[:20], 80, 100, body=50, scores=scores)   # the model's object better
+    # 10 scores, then 0.5 s with the mean no worse: the object comes to the model
+    assert [s.object for s in states].index(False) == 14 and fb.switches == 1 and fb.unproven == []
+    worse = Fallback("auto", margin=0.1, hold_s=0.5, min_scored=10)
+    states = replay(worse, t, 300, 100, body=50, scores=deque())
+    assert all(s.object and not s.body for s in states) and worse.switches == 0 and worse.unproven == ["object"]
+    assert not Fallback("off").active.any and Fallback("always").unproven == []
 
 
 def test_a_combined_prediction_takes_each_part_from_its_method():
@@ -160,19 +182,22 @@ def parts_of(chosen, by_model, by_cv, close=np.array_equal):
 
 def test_guarded_falls_back_from_a_bad_model_offline():
     """Zero velocity as the "model" on a bag where constant velocity is far better: the guarded method
-    uses the model until its first futures are scored (10 scores) and the hold has passed, then each part
-    from whichever its running scores say, ending on constant velocity for both."""
+    uses the model's body and constant velocity's object (STARTS_ON_CV) until its first futures are scored
+    (10 scores) and the hold has passed, then each part from whichever its running scores say, ending on
+    constant velocity for both."""
     seq = read_sequence_bag("bags/synthetic/test/synth_s1_0002_cylinder_push")
     zero, cv = Predictor.baseline("zero_velocity", CFG), Predictor.baseline("constant_velocity", CFG)
     windows = evaluation_windows([seq], CFG)
     guarded = Guarded(zero, margin=0.1, hold_s=0.5, min_scored=10)
     chosen = guarded_predictions(guarded, windows, CFG)
-    parts = parts_of(chosen, predict_windows(zero, windows, CFG), predict_windows(cv, windows, CFG))
+    by_cv = predict_windows(cv, windows, CFG)
+    parts = parts_of(chosen, predict_windows(zero, windows, CFG), by_cv)
     # history ends: frame 9, 44, 79, ...; a switch needs 10 scores (frame 44) and 0.5 s more (frame 59)
-    assert parts[:2] == [("model", "model")] * 2 and parts[-1] == ("cv", "cv") and len(windows) >= 6
+    assert [body for body, _ in parts[:2]] == ["model"] * 2 and parts[-1] == ("cv", "cv") and len(windows) >= 6
     assert "neither" not in {p for pair in parts for p in pair}
     assert guarded.counts["windows_body_on_cv"] == sum(b == "cv" for b, _ in parts) >= 1
-    assert guarded.counts["windows_object_on_cv"] == sum(o == "cv" for _, o in parts) >= 1
+    # where the object stands still in a history the two predict the same object and `parts_of` names the model
+    assert guarded.counts["windows_object_on_cv"] >= sum(o == "cv" for _, o in parts) >= 1
     result = evaluate({"zero_velocity": zero, "constant_velocity": cv,
                        "guarded": Guarded(zero, hold_s=0.5, min_scored=10)},
                       [seq], CFG, progress=False)["methods"]

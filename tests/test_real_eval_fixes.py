@@ -2,6 +2,7 @@
 labelled from the same object points as the predictions."""
 
 import numpy as np
+import pytest
 
 from coopdiff_core.body import global_rotations
 from coopdiff_core.data.windows import WindowConfig
@@ -11,6 +12,8 @@ from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.predictor import Predictor
 
 from .test_bags import handmade_sequence
+
+pytestmark = pytest.mark.unit
 
 
 def test_object_points_of_same_named_objects_of_other_sizes_differ():

@@ -15,6 +15,8 @@ from coopdiff_core.io import bags
 from coopdiff_core.cli.convert_interact import main as convert_interact
 from coopdiff_core.cli.convert_skillmimic import main as convert_skillmimic
 
+pytestmark = pytest.mark.integration
+
 
 def test_fitted_rotations_reproduce_positions_of_the_rest_skeleton():
     rng = np.random.default_rng(0)

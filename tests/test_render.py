@@ -15,6 +15,8 @@ from coopdiff_core.cli.render import main
 
 from .test_bags import handmade_sequence
 
+pytestmark = pytest.mark.integration
+
 
 @pytest.fixture(scope="module")
 def bags(tmp_path_factory):

@@ -24,8 +24,9 @@ ROS2_TOOLS = REPO.parent / "shared" / "ros2_tools"
 VENV_BIN = Path(sys.executable).parent
 TEST_BAG = REPO / "bags" / "synthetic" / "test" / "synth_s1_0001_cylinder_carry"
 
-pytestmark = pytest.mark.skipif(not (ROS2_TOOLS.is_dir() and (VENV_BIN / "ros2").exists()),
-                                reason="needs ../shared/ros2_tools and `ros2` in the venv (scripts/setup_env.sh)")
+pytestmark = [pytest.mark.system,
+              pytest.mark.skipif(not (ROS2_TOOLS.is_dir() and (VENV_BIN / "ros2").exists()),
+                                 reason="needs ../shared/ros2_tools and `ros2` in the venv (scripts/setup_env.sh)")]
 
 
 def clone_files(dest: Path) -> None:

@@ -17,6 +17,8 @@ from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import Predictor
 from coopdiff_core.io.bags import read_sequence_bag
 
+pytestmark = pytest.mark.integration
+
 REPO = Path(__file__).resolve().parents[1]
 
 

@@ -12,6 +12,8 @@ from coopdiff_core.tracked_input import TrackedInput
 
 from .test_bags import handmade_sequence
 
+pytestmark = pytest.mark.unit
+
 SIZES = {"coco17": 17, "blazepose33": 33, "azure_kinect32": 32, "zed34": 34, "zed38": 38, "openpose25": 25, "hoi21": 21}
 
 

@@ -8,6 +8,8 @@ import rclpy
 
 from coopdiff_ros.spinner import Spinner
 
+pytestmark = pytest.mark.system
+
 
 @pytest.fixture
 def ros():

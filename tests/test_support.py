@@ -15,8 +15,11 @@ from coopdiff_core.support import DEFAULT_MIN_SHARE, ContactSupport, training_co
 
 from .test_bags import handmade_sequence
 
+pytestmark = pytest.mark.unit
+
 CFG = WindowConfig()
 SHOULDER = JOINT["right_shoulder"]  # the handmade sequence touches it, the right elbow and wrist in every frame
+ON_MODEL = {"body": False, "object": False}  # both parts start on the model, so that only the support decides
 
 
 def shares_without(region: int, share: float = 0.0) -> np.ndarray:
@@ -49,13 +52,13 @@ def test_unsupported_regions_and_the_fallbacks_choice():
     assert "right_shoulder (0.10% of training histories)" in support.describe([SHOULDER])
     model, object_only = ConstantVelocityParts(), ConstantVelocityParts(object=True)
     both = ConstantVelocityParts(body=True, object=True)
-    fallback = Fallback("auto", support=support)
+    fallback = Fallback("auto", support=support, starts_on_cv=ON_MODEL)
     # the object the model has not seen handled so: constant velocity's object, the model's body
     assert fallback.choose(labels) == (object_only, [SHOULDER]) and fallback.unsupported_histories == 1
     assert fallback.choose(np.zeros_like(labels)) == (model, []) and not fallback.active.any  # per history
     assert Fallback("off", support=support).choose(labels) == (model, [])
     assert Fallback("always", support=support).choose(labels) == (both, [])
-    assert Fallback("auto").choose(labels) == (model, [])  # a model that records no support: the scores alone
+    assert Fallback("auto", starts_on_cv=ON_MODEL).choose(labels) == (model, [])  # a model that records no support: the scores alone
     fallback.set("auto", 0.1, 0.5, 60, min_support=0.0)  # as `ros2 param set ... fallback_min_support 0.0`
     assert fallback.choose(labels) == (model, [])
     with pytest.raises(ValueError, match="min_support must be a share"):

@@ -4,6 +4,8 @@ import pytest
 from coopdiff_core.body import FREE_REST_JOINTS, JOINT, PARENTS
 from coopdiff_core.data.synthetic import ACTIONS, SHAPES, generate_sequence, generate_sequences
 
+pytestmark = pytest.mark.integration
+
 # Every shape and every action at least once, in mixed pairs.
 CASES = [("box", "lift"), ("chair", "carry"), ("cylinder", "push"), ("backpack", "pull"), ("box", "turn"),
          ("cylinder", "carry"), ("backpack", "lift"), ("chair", "turn"), ("box", "push"), ("chair", "pull")]
@@ -34,8 +36,8 @@ def test_same_seed_and_index_reproduce_exactly():
                 "contact_regions"):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
     np.testing.assert_array_equal(a.template.vertices, b.template.vertices)
-    other = generate_sequence(4, 7)
-    assert other.name != a.name or not np.array_equal(other.pelvis[:2], a.pelvis[:2])
+    other = generate_sequence(4, 7)  # another seed: another motion, whatever the names say
+    assert not np.array_equal(other.pelvis, a.pelvis) and not np.array_equal(other.joints, a.joints)
 
 
 def test_generate_sequences_names_by_seed_and_index():

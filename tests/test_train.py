@@ -16,6 +16,8 @@ from coopdiff_core.cli.train import main as train_main
 
 from .test_bags import handmade_sequence
 
+pytestmark = pytest.mark.integration
+
 TINY = json.dumps(dict(width=32, heads=2, encoder_layers=1, decoder_layers=1, contact_tokens=4, object_points=32))
 REPO = Path(__file__).resolve().parents[1]
 

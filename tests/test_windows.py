@@ -11,6 +11,8 @@ from coopdiff_core.geometry import sixd_to_matrix
 
 from .test_bags import handmade_sequence
 
+pytestmark = pytest.mark.unit
+
 
 def test_window_shapes_and_canonical_frame():
     seq = handmade_sequence(40)

@@ -27,7 +27,9 @@ is listed, with its run, in docs/experiments.md, "Options tried and not adopted"
   added to a fixed linear prediction of the body from its history
   (body_prior.py): the network estimates what that prediction misses;
   with `rotation_prior` the object head's rotation (6D) is added to constant
-  velocity's (the history's last relative rotation repeated, `rotation_reference`).
+  velocity's (the history's last relative rotation repeated, `rotation_reference`),
+  with `translation_prior` its translation to constant velocity's (the history's
+  last step repeated, `translation_reference`).
 """
 
 from __future__ import annotations
@@ -96,6 +98,7 @@ class ModelConfig:
     body_prior: bool = False                # the head adds a fixed linear prediction of the body (body_prior.py)
     body_prior_features: str = "positions_and_steps"  # what it reads of the history (body_prior.FEATURES)
     rotation_prior: bool = False            # the object head adds constant velocity's rotation (rotation_reference)
+    translation_prior: bool = False         # ... and translation (translation_reference)
 
     def __post_init__(self):
         if isinstance(self.window, dict):
@@ -170,6 +173,11 @@ class ModelConfig:
         return self.human_stream_dim + feat.OBJECT_DIM
 
     @property
+    def object_translation_columns(self) -> slice:
+        """The object's translation (its centroid) in the state: the object stream's first 3 columns."""
+        return slice(self.human_stream_dim, self.human_stream_dim + 3)
+
+    @property
     def object_rotation_columns(self) -> slice:
         """The object's rotation (6D) in the state: the object stream is its centroid (3), then its rotation."""
         return slice(self.human_stream_dim + 3, self.state_dim)
@@ -184,6 +192,14 @@ def rotation_reference(rot6d_past: torch.Tensor, future: int) -> torch.Tensor:
         current = step @ current
         out.append(current)
     return torch.cat([rot6d_past, matrix_to_6d(torch.stack(out, dim=1))], dim=1)
+
+
+def translation_reference(trans_past: torch.Tensor, future: int) -> torch.Tensor:
+    """(B, Tp, 3) history translations -> (B, Tp + Tf, 3): the history, then constant velocity's future
+    (the last step repeated)."""
+    k = torch.arange(1, future + 1, dtype=trans_past.dtype, device=trans_past.device).reshape(1, future, 1)
+    last = trans_past[:, -1:]
+    return torch.cat([trans_past, last + (last - trans_past[:, -2:-1]) * k], dim=1)
 
 
 class Condition:
@@ -296,9 +312,11 @@ class CoopDiff(nn.Module):
                                           self.cfg.body_prior_features) if self.cfg.body_prior else None)
         rotation = (rotation_reference(batch["obj_rot6d"][:, :p], self.cfg.window.future)
                     if self.cfg.rotation_prior else None)
+        translation = (translation_reference(batch["obj_trans"][:, :p], self.cfg.window.future)
+                       if self.cfg.translation_prior else None)
+        priors = dict(body_reference=reference, rotation_reference=rotation, translation_reference=translation)
         if not self.cfg.flags["decoupled"]:
-            return Condition(memory=self.encoder(hist, shape), body_reference=reference,
-                             rotation_reference=rotation)
+            return Condition(memory=self.encoder(hist, shape), **priors)
         contact_hist = torch.cat([feat.contacts(batch), feat.labels(batch)], dim=-1)[:, :p]
         human_in = torch.cat([hist, contact_hist], -1) if self.human_raw else hist
         object_in = torch.cat([hist, contact_hist], -1) if self.object_raw else hist
@@ -307,8 +325,7 @@ class CoopDiff(nn.Module):
             object=self.object_encoder(object_in, shape),
             human_tokens=self.human_tokens(contact_hist) if self.human_tok else None,
             object_tokens=self.object_tokens(contact_hist) if self.object_tok else None,
-            body_reference=reference,
-            rotation_reference=rotation,
+            **priors,
         )
 
     def cross_attentions(self) -> list[tuple[nn.MultiheadAttention, str]]:
@@ -330,9 +347,9 @@ class CoopDiff(nn.Module):
         """Keys and values of every `cross_attentions` entry: what the denoising steps reuse."""
         return [keys_values(mha, cond[name]) for mha, name in self.cross_attentions()]
 
-    def object_rotation_rows(self) -> tuple[nn.Linear, slice]:
-        """The layer whose outputs hold the object's rotation, and those rows."""
-        columns = self.cfg.object_rotation_columns
+    def object_head_rows(self, columns: slice) -> tuple[nn.Linear, slice]:
+        """The layer whose outputs hold the state's object `columns` (a part of the object stream), and
+        those rows."""
         if self.cfg.flags["decoupled"]:  # the object head outputs the object stream alone
             start = self.cfg.human_stream_dim
             return self.object_decoder.head, slice(columns.start - start, columns.stop - start)
@@ -350,6 +367,10 @@ class CoopDiff(nn.Module):
         if self.cfg.body_prior:
             n = body_prior.POSITIONS
             out = torch.cat([out[..., :n] + cond["body_reference"], out[..., n:]], dim=-1)
+        if self.cfg.translation_prior:
+            c = self.cfg.object_translation_columns
+            out = torch.cat([out[..., :c.start], out[..., c] + cond["translation_reference"], out[..., c.stop:]],
+                            dim=-1)
         if self.cfg.rotation_prior:
             r = self.cfg.object_rotation_columns
             out = torch.cat([out[..., :r.start], out[..., r] + cond["rotation_reference"]], dim=-1)

@@ -75,7 +75,8 @@ def example_batch(model: CoopDiff, size: int = 2) -> dict[str, torch.Tensor]:
 def references(model: CoopDiff) -> list[str]:
     """The condition's prior references the model has (CoopDiff.encode), in the graphs' order."""
     return [name for name, used in (("body_reference", model.cfg.body_prior),
-                                    ("rotation_reference", model.cfg.rotation_prior)) if used]
+                                    ("rotation_reference", model.cfg.rotation_prior),
+                                    ("translation_reference", model.cfg.translation_prior)) if used]
 
 
 class _EncodeGraph(nn.Module):
@@ -105,7 +106,8 @@ class _DenoiseGraph(nn.Module):
         given = dict(zip(names, inputs[len(keys_values):]))
         cond = Condition(memory=None, human=None, object=None, human_tokens=None, object_tokens=None,
                          body_reference=given.get("body_reference"),
-                         rotation_reference=given.get("rotation_reference"))
+                         rotation_reference=given.get("rotation_reference"),
+                         translation_reference=given.get("translation_reference"))
         pairs = zip(keys_values[0::2], keys_values[1::2])
         cond.cache = {id(mha): kv for (mha, _), kv in zip(self.model.cross_attentions(), pairs)}
         return self.model(x_t, t, cond)

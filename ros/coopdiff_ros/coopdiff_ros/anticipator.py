@@ -8,8 +8,8 @@ Publishes   hoi/prediction (HOIPrediction), hoi/prediction/markers
             (MarkerArray), hoi/prediction/quality (PredictionQuality, 1 Hz)
             and diagnostics (DiagnosticArray, 1 Hz).
 All names are relative: they resolve in the node's namespace (`__ns`).
-The parameters in RUNTIME_PARAMETERS may be set while the node runs; the
-others are read-only.
+The parameters (coopdiff_ros.parameters) marked run-time may be set while the
+node runs; the others are read-only.
 All model work is the core `Predictor`'s; this node only moves data. Inference
 runs on a worker thread holding ONE pending history: when prediction is slower
 than the input, the newest history replaces the waiting one (counted as
@@ -33,7 +33,7 @@ import rclpy
 import torch
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.clock import Clock, ClockType
@@ -46,30 +46,23 @@ from coopdiff_core.correction import CorrectionConfig
 from coopdiff_core.history import HistoryBuffer
 from coopdiff_core.model.checkpoint import CheckpointError
 from coopdiff_core.model.onnx_network import OnnxExportError
-from coopdiff_core.model.sampler import DEFAULT_DDIM_STEPS, SamplingConfig
+from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.objects import load_template
 from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_core.skeleton_fit import fit_rotations
-from coopdiff_core.skeletons import SKELETONS, Skeleton
-from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S,
-                                   FALLBACK_MODES, PART_ERRORS, SCORED, SPREAD_QUANTILE, Fallback,
+from coopdiff_core.skeletons import Skeleton
+from coopdiff_core.quality import (FALLBACK_MODES, PART_ERRORS, SCORED, SPREAD_QUANTILE, Fallback,
                                    QualityMonitor, combined)
-from coopdiff_core.support import DEFAULT_MIN_SHARE
 from coopdiff_msgs.msg import HOIPrediction, HumanPose, PredictionQuality
 from coopdiff_core.io import messages as conv
 from coopdiff_ros.message_types import live_types
 from coopdiff_ros.markers import prediction_markers
 from coopdiff_ros.mesh_gate import MeshGate
+from coopdiff_ros.parameters import PARAMETERS, descriptor
 from coopdiff_ros.qos import LATCHED, SENSOR
 
 STALE_INPUT_S = 1.0   # no human pose for this long (wall clock) -> diagnostics warn
 THROTTLE_S = 5.0      # at most one log line per cause this often
-# parameters that may change while the node runs; the rest are read-only
-RUNTIME_PARAMETERS = ("num_samples", "sampling_steps", "rate", "correction", "horizon", "seed", "frame_id",
-                      "fallback", "fallback_margin", "fallback_hold", "fallback_min_scored", "fallback_min_support",
-                      "quality_window",
-                      "max_future", "max_human_speed", "max_object_speed", "max_mesh_vertices",
-                      "min_joint_confidence", "min_usable_joints")
 
 
 # Run-time parameters that the Predictor applies (SamplingConfig fields of the same names).
@@ -81,6 +74,14 @@ def sampling_config(p: dict) -> SamplingConfig:
     return SamplingConfig(num_samples=p["num_samples"], sampler=p["sampler"], sampling_steps=p["sampling_steps"],
                           seed=p["seed"], correction=CorrectionConfig() if p["correction"] else None,
                           anchor=p["anchor"], runtime=p["runtime"], device=p["device"])
+
+
+def sampling_changes(changes: dict) -> dict:
+    """The Predictor's share of a parameter change (SAMPLING_PARAMETERS), as configure takes it."""
+    sampling = {name: value for name, value in changes.items() if name in SAMPLING_PARAMETERS}
+    if "correction" in sampling:
+        sampling["correction"] = CorrectionConfig() if sampling["correction"] else None
+    return sampling
 
 
 def problem_kind(why: str) -> str:
@@ -177,7 +178,8 @@ class Anticipator(Node):
         self._set_rate(p["rate"])
         # held by the worker while it predicts and by a parameter change while it applies
         self._predict_lock = threading.Lock()
-        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.add_on_set_parameters_callback(self.check_parameters)
+        self.add_post_set_parameters_callback(self.apply_parameters)
 
         self._pending = None
         self._last_submitted = None
@@ -188,107 +190,38 @@ class Anticipator(Node):
 
     # ------------------------------------------------------------------ parameters
     def _declare_parameters(self) -> dict:
-        def desc(text, **ranges):
-            return ParameterDescriptor(description=text, **ranges)
-
-        def ints(lo, hi):
-            return {"integer_range": [IntegerRange(from_value=lo, to_value=hi, step=1)]}
-
-        def floats(lo, hi):
-            return {"floating_point_range": [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]}
-
-        specs = {
-            "checkpoint": ("", desc("CoopDiff checkpoint (.safetensors); empty: the embedded default; "
-                                    f"or a baseline: {', '.join(BASELINES)}")),
-            "num_samples": (1, desc("K futures per prediction", **ints(1, 64))),
-            "sampling_steps": (DEFAULT_DDIM_STEPS, desc("DDIM steps (ignored by ddpm, which runs all)",
-                                                        **ints(1, 1000))),
-            "sampler": ("ddim", desc("ddim or ddpm")),
-            "device": ("cpu", desc("torch device, e.g. cpu or cuda:0")),
-            "runtime": ("auto", desc("what computes the network: onnxruntime (the fast path, CPU) or torch (the "
-                                     "reference); auto: onnxruntime on the CPU, torch on other devices")),
-            "threads": (1, desc("torch CPU threads for inference; 0: torch's default. One thread avoids "
-                                "OpenMP stalls when the CPU is shared", **ints(0, 256))),
-            "correction": (False, desc("interaction correction during sampling (pull onto the contacted "
-                                       "part, push out of the body); learned methods only")),
-            "anchor": (True, desc("anchored in-painting: the predicted body joints and object continue from "
-                                  "their last observed positions (learned methods only)")),
-            "horizon": (0, desc("future frames per prediction; 0: the model's own (25); longer: "
-                                "autoregressive rollout", **ints(0, 3000))),
-            "seed": (0, desc("sampler seed; the same history gives the same samples",
-                             **ints(0, 2**31 - 1))),
-            "rate": (0.0, desc("predictions per second; 0: one per new history frame",
-                               **floats(0.0, 200.0))),
-            "stamp_tolerance": (0.010, desc("max stamp difference (s) to pair a human and an object pose",
-                                            **floats(0.0, 0.1))),
-            "max_gap": (0.2, desc("a longer input gap (s) restarts the history", **floats(0.01, 10.0))),
-            "frame_id": ("", desc("frame_id of the outputs; empty: the input's")),
-            "template_file": ("", desc("object mesh file, used until hoi/object/mesh arrives")),
-            "skeleton": ("smplh", desc(f"HumanPose layout: smplh (the 22 body joints) or a tracker's: "
-                                       f"{', '.join(SKELETONS[1:])} (joint maps: docs/reference.md)")),
-            "min_joint_confidence": (0.0, desc("a joint whose joint_confidence is lower counts as not seen and is "
-                                               "filled from the skeleton and the history", **floats(0.0, 1e6))),
-            "min_usable_joints": (8, desc("a pose with fewer usable body joints (seen, or derived from seen ones) "
-                                           "is rejected", **ints(1, NUM_JOINTS))),
-            "max_future": (1.0, desc("s; with the wall clock, an input stamped further ahead of the node's clock "
-                                     "is dropped", **floats(0.0, 3600.0))),
-            "max_human_speed": (10.0, desc("m/s; a faster move of the pelvis between two poses restarts the history",
-                                           **floats(0.1, 1e6))),
-            "max_object_speed": (20.0, desc("m/s; a faster move of the object between two poses restarts the "
-                                            "history", **floats(0.1, 1e6))),
-            "max_mesh_vertices": (200_000, desc("a larger object mesh is refused (counted, logged)",
-                                                **ints(3, 100_000_000))),
-            "fallback": ("auto", desc("publish constant velocity instead of the model: off, auto (the body and "
-                                      "the object each while the model scores worse on it, see fallback_margin) "
-                                      "or always")),
-            "fallback_margin": (DEFAULT_MARGIN, desc("auto: fall back on the body (object) once the model's running "
-                                                     "body (object) error exceeds constant velocity's by this fraction",
-                                                     **floats(0.0, 10.0))),
-            "fallback_hold": (DEFAULT_HOLD_S, desc("auto: seconds (stream time) a condition must hold before a "
-                                                   "switch", **floats(0.0, 60.0))),
-            "fallback_min_scored": (DEFAULT_MIN_SCORED, desc("auto: scored predictions in the window, made since "
-                                                             "the part's last switch, before it may switch (30: 1 s "
-                                                             "at 30 Hz)", **ints(1, 100_000))),
-            "fallback_min_support": (DEFAULT_MIN_SHARE, desc("auto: constant velocity's object for a history "
-                                                             "touching a contact region that fewer than this share "
-                                                             "of the "
-                                                             "model's training histories touched (0: never)",
-                                                             **floats(0.0, 1.0))),
-            "quality_window": (DEFAULT_WINDOW_S, desc("seconds (stream time) of scored predictions in the running "
-                                                      "means", **floats(0.5, 600.0))),
-        }
         values = {}
-        # YAML reads a bare `off` as false (`-p fallback:=off`): the parameter takes either
-        specs["fallback"][1].dynamic_typing = True
-        for name, (default, descriptor) in specs.items():
-            descriptor.read_only = name not in RUNTIME_PARAMETERS
-            values[name] = self.declare_parameter(name, default, descriptor).value
+        for p in PARAMETERS:
+            values[p.name] = self.declare_parameter(p.name, p.default, descriptor(p)).value
         values["fallback"] = fallback_mode(values["fallback"])
         sampling_config(values)  # a bad sampling value ends the start-up here, with its reason
         return values
 
-    def on_set_parameters(self, params) -> SetParametersResult:
-        """Apply run-time parameter changes (rclpy has already refused read-only ones and
-        out-of-range values); all of a request or none of it."""
+    def check_parameters(self, params) -> SetParametersResult:
+        """Refuse a run-time change the node cannot apply (rclpy has already refused read-only ones and
+        out-of-range values); all of a request or none of it. Nothing is applied here."""
+        changes = {p.name: p.value for p in params}
+        try:
+            if "fallback" in changes:
+                fallback_mode(changes["fallback"])
+            sampling = sampling_changes(changes)
+            if sampling:
+                self.predictor.check(**sampling)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=f"{exc} ('{self.predictor.name}')")
+        return SetParametersResult(successful=True)
+
+    def apply_parameters(self, params) -> None:
+        """Apply a change that check_parameters accepted, between two predictions."""
         changes = {p.name: p.value for p in params}
         if "fallback" in changes:
-            try:
-                changes["fallback"] = fallback_mode(changes["fallback"])
-            except ValueError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-        sampling = {name: value for name, value in changes.items() if name in SAMPLING_PARAMETERS}
-        if "correction" in sampling:
-            sampling["correction"] = CorrectionConfig() if sampling["correction"] else None
+            changes["fallback"] = fallback_mode(changes["fallback"])
         with self._predict_lock:  # never between two steps of one prediction
+            sampling = sampling_changes(changes)
             if sampling:
-                try:
-                    self.predictor.configure(**sampling)
-                except ValueError as exc:
-                    return SetParametersResult(successful=False, reason=f"{exc} ('{self.predictor.name}')")
+                self.predictor.configure(**sampling)
             for name, value in changes.items():
-                if name in SAMPLING_PARAMETERS:
-                    continue
-                elif name == "horizon":
+                if name == "horizon":
                     self.horizon = value or self.predictor.cfg.future
                 elif name == "frame_id":
                     self.frame_id = value
@@ -304,7 +237,6 @@ class Anticipator(Node):
                 self.fallback.set(self.params["fallback"], self.params["fallback_margin"], self.params["fallback_hold"],
                                   self.params["fallback_min_scored"], self.params["fallback_min_support"])
         self.get_logger().info("parameters set: " + ", ".join(f"{k}={v}" for k, v in changes.items()))
-        return SetParametersResult(successful=True)
 
     def _set_rate(self, rate: float) -> None:
         if self.rate_timer is not None:
@@ -585,14 +517,18 @@ class Anticipator(Node):
             waited = f"for {now - last:.1f} s" if self.last_prediction_wall else "yet"
             return DiagnosticStatus.WARN, (f"no prediction {waited} while input arrives "
                                            f"(last history restart: {self.buffer.last_reset_reason})")
-        active = self.fallback.active
-        if active.any and self.fallback.mode == "auto":
-            parts = " and ".join(part for part in PART_ERRORS if getattr(active, part))
-            return DiagnosticStatus.WARN, (f"the model scores worse than constant velocity on the {parts}: "
-                                           f"publishing constant velocity's {parts}")
+        active, unproven = self.fallback.active, self.fallback.unproven
+        auto = self.fallback.mode == "auto"
+        worse = " and ".join(p for p in PART_ERRORS if auto and getattr(active, p) and p not in unproven)
+        if worse:
+            return DiagnosticStatus.WARN, (f"the model scores worse than constant velocity on the {worse}: "
+                                           f"publishing constant velocity's {worse}")
         if self.unsupported:
             return DiagnosticStatus.WARN, ("contact outside the model's training (" + self.fallback.support.describe(
                 self.unsupported) + "): publishing constant velocity's object")
+        if auto and unproven:
+            return DiagnosticStatus.OK, (f"publishing constant velocity's {' and '.join(unproven)} until the model "
+                                         f"has been scored better on it")
         return DiagnosticStatus.OK, "predicting"
 
     def publish_quality(self) -> None:

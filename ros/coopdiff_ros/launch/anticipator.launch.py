@@ -4,8 +4,9 @@
     ros2 launch coopdiff_ros anticipator.launch.py num_samples:=4 namespace:=robot1
     ros2 launch coopdiff_ros anticipator.launch.py bag:=bags/synthetic/test/synth_s1_0001_cylinder_carry
 
-Parameters come from config/anticipator.yaml (or params_file:=...); a
-parameter's launch argument, when given, overrides the file. With bag:=, the
+Parameters come from config/anticipator.yaml (or params_file:=...); each
+parameter of coopdiff_ros.parameters is also a launch argument which, when
+given, overrides the file. With bag:=, the
 bag is replayed with /clock and the node runs on the bag's time (use_sim_time).
 """
 
@@ -17,19 +18,7 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-# node parameters a launch argument may set: name -> (type, description)
-PARAMETERS = {
-    "checkpoint": (str, "checkpoint file, or constant_velocity / zero_velocity"),
-    "num_samples": (int, "K futures per prediction"),
-    "sampling_steps": (int, "DDIM steps"),
-    "correction": (bool, "interaction correction during sampling"),
-    "rate": (float, "predictions per second; 0: one per new frame"),
-    "horizon": (int, "future frames; 0: the model's own"),
-    "seed": (int, "sampler seed"),
-    "device": (str, "torch device"),
-    "frame_id": (str, "frame of the outputs; empty: the input's"),
-    "fallback": (str, "constant velocity's body or object instead of the model's: off, auto or always"),
-}
+from coopdiff_ros.parameters import PARAMETERS
 
 
 def as_type(kind: type, name: str, text: str):
@@ -45,7 +34,7 @@ def as_type(kind: type, name: str, text: str):
 
 def nodes(context):
     arg = lambda name: LaunchConfiguration(name).perform(context)  # noqa: E731
-    overrides = {name: as_type(kind, name, arg(name)) for name, (kind, _) in PARAMETERS.items() if arg(name) != ""}
+    overrides = {p.name: as_type(type(p.default), p.name, arg(p.name)) for p in PARAMETERS if arg(p.name) != ""}
     bag = arg("bag")
     use_sim_time = bool(bag) or as_type(bool, "use_sim_time", arg("use_sim_time"))
     namespace = arg("namespace")
@@ -59,6 +48,12 @@ def nodes(context):
     return actions
 
 
+def parameter_arguments() -> list[DeclareLaunchArgument]:
+    """One argument per node parameter, empty by default (the parameter file's value stands)."""
+    return [DeclareLaunchArgument(p.name, default_value="", description=f"{p.description} (empty: the parameter "
+                                  "file's)") for p in PARAMETERS]
+
+
 def generate_launch_description() -> LaunchDescription:
     config = Path(get_package_share_directory("coopdiff_ros")) / "config" / "anticipator.yaml"
     return LaunchDescription([
@@ -68,7 +63,6 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument("bag_rate", default_value="1.0", description="replay speed factor"),
         DeclareLaunchArgument("bag_loop", default_value="false", description="replay the bag again and again"),
         DeclareLaunchArgument("use_sim_time", default_value="false", description="run on /clock (true with bag:=)"),
-        *(DeclareLaunchArgument(name, default_value="", description=f"{text} (empty: the parameter file's)")
-          for name, (_, text) in PARAMETERS.items()),
+        *parameter_arguments(),
         OpaqueFunction(function=nodes),
     ])

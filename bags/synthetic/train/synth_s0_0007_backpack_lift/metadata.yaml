@@ -23,7 +23,7 @@ rosbag2_bagfile_information:
         liveliness: automatic
         liveliness_lease_duration: *id001
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_c1150e8c458490b2f737f09a7734d5c2b5ada7f0b0ad742fb3ef711e97499962
+      type_description_hash: RIHS01_20a30345ab0a121c7da76228a382c8ba30212569d34123692112b15ce89b94b5
     message_count: 371
   - topic_metadata:
       name: /hoi/object/pose
