@@ -12,10 +12,10 @@ from coopdiff_core.data.windows import (WindowConfig, frame_step, long_enough, m
                                          window_starts)
 from coopdiff_core.metrics import aggregate, window_metrics
 from coopdiff_core.predictor import History, Prediction, Predictor, canonical_of, history_frame
-from coopdiff_core.history import Frame
+from coopdiff_core.live import GuardedPredictor
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S,
-                                   PART_ERRORS, SPREAD_QUANTILE, ConstantVelocityParts, Fallback, QualityMonitor,
-                                   calibration, combined, correlation, truth_from_window)
+                                   PART_ERRORS, SPREAD_QUANTILE, ConstantVelocityParts, Fallback, calibration,
+                                   correlation, truth_from_window)
 from coopdiff_core.sequence import Sequence
 from coopdiff_core.support import DEFAULT_MIN_SHARE
 from coopdiff_core.tracked_input import TrackedInput
@@ -140,7 +140,7 @@ def _evaluate_rollouts(predictors, sequences, cfg: WindowConfig, seed: int, hori
 
 
 class Guarded:
-    """`--methods guarded`: the node's fallback (quality.Fallback in `auto`) around a model,
+    """`--methods guarded`: the node's `live.GuardedPredictor` (its fallback in `auto`) around a model,
     run over each sequence in stream order with a prediction at every frame, as the node does."""
 
     def __init__(self, model: Predictor, margin: float = DEFAULT_MARGIN, hold_s: float = DEFAULT_HOLD_S,
@@ -149,7 +149,6 @@ class Guarded:
         self.model, self.margin, self.hold_s = model, margin, hold_s
         self.window_s, self.min_scored = window_s, min_scored
         self.min_support = min_support
-        self.cv = Predictor.baseline("constant_velocity", model.cfg)  # one sample, as the node
         self.cfg, self.name = model.cfg, f"guarded {model.name}"
         self.counts: dict[str, int] = {}  # of the last guarded_predictions run
 
@@ -176,18 +175,6 @@ def stream_predictions(seq: Sequence, model: Predictor, cv: Predictor, cfg: Wind
     return list(zip(ends, histories, model_preds, cv_preds, labels))
 
 
-def monitored(seq: Sequence, predictions: list, cfg: WindowConfig, window_s: float):
-    """The node's QualityMonitor over a stream (`stream_predictions`): after each frame is seen (as the
-    history ending there holds it: what the node observed) and its prediction submitted, yields (the
-    frame's stamp, the monitor as it is then: read it before the next item, the scores this frame completed)."""
-    monitor = QualityMonitor(cfg, window_s)
-    for i, history, model_pred, cv_pred, _ in predictions:
-        done = monitor.observe(Frame(float(seq.stamps[i]), history.joints[-1], history.local_rotations[-1],
-                                     history.object_rotation[-1], history.object_translation[-1]))
-        monitor.submit(history, model_pred, cv_pred)
-        yield float(seq.stamps[i]), monitor, done
-
-
 def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], cfg: WindowConfig,
                         batch_size: int = 16, progress: bool = False,
                         tracked: TrackedInput = TrackedInput()) -> list[dict]:
@@ -200,18 +187,17 @@ def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], c
     counts = {"stream_histories": 0, "unsupported_histories": 0, "fallback_switches": 0}
     sequences = list({id(seq): seq for seq, _ in windows}.values())
     for seq in tqdm(sequences, desc=guarded.name, disable=not progress, leave=False):
-        preds = stream_predictions(seq, guarded.model, guarded.cv, cfg, batch_size, tracked)
-        fallback = Fallback("auto", guarded.margin, guarded.hold_s, guarded.min_scored, guarded.model.support,
-                            guarded.min_support)
-        for (end, history, model_pred, cv_pred, labels), (stamp, monitor, _) in zip(
-                preds, monitored(seq, preds, cfg, guarded.window_s)):
+        live = GuardedPredictor(guarded.model, Fallback("auto", guarded.margin, guarded.hold_s, guarded.min_scored,
+                                                        guarded.model.support, guarded.min_support), guarded.window_s)
+        preds = stream_predictions(seq, guarded.model, live.cv, cfg, batch_size, tracked)
+        for end, history, model_pred, cv_pred, labels in preds:
             # the node's order: publish by the state so far, then update it with what this frame completes
-            parts = on_cv[(id(seq), end)] = fallback.choose(labels)[0]
-            chosen[(id(seq), end)] = combined(parts, model_pred, cv_pred, guarded.model, history.template)
-            fallback.update(stamp, monitor.scores)
+            step = live.choose(history, labels, model_pred, cv_pred)
+            on_cv[(id(seq), end)], chosen[(id(seq), end)] = step.parts, step.published
+            live.assess(step, summarise=False)
         counts["stream_histories"] += len(preds)
-        counts["unsupported_histories"] += fallback.unsupported_histories
-        counts["fallback_switches"] += fallback.switches
+        counts["unsupported_histories"] += live.fallback.unsupported_histories
+        counts["fallback_switches"] += live.fallback.switches
     ends = [(id(seq), start + (cfg.past - 1) * frame_step(seq, cfg.fps)) for seq, start in windows]
     guarded.counts = {**counts, **{f"windows_{part}_on_cv": int(sum(getattr(on_cv[e], part) for e in ends))
                                    for part in PART_ERRORS}}

@@ -21,10 +21,11 @@ import torch
 from tqdm import tqdm
 
 from coopdiff_core.data.windows import WindowConfig, frame_step, long_enough, window_starts
-from coopdiff_core.evaluate import ground_truth, monitored, stream_predictions
+from coopdiff_core.evaluate import ground_truth, stream_predictions
 from coopdiff_core.metrics import window_metrics
 from coopdiff_core.predictor import Predictor
-from coopdiff_core.quality import DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S, PART_ERRORS, STARTS_ON_CV, Fallback, trim
+from coopdiff_core.quality import (DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S, PART_ERRORS, STARTS_ON_CV, Fallback,
+                                   QualityMonitor, trim)
 from coopdiff_core.io.datasets import load_sequences
 from coopdiff_core.support import DEFAULT_MIN_SHARE
 
@@ -36,8 +37,11 @@ def sequence_timeline(seq, model: Predictor, cv: Predictor, cfg: WindowConfig):
     sees them; per evaluation window: (index of its last history frame in the stream, model metrics, cv
     metrics)."""
     preds = stream_predictions(seq, model, cv, cfg)
-    frames = [(stamp, done, labels) for (stamp, _, done), (*_, labels) in
-              zip(monitored(seq, preds, cfg, DEFAULT_WINDOW_S), preds)]
+    monitor, frames = QualityMonitor(cfg, DEFAULT_WINDOW_S), []
+    for end, history, model_pred, cv_pred, labels in preds:  # as live.GuardedPredictor.assess
+        done = monitor.observe_history(history)
+        monitor.submit(history, model_pred, cv_pred)
+        frames.append((float(seq.stamps[end]), done, labels))
     position = {end: k for k, (end, *_) in enumerate(preds)}
     windows = []
     for start in window_starts(seq, cfg, test=True):

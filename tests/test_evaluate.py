@@ -121,7 +121,8 @@ def test_evaluation_with_correction_and_rollout(test_bag, tiny_checkpoint, tmp_p
 @pytest.mark.parametrize("method", ["constant_velocity", "tiny"])
 def test_replay_through_the_node_scores_like_offline(test_bag, tiny_checkpoint, tmp_path, method):
     checkpoint = str(tiny_checkpoint) if method == "tiny" else method
-    params = {"checkpoint": checkpoint, "num_samples": 2, "sampling_steps": 3, "seed": 5}
+    # fallback off: the node publishes the model's own predictions, as the offline method scores them
+    params = {"checkpoint": checkpoint, "num_samples": 2, "sampling_steps": 3, "seed": 5, "fallback": "off"}
     count, cfg = run(test_bag, tmp_path / "pred", params, rate=0.2, overwrite=False)
     assert 0 < count <= 75 - 10 + 1  # one per history frame, fewer when the machine is busy
     live = score_recording(test_bag, tmp_path / "pred", cfg)

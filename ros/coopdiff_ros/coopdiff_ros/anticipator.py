@@ -41,18 +41,15 @@ from rclpy.node import Node
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
-from coopdiff_core.body import NUM_JOINTS
 from coopdiff_core.correction import CorrectionConfig
-from coopdiff_core.history import HistoryBuffer
 from coopdiff_core.model.checkpoint import CheckpointError
 from coopdiff_core.model.onnx_network import OnnxExportError
 from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.objects import load_template
 from coopdiff_core.predictor import BASELINES, Predictor
-from coopdiff_core.skeleton_fit import fit_rotations
 from coopdiff_core.skeletons import Skeleton
-from coopdiff_core.quality import (FALLBACK_MODES, PART_ERRORS, SCORED, SPREAD_QUANTILE, Fallback,
-                                   QualityMonitor, combined)
+from coopdiff_core.live import STALE_INPUT_S, THROTTLE_S, GateLimits, GuardedPredictor, InputGate
+from coopdiff_core.quality import FALLBACK_MODES, SCORED, SPREAD_QUANTILE, Fallback
 from coopdiff_msgs.msg import HOIPrediction, HumanPose, PredictionQuality
 from coopdiff_core.io import messages as conv
 from coopdiff_ros.message_types import live_types
@@ -60,10 +57,6 @@ from coopdiff_ros.markers import prediction_markers
 from coopdiff_ros.mesh_gate import MeshGate
 from coopdiff_ros.parameters import PARAMETERS, descriptor
 from coopdiff_ros.qos import LATCHED, SENSOR
-
-STALE_INPUT_S = 1.0   # no human pose for this long (wall clock) -> diagnostics warn
-THROTTLE_S = 5.0      # at most one log line per cause this often
-
 
 # Run-time parameters that the Predictor applies (SamplingConfig fields of the same names).
 SAMPLING_PARAMETERS = ("num_samples", "sampling_steps", "correction", "seed")
@@ -84,11 +77,6 @@ def sampling_changes(changes: dict) -> dict:
     return sampling
 
 
-def problem_kind(why: str) -> str:
-    """A rejection's reason without its numbers: messages of one kind share it."""
-    return "".join(c for c in why if not c.isdigit())
-
-
 def fallback_mode(value) -> str:
     """The `fallback` parameter's mode; False is `off` (YAML's reading of a bare off)."""
     mode = "off" if value is False else value
@@ -104,7 +92,7 @@ class Anticipator(Node):
         # in a child process, started first to come up while the model loads: a huge mesh is refused
         # there, without holding this process's threads
         self.mesh_gate = MeshGate(self, "hoi/object/mesh", p["max_mesh_vertices"], self.on_mesh,
-                                  lambda why: self._reject("Mesh", why))
+                                  lambda why: self.gate.reject("Mesh", why))
         try:
             self._set_up(p)
         except BaseException:
@@ -113,7 +101,7 @@ class Anticipator(Node):
         if not self.mesh_gate.wait_ready():
             self.get_logger().error("the mesh receiver did not start: hoi/object/mesh is not received")
         self.get_logger().info(f"predicting with '{self.predictor.name}' ({self.predictor.cfg.past} past -> "
-                               f"{self.horizon} future frames at {self.predictor.cfg.fps:g} fps, K={p['num_samples']})")
+                               f"{self.guarded.horizon} future frames at {self.predictor.cfg.fps:g} fps, K={p['num_samples']})")
 
     def _set_up(self, p: dict) -> None:
         """Everything but the mesh receiver."""
@@ -125,45 +113,20 @@ class Anticipator(Node):
             self.predictor = Predictor.from_checkpoint(p["checkpoint"] or None, sampling_config(p))
         self.params = p
         cfg = self.predictor.cfg
-        # deterministic, so one sample: it is scored beside the model and published under fallback
-        self.cv = Predictor.baseline("constant_velocity", cfg)
-        self.monitor = QualityMonitor(cfg, p["quality_window"])
-        self.fallback = Fallback(p["fallback"], p["fallback_margin"], p["fallback_hold"], p["fallback_min_scored"],
-                                 self.predictor.support, p["fallback_min_support"])
-        self.unsupported: list[int] = []  # the last history's regions unseen in training (fallback auto)
-        # what gave the last published body and object
-        self.method = self.object_method = "constant_velocity" if p["fallback"] == "always" else self.predictor.name
-        self.quality: dict | None = None  # the monitor's latest summary, written by the worker
-        self._seen_resets = 0
-        self.horizon = p["horizon"] or cfg.future
-        self.buffer = HistoryBuffer(cfg.past, cfg.fps, p["stamp_tolerance"], p["max_gap"])
-        self.object_id = "object"
-        self.id_received = False
-        self.mesh_raw = None  # the latest usable mesh, serialised
+        fallback = Fallback(p["fallback"], p["fallback_margin"], p["fallback_hold"], p["fallback_min_scored"],
+                            self.predictor.support, p["fallback_min_support"])
+        self.guarded = GuardedPredictor(self.predictor, fallback, p["quality_window"], p["horizon"] or None)
+        self.gate = InputGate(cfg.past, cfg.fps, GateLimits.from_parameters(p), Skeleton(p["skeleton"]),
+                              self._clock_for_stamps, self._log_note)
         if p["template_file"]:
             template, _ = load_template(p["template_file"])
-            self.buffer.set_template(template)
-            self.object_id = template.name
-        self.counts = {"predictions": 0, "dropped": 0, "rejected": 0, "mixed_frames": 0, "jumps": 0,
-                       "unseen_joints": 0, "scoring_skipped": 0}
-        self.recent_rejections: deque = deque(maxlen=200)  # (wall time, message type, why)
-        self._last_logged: dict[tuple, float] = {}
+            self.gate.buffer.set_template(template)
+            self.gate.object_id = template.name
+        self.counts = {"predictions": 0, "dropped": 0}
         self.latencies = deque(maxlen=200)
-        self.last_human_wall = None      # last accepted pose (wall clock)
-        self.last_human_arrival = None   # last pose received, usable or not
-        self.last_human_stamp = None
-        self.last_human = None           # (pelvis, stamp) of the last accepted pose
-        self.last_joints = None          # its 22 body joints, for filling joints the next pose lacks
-        self.skeleton = Skeleton(p["skeleton"])
-        self.human_frame = None
-        self.last_object_wall = None
-        self.last_object_arrival = None
-        self.last_object = None          # (translation, stamp)
-        self.arrivals = {"HumanPose": deque(maxlen=300), "PoseStamped": deque(maxlen=300)}  # wall times
         self.last_prediction_wall = None
         self.first_submit_wall = None
         self.frame_id = p["frame_id"]
-        self.input_frame = "world"
 
         self.pub_prediction = self.create_publisher(HOIPrediction, "hoi/prediction", 10)
         self.pub_markers = self.create_publisher(MarkerArray, "hoi/prediction/markers", 10)
@@ -222,19 +185,19 @@ class Anticipator(Node):
                 self.predictor.configure(**sampling)
             for name, value in changes.items():
                 if name == "horizon":
-                    self.horizon = value or self.predictor.cfg.future
+                    self.guarded.horizon = value or self.predictor.cfg.future
                 elif name == "frame_id":
                     self.frame_id = value
                 elif name == "rate":
                     self._set_rate(value)
                 elif name == "quality_window":
-                    self.monitor.window_s = value
+                    self.guarded.monitor.window_s = value
                 elif name == "max_mesh_vertices":
                     self.mesh_gate.set_limit(value)
             self.params.update(changes)
             if {"fallback", "fallback_margin", "fallback_hold", "fallback_min_scored",
                     "fallback_min_support"} & set(changes):
-                self.fallback.set(self.params["fallback"], self.params["fallback_margin"], self.params["fallback_hold"],
+                self.guarded.fallback.set(self.params["fallback"], self.params["fallback_margin"], self.params["fallback_hold"],
                                   self.params["fallback_min_scored"], self.params["fallback_min_support"])
         self.get_logger().info("parameters set: " + ", ".join(f"{k}={v}" for k, v in changes.items()))
 
@@ -245,144 +208,44 @@ class Anticipator(Node):
         if rate > 0:
             self.rate_timer = self.create_timer(1.0 / rate, self.submit_latest)
 
-    # ------------------------------------------------------------------ input
-    def _reject(self, what: str, why: str, counter: str = "rejected") -> None:
-        """Count and log a dropped message; each kind of problem is throttled on its own."""
-        self.counts[counter] += 1
-        self.recent_rejections.append((time.monotonic(), what, why))
-        cause = (what, problem_kind(why))
-        now = time.monotonic()
-        if now - self._last_logged.get(cause, -np.inf) >= THROTTLE_S:
-            self._last_logged[cause] = now
-            self.get_logger().warning(f"dropped {what}: {why}")
+    # ------------------------------------------------------------------ input: the gate checks, counts and keeps
+    def _log_note(self, level: str, text: str) -> None:
+        # one call site per severity: rclpy refuses a call site whose severity changes
+        if level == "warning":
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
 
-    def _stamp_problem(self, stamp: float, last: float | None) -> str | None:
-        """Why a stream's stamp cannot be used, or None; a stamp far behind the last restarts the history."""
-        if not self._sim_time():
-            ahead = stamp - self._now()
-            if ahead > self.params["max_future"]:
-                return f"stamp {stamp:.3f} s is {ahead:.1f} s ahead of the node's clock (max_future)"
-        if last is not None and stamp <= last:
-            if last - stamp <= self.params["max_gap"]:
-                return f"stamp {stamp:.3f} s is not after {last:.3f} s"
-            self.buffer.reset("time jumped back")
-            self.get_logger().info(f"time jumped back to {stamp:.3f} s: history restarted")
-        return None
-
-    def _jumped(self, what: str, position: np.ndarray, stamp: float, last: tuple | None, speed: float) -> bool:
-        """A move faster than `speed` m/s since the stream's last message restarts the history."""
-        if last is None or stamp <= last[1]:
-            return False
-        moved = float(np.linalg.norm(position - last[0]))
-        if moved <= speed * (stamp - last[1]):
-            return False
-        self.counts["jumps"] += 1
-        self.buffer.reset(f"{what} jumped {moved:.2f} m")
-        self.get_logger().warning(f"{what} jumped {moved:.2f} m in {stamp - last[1]:.3f} s (faster than {speed:g} m/s):"
-                                  " history restarted", throttle_duration_sec=THROTTLE_S)
-        return True
-
-    def _rejected_lately(self, what: str) -> str:
-        """'rejected 30 of the last 30 HumanPose messages: <the commonest reason>' over STALE_INPUT_S."""
-        since = time.monotonic() - STALE_INPUT_S
-        arrived = sum(1 for t in self.arrivals[what] if t >= since)
-        reasons = [why for t, w, why in self.recent_rejections if w == what and t >= since]
-        if not reasons:
-            return f"none of the last {arrived} {what} messages was usable"
-        kinds = [problem_kind(why) for why in reasons]
-        commonest = reasons[kinds.index(max(set(kinds), key=kinds.count))]
-        return f"rejected {len(reasons)} of the last {arrived} {what} messages: {commonest}"
+    def _clock_for_stamps(self) -> float | None:
+        """The node's clock for stamps too far ahead; None under sim time, which follows the stamps."""
+        return None if self.get_parameter("use_sim_time").value else self._now()
 
     def on_human(self, msg: HumanPose) -> None:
-        self.last_human_arrival = time.monotonic()
-        self.arrivals["HumanPose"].append(self.last_human_arrival)
+        self.gate.arrived("HumanPose")
         try:
-            arrays = conv.tracked_pose_arrays(msg, self.skeleton)
-            joints, usable, unseen = self.skeleton.to_body(arrays["positions"], arrays["confidence"],
-                                                   self.params["min_joint_confidence"], self.last_joints)
+            arrays = conv.tracked_pose_arrays(msg, self.gate.skeleton)
         except ValueError as exc:
-            return self._reject("HumanPose", str(exc))
-        if usable < self.params["min_usable_joints"]:
-            return self._reject("HumanPose", f"{usable} usable body joints of {NUM_JOINTS} (the others NaN, inf or "
-                                             f"under min_joint_confidence), fewer than min_usable_joints "
-                                             f"({self.params['min_usable_joints']})")
-        self.counts["unseen_joints"] += unseen
-        rotations = arrays["local_rotations"]
-        if rotations is None:  # positions only: rotations fitted on the built-in skeleton
-            rotations = fit_rotations(joints[None])[0]
-        stamp = conv.stamp_seconds(msg.header.stamp)
-        problem = self._stamp_problem(stamp, self.last_human_stamp)
-        if problem:
-            return self._reject("HumanPose", problem)
-        frame = msg.header.frame_id or "world"
-        if self.human_frame is not None and frame != self.human_frame:  # the whole scene moved frames
-            self.buffer.reset(f"human frame changed to '{frame}'")
-            self.last_object = None
-        self.human_frame = frame
-        self._jumped("human", joints[0], stamp, self.last_human, self.params["max_human_speed"])
-        self.last_human_wall = time.monotonic()
-        self.last_human_stamp = stamp
-        self.last_human = (joints[0], stamp)
-        self.last_joints = joints
-        self.input_frame = frame
-        if self.buffer.add_human(stamp, joints, rotations):
+            return self.gate.reject("HumanPose", str(exc))
+        if self.gate.human(conv.stamp_seconds(msg.header.stamp), msg.header.frame_id or "world", arrays):
             self._on_new_frame()
-        elif self.last_object_wall is None:
-            self.get_logger().info("waiting for hoi/object/pose", throttle_duration_sec=THROTTLE_S)
 
     def on_object(self, msg: PoseStamped) -> None:
-        self.last_object_arrival = time.monotonic()
-        self.arrivals["PoseStamped"].append(self.last_object_arrival)
+        self.gate.arrived("PoseStamped")
         try:
-            rot, trans = conv.pose_arrays(msg.pose)
-            if not np.all(np.isfinite(trans)):
-                raise ValueError("position is not finite")
+            rotation, translation = conv.pose_arrays(msg.pose)
         except ValueError as exc:
-            return self._reject("PoseStamped", str(exc))
-        stamp = conv.stamp_seconds(msg.header.stamp)
-        frame = msg.header.frame_id or "world"
-        problem = (f"its frame '{frame}' is not the human pose's '{self.human_frame}'"
-                   if self.human_frame is not None and frame != self.human_frame else None)
-        if problem is None and self.last_human_stamp is not None \
-                and stamp - self.last_human_stamp > self.params["max_gap"]:
-            # far ahead of the person: it would hold back every pairing until the humans caught up
-            problem = (f"stamp {stamp:.3f} s is {stamp - self.last_human_stamp:.1f} s ahead of the human poses "
-                       f"(max_gap {self.params['max_gap']:g} s)")
-        problem = problem or self._stamp_problem(stamp, self.last_object[1] if self.last_object else None)
-        if problem:
-            return self._reject("PoseStamped", problem, "mixed_frames" if "frame" in problem else "rejected")
-        self._jumped("object", trans, stamp, self.last_object, self.params["max_object_speed"])
-        self.last_object_wall = time.monotonic()
-        self.last_object = (trans, stamp)
-        if self.buffer.add_object(stamp, rot, trans):
+            return self.gate.reject("PoseStamped", str(exc))
+        if self.gate.object(conv.stamp_seconds(msg.header.stamp), msg.header.frame_id or "world", rotation,
+                            translation):
             self._on_new_frame()
 
     def on_mesh(self, raw: bytes) -> None:
-        """A serialised mesh within max_mesh_vertices (the mesh gate refused larger ones), decoded with
-        numpy: not per-point message objects, so a large mesh costs milliseconds, not seconds."""
-        try:
-            template = conv.template_from_mesh_cdr(self.object_id, raw)
-        except ValueError as exc:
-            return self._reject("Mesh", str(exc))
-        self.buffer.set_template(template)
-        self.mesh_raw = raw
-        if self.buffer.ready():  # poses that came before the mesh complete a history now
+        """A serialised mesh within max_mesh_vertices (the mesh gate refused larger ones)."""
+        if self.gate.mesh(raw):
             self._on_new_frame()
 
     def on_object_id(self, msg: String) -> None:
-        if msg.data == self.object_id:
-            return
-        first_id = not self.id_received
-        self.object_id, self.id_received = msg.data, True
-        if self.buffer.template is None:
-            return
-        if first_id:  # the mesh came first under a placeholder name: it is the same object
-            self.buffer.template.name = msg.data
-        elif self.mesh_raw is not None:  # another object: restarts the history
-            self.buffer.set_template(conv.template_from_mesh_cdr(self.object_id, self.mesh_raw))
-
-    def _sim_time(self) -> bool:
-        return bool(self.get_parameter("use_sim_time").value)
+        self.gate.name_object(msg.data)
 
     def _on_new_frame(self) -> None:
         if self.params["rate"] == 0:
@@ -392,21 +255,21 @@ class Anticipator(Node):
     def submit_latest(self) -> None:
         """Hand the current history to the worker; a history still waiting is replaced.
         A history is predicted once: with `rate` set and the input stopped, nothing is repeated."""
-        if self.buffer.ready() and self.buffer.last_stamp == self._last_submitted:
-            return
-        if not self.buffer.ready():
-            if self.buffer.template is None:
+        buffer = self.gate.buffer
+        if not buffer.ready():
+            if buffer.template is None:
                 self.get_logger().info("waiting for the object mesh (hoi/object/mesh or template_file)",
                                        throttle_duration_sec=THROTTLE_S)
             return
-        history = self.buffer.history()
-        self._last_submitted = self.buffer.last_stamp
+        if buffer.last_stamp == self._last_submitted:
+            return
+        self._last_submitted = buffer.last_stamp
         self.first_submit_wall = self.first_submit_wall or time.monotonic()
-        frame_id = self.frame_id or self.input_frame
         with self._wake:
             if self._pending is not None:
                 self.counts["dropped"] += 1
-            self._pending = (history, frame_id, self.object_id, self.buffer.template, self.buffer.resets)
+            self._pending = (buffer.history(), self.frame_id or self.gate.input_frame, self.gate.object_id,
+                             buffer.resets)
             self._wake.notify()
 
     def _work(self) -> None:
@@ -416,75 +279,34 @@ class Anticipator(Node):
                     self._wake.wait()
                 if not self._running:
                     return
-                history, frame_id, object_id, template, resets = self._pending
+                history, frame_id, object_id, resets = self._pending
                 self._pending = None
-            stamp = float(history.stamps[-1])
             try:
                 with self._predict_lock:
                     started = time.perf_counter()
-                    # one canonical window for the model, constant velocity and the fallback's contact check
-                    window = self.predictor.history_window(history)
-                    parts, self.unsupported = self.fallback.choose(window["contact_labels"])
-                    pred = self._predict(self.predictor, history, None if self._rolls_out() else window)
+                    step = self.guarded.predict(history, behind=lambda: self._pending is not None)
                     self.latencies.append(1000 * (time.perf_counter() - started))
-                    # behind: a newer history already waits. Then this one is left unscored, and constant
-                    # velocity (scored beside the model, published under fallback) is made only if published
-                    behind = self._pending is not None
-                    cv = (self._predict(self.cv, history, None if self._rolls_out() else window)
-                          if parts.any or not behind else None)
-                    published = combined(parts, pred, cv, self.predictor, template)
             except Exception as exc:  # a bad history must not kill the worker
                 self.get_logger().error(f"prediction failed: {exc}", throttle_duration_sec=THROTTLE_S)
                 continue
-            # the fallback state as of the previous history: scoring comes after publishing, off the latency
-            self.method, self.object_method = ("constant_velocity" if on_cv else self.predictor.name
-                                               for on_cv in (parts.body, parts.object))
-            if self.unsupported:
+            if step.unsupported:
                 self.get_logger().warning(
                     f"publishing constant velocity's object: the history touches contact regions the model did not "
-                    f"learn: {self.fallback.support.describe(self.unsupported)}", throttle_duration_sec=THROTTLE_S)
-            self.pub_prediction.publish(conv.prediction_msg(live_types, stamp, frame_id, object_id, published,
-                                                            self.method, self.object_method))
+                    f"learn: {self.guarded.fallback.support.describe(step.unsupported)}",
+                    throttle_duration_sec=THROTTLE_S)
+            stamp = float(history.stamps[-1])
+            self.pub_prediction.publish(conv.prediction_msg(live_types, stamp, frame_id, object_id, step.published,
+                                                            self.guarded.method, self.guarded.object_method))
             if self.pub_markers.get_subscription_count():  # markers cost time: only when someone looks
-                self.pub_markers.publish(prediction_markers(stamp, frame_id, published, template))
+                self.pub_markers.publish(prediction_markers(stamp, frame_id, step.published, history.template))
             self.counts["predictions"] += 1
             self.last_prediction_wall = time.monotonic()
-            try:
+            try:  # scoring after publishing: off the latency
                 with self._predict_lock:
-                    self._assess(history, resets, pred, None if behind else cv)
+                    for line in self.guarded.assess(step, resets):
+                        self.get_logger().warning(line)
             except Exception as exc:  # scoring must not stop the predictions either
                 self.get_logger().error(f"scoring failed: {exc}", throttle_duration_sec=THROTTLE_S)
-
-    def _rolls_out(self) -> bool:
-        return self.horizon != self.predictor.cfg.future
-
-    def _predict(self, predictor: Predictor, history, window: dict | None):
-        return predictor.rollout(history, self.horizon) if self._rolls_out() else predictor.predict(history, window)
-
-    def _assess(self, history, resets: int, pred, cv) -> None:
-        """Score the predictions this history's frames complete, update the fallback for the next
-        prediction, and keep this one's (the model's own horizon only; not without `cv`, when the
-        worker was behind) until its future is seen."""
-        if resets != self._seen_resets:  # the history restarted: pending futures will not come
-            self._seen_resets = resets
-            self.monitor.reset()
-        was = self.fallback.active
-        self.monitor.observe_history(history)
-        if not self._rolls_out():
-            if cv is None:
-                self.counts["scoring_skipped"] += 1
-            else:
-                self.monitor.submit(history, pred, cv)
-        summary = self.monitor.summary()
-        now = self.fallback.update(float(history.stamps[-1]), self.monitor.scores)
-        for part, error in PART_ERRORS.items():
-            if getattr(now, part) != getattr(was, part):
-                self.get_logger().warning(
-                    f"fallback {'on' if getattr(now, part) else 'off'} for the {part}: publishing "
-                    f"{'constant velocity' if getattr(now, part) else 'the model'}'s {part} ({error} over the "
-                    f"window: the model {summary[f'model_{error}']:.0f} against {summary[f'cv_{error}']:.0f} for "
-                    f"constant velocity; the switch judged the predictions since the part's last switch)")
-        self.quality = summary
 
     def destroy_node(self):
         self.mesh_gate.close()
@@ -496,53 +318,34 @@ class Anticipator(Node):
 
     # ------------------------------------------------------------------ diagnostics
     def status(self) -> tuple[int, str]:
-        now = time.monotonic()
-        for what, topic, arrival, accepted in (("HumanPose", "hoi/human/pose", self.last_human_arrival,
-                                                self.last_human_wall),
-                                               ("PoseStamped", "hoi/object/pose", self.last_object_arrival,
-                                                self.last_object_wall)):
-            if arrival is None:
-                return DiagnosticStatus.WARN, f"waiting for {topic}"
-            if now - arrival > STALE_INPUT_S:
-                return DiagnosticStatus.WARN, f"nothing on {topic} for {now - arrival:.1f} s: predictions stopped"
-            if accepted is None or now - accepted > STALE_INPUT_S:
-                since = f"for {now - accepted:.1f} s" if accepted is not None else "yet"
-                return DiagnosticStatus.WARN, f"no usable {what} {since}: {self._rejected_lately(what)}"
-            if what == "HumanPose" and self.buffer.template is None:
-                return DiagnosticStatus.WARN, "waiting for the object mesh"
-        if not self.buffer.ready():
-            return DiagnosticStatus.OK, f"filling history ({len(self.buffer.frames)}/{self.buffer.past})"
-        last = self.last_prediction_wall or self.first_submit_wall
+        problem = self.gate.problem()
+        if problem:
+            return DiagnosticStatus.WARN, problem
+        buffer = self.gate.buffer
+        if not buffer.ready():
+            return DiagnosticStatus.OK, f"filling history ({len(buffer.frames)}/{buffer.past})"
+        now, last = time.monotonic(), self.last_prediction_wall or self.first_submit_wall
         if last is not None and now - last > STALE_INPUT_S:
             waited = f"for {now - last:.1f} s" if self.last_prediction_wall else "yet"
             return DiagnosticStatus.WARN, (f"no prediction {waited} while input arrives "
-                                           f"(last history restart: {self.buffer.last_reset_reason})")
-        active, unproven = self.fallback.active, self.fallback.unproven
-        auto = self.fallback.mode == "auto"
-        worse = " and ".join(p for p in PART_ERRORS if auto and getattr(active, p) and p not in unproven)
-        if worse:
-            return DiagnosticStatus.WARN, (f"the model scores worse than constant velocity on the {worse}: "
-                                           f"publishing constant velocity's {worse}")
-        if self.unsupported:
-            return DiagnosticStatus.WARN, ("contact outside the model's training (" + self.fallback.support.describe(
-                self.unsupported) + "): publishing constant velocity's object")
-        if auto and unproven:
-            return DiagnosticStatus.OK, (f"publishing constant velocity's {' and '.join(unproven)} until the model "
-                                         f"has been scored better on it")
+                                           f"(last history restart: {buffer.last_reset_reason})")
+        fallback = self.guarded.problem()
+        if fallback:
+            return DiagnosticStatus.WARN if fallback[0] else DiagnosticStatus.OK, fallback[1]
         return DiagnosticStatus.OK, "predicting"
 
     def publish_quality(self) -> None:
-        q = self.quality
+        q, guarded, fallback = self.guarded.quality, self.guarded, self.guarded.fallback
         if q is None:
             return
         stamp = q["stamp"] if q["stamp"] == q["stamp"] else self._now()
         fields = {f"{side}_{k}": q[f"{side}_{k}"] for side in ("model", "model_best", "cv") for k in SCORED}
         msg = PredictionQuality(
-            header=conv.header_msg(live_types, stamp, self.frame_id or self.input_frame),
-            window=conv.duration_msg(live_types, self.monitor.window_s),
-            method=self.method, object_method=self.object_method,
-            model=self.predictor.name, fallback=self.fallback.mode, fallback_active=self.fallback.active.any,
-            fallback_switches=self.fallback.switches, scored=q["scored"], unscored=q["unscored"],
+            header=conv.header_msg(live_types, stamp, self.frame_id or self.gate.input_frame),
+            window=conv.duration_msg(live_types, guarded.monitor.window_s),
+            method=guarded.method, object_method=guarded.object_method,
+            model=self.predictor.name, fallback=fallback.mode, fallback_active=fallback.active.any,
+            fallback_switches=fallback.switches, scored=q["scored"], unscored=q["unscored"],
             num_samples=self.predictor.num_samples, spread_quantile=SPREAD_QUANTILE,
             joint_coverage=q["joint_coverage"], object_coverage=q["object_coverage"], spread_mm=q["spread_mm"],
             spread_error_correlation=q["spread_error_correlation"], **fields)
@@ -551,18 +354,19 @@ class Anticipator(Node):
     def publish_diagnostics(self) -> None:
         self.publish_quality()
         level, message = self.status()
-        lat = np.array(self.latencies)
+        lat, buffer, fallback = np.array(self.latencies), self.gate.buffer, self.guarded.fallback
         p50, p95 = (f"{np.percentile(lat, q):.2f}" for q in (50, 95)) if len(lat) else ("-", "-")
+        counts = {**self.counts, **self.gate.counts, "scoring_skipped": self.guarded.scoring_skipped}
         values = {"inference_latency_ms_p50": p50, "inference_latency_ms_p95": p95,
-                  "buffer_fill": f"{self.buffer.fill:.2f}", "history_resets": str(self.buffer.resets),
-                  "last_reset_reason": self.buffer.last_reset_reason, "method": self.predictor.name,
-                  "fallback": self.fallback.mode, "fallback_body": str(self.fallback.active.body),
-                  "fallback_object": str(self.fallback.active.object),
-                  "fallback_switches": str(self.fallback.switches),
-                  "unsupported_histories": str(self.fallback.unsupported_histories),
-                  **{k: str(v) for k, v in self.counts.items()}}
-        if self.quality is not None:  # the running scores, as on hoi/prediction/quality
-            values.update({k: f"{v:.1f}" if isinstance(v, float) else str(v) for k, v in self.quality.items()
+                  "buffer_fill": f"{buffer.fill:.2f}", "history_resets": str(buffer.resets),
+                  "last_reset_reason": buffer.last_reset_reason, "method": self.predictor.name,
+                  "fallback": fallback.mode, "fallback_body": str(fallback.active.body),
+                  "fallback_object": str(fallback.active.object), "fallback_switches": str(fallback.switches),
+                  "unsupported_histories": str(fallback.unsupported_histories),
+                  **{k: str(v) for k, v in counts.items()}}
+        quality = self.guarded.quality
+        if quality is not None:  # the running scores, as on hoi/prediction/quality
+            values.update({k: f"{v:.1f}" if isinstance(v, float) else str(v) for k, v in quality.items()
                            if k != "stamp"})
         status = DiagnosticStatus(level=level, name="coopdiff_ros: anticipator", message=message,
                                   hardware_id=self.get_fully_qualified_name(),

@@ -1,0 +1,141 @@
+"""The live pipeline without DDS (coopdiff_core.live): the input gate's checks and counts, its status
+lines, and the guarded predictor that the node and `coopdiff-evaluate --methods guarded` share."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from coopdiff_core.data.windows import WindowConfig
+from coopdiff_core.evaluate import Guarded, evaluation_windows, guarded_predictions, history_of
+from coopdiff_core.live import GateLimits, GuardedPredictor, InputGate
+from coopdiff_core.predictor import Predictor
+from coopdiff_core.quality import Fallback
+
+from .test_bags import handmade_sequence
+
+pytestmark = pytest.mark.unit
+
+CFG = WindowConfig()
+
+
+def pose(seq, i):
+    return {"positions": seq.joints[i], "confidence": None, "local_rotations": seq.local_rotations[i]}
+
+
+def gate_for(seq, **limits):
+    notes = []
+    gate = InputGate(CFG.past, CFG.fps, GateLimits(**limits), log=lambda level, text: notes.append((level, text)))
+    gate.buffer.set_template(seq.template)
+    return gate, notes
+
+
+def feed(gate, seq, frames, frame="map"):
+    made = 0
+    for i in frames:
+        gate.arrived("HumanPose")
+        made += gate.human(float(seq.stamps[i]), frame, pose(seq, i))
+        gate.arrived("PoseStamped")
+        made += gate.object(float(seq.stamps[i]), frame, seq.object_rotation[i], seq.object_translation[i])
+    return made
+
+
+def test_the_gate_makes_one_history_frame_per_paired_pose_and_reports_nothing_wrong():
+    seq = handmade_sequence(20)
+    gate, notes = gate_for(seq)
+    assert gate.problem() == "waiting for hoi/human/pose"
+    assert feed(gate, seq, range(20)) == 20
+    assert gate.buffer.ready() and gate.problem() is None
+    np.testing.assert_allclose(gate.buffer.history().joints, seq.joints[-CFG.past:], atol=1e-9)
+    assert gate.counts["rejected"] == 0 and not [n for n in notes if n[0] == "warning"]
+
+
+def test_the_gate_drops_what_it_cannot_use_counts_it_and_names_the_reason():
+    seq = handmade_sequence(20)
+    gate, notes = gate_for(seq, min_usable_joints=8)
+    feed(gate, seq, range(10))
+    gate.arrived("HumanPose")
+    assert not gate.human(float(seq.stamps[5]), "map", pose(seq, 10))       # before the last stamp
+    blind = pose(seq, 10) | {"positions": np.full((22, 3), np.nan)}
+    gate.arrived("HumanPose")
+    assert not gate.human(float(seq.stamps[10]), "map", blind)               # no usable joint
+    gate.arrived("PoseStamped")
+    assert not gate.object(float(seq.stamps[10]), "odom", seq.object_rotation[10], seq.object_translation[10])
+    assert gate.counts["rejected"] == 2 and gate.counts["mixed_frames"] == 1
+    warnings = [text for level, text in notes if level == "warning"]
+    assert any("not after" in w for w in warnings) and any("usable body joints" in w for w in warnings)
+    assert any("odom" in w for w in warnings)
+
+
+def test_a_jump_restarts_the_history_and_a_missing_joint_is_filled_and_counted():
+    seq = handmade_sequence(30)
+    gate, notes = gate_for(seq)
+    feed(gate, seq, range(12))
+    moved = pose(seq, 12) | {"positions": seq.joints[12] + [5.0, 0, 0]}
+    gate.human(float(seq.stamps[12]), "map", moved)
+    assert gate.counts["jumps"] == 1 and not gate.buffer.ready() and "jumped" in gate.buffer.last_reset_reason
+    missing = pose(seq, 13) | {"positions": seq.joints[13].copy()}
+    missing["positions"][20] = np.nan
+    gate.human(float(seq.stamps[13]), "map", missing)
+    assert gate.counts["unseen_joints"] == 1
+
+
+def test_the_gate_says_what_holds_the_input_up():
+    seq = handmade_sequence(5)
+    gate, _ = gate_for(seq)
+    assert gate.problem() == "waiting for hoi/human/pose"
+    for i in range(3):
+        gate.arrived("HumanPose")
+        gate.reject("HumanPose", "HumanPose contains NaN or inf")
+        gate.arrived("PoseStamped")
+        gate.object(float(seq.stamps[i]), "map", seq.object_rotation[i], seq.object_translation[i])
+    assert gate.problem() == "no usable HumanPose yet: rejected 3 of the last 3 HumanPose messages: " \
+                             "HumanPose contains NaN or inf"
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.sampled_from(["human", "object", "reject"]), st.integers(0, 39),
+                          st.sampled_from(["map", "odom"]), st.floats(-3.0, 3.0)), max_size=60))
+def test_any_message_sequence_leaves_the_gate_consistent(events):
+    seq = handmade_sequence(40)
+    gate, _ = gate_for(seq)
+    for kind, i, frame, shift in events:
+        stamp = float(seq.stamps[i])
+        if kind == "human":
+            gate.arrived("HumanPose")
+            gate.human(stamp, frame, pose(seq, i) | {"positions": seq.joints[i] + shift})
+        elif kind == "object":
+            gate.arrived("PoseStamped")
+            gate.object(stamp, frame, seq.object_rotation[i], seq.object_translation[i] + shift)
+        else:
+            gate.reject("HumanPose", f"bad message {i}")
+        frames = gate.buffer.frames
+        assert len(frames) <= CFG.past and all(b.stamp > a.stamp for a, b in zip(frames, list(frames)[1:]))
+        assert all(np.isfinite(f.joints).all() and np.isfinite(f.object_translation).all() for f in frames)
+        if gate.buffer.ready():
+            assert len(gate.buffer.history().stamps) == CFG.past
+        assert gate.problem() is None or isinstance(gate.problem(), str)
+
+
+def test_the_guarded_predictor_starts_the_object_on_constant_velocity_and_scores_as_the_evaluation_does():
+    seq = handmade_sequence(80)
+    model = Predictor.baseline("zero_velocity", CFG)
+    live = GuardedPredictor(model, Fallback("auto", min_scored=10, hold_s=0.5), window_s=10.0)
+    first = live.predict(history_of(seq, 0, CFG))
+    assert first.parts.object and not first.parts.body
+    assert (live.method, live.object_method) == ("zero_velocity", "constant_velocity")
+    warn, line = live.problem()
+    assert not warn and "until the model has been scored better" in line
+    # the same object offline: per window, what the stream published at the window's last history frame
+    chosen = guarded_predictions(Guarded(model, min_scored=10, hold_s=0.5), evaluation_windows([seq], CFG), CFG)
+    assert len(chosen) == len(evaluation_windows([seq], CFG))
+
+
+def test_a_history_restart_drops_the_pending_predictions():
+    seq = handmade_sequence(60)
+    live = GuardedPredictor(Predictor.baseline("constant_velocity", CFG), Fallback("off"), window_s=10.0)
+    for start in range(5):
+        live.assess(live.predict(history_of(seq, start, CFG)))
+    assert len(live.monitor.pending) == 5
+    live.assess(live.predict(history_of(seq, 5, CFG)), resets=1)
+    assert live.monitor.unscored == 5 and len(live.monitor.pending) == 1
