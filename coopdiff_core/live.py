@@ -71,7 +71,7 @@ class InputGate:
         self.limits, self.clock, self._log = limits, clock, log
         self.skeleton = skeleton or Skeleton("smplh")
         self.buffer = HistoryBuffer(past, fps, limits.stamp_tolerance, limits.max_gap)
-        self.counts = {"rejected": 0, "mixed_frames": 0, "jumps": 0, "unseen_joints": 0}
+        self.counts = {"rejected": 0, "undecodable": 0, "mixed_frames": 0, "jumps": 0, "unseen_joints": 0}
         self.object_id, self.id_received = "object", False
         self.mesh_raw: bytes | None = None  # the latest usable mesh, serialised
         self.input_frame = "world"

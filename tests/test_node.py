@@ -397,3 +397,56 @@ def test_the_node_publishes_constant_velocity_for_contacts_beyond_its_models_tra
     finally:
         planner.close()
         node.stop()
+
+
+def test_poses_of_an_older_message_definition_played_as_recorded_are_counted_and_said(ros, tmp_path):
+    from rosbags.rosbag2 import Reader
+    old = REPO / "tests" / "fixtures" / "bag_before_joint_confidence"
+    with Reader(old) as reader:  # the bytes as recorded, as `ros2 bag play` publishes them
+        raw = [data for conn, _, data in reader.messages() if conn.topic == HUMAN_TOPIC][:60]
+    node = NodeProcess(tmp_path, checkpoint="constant_velocity")
+    planner = Planner()
+    pub_node = rclpy.create_node("test_old_publisher")
+    try:
+        wait_node_ready(planner, node)
+        human = pub_node.create_publisher(HumanPose, HUMAN_TOPIC, STREAM)
+        assert wait_for(lambda: human.get_subscription_count() > 0, 20.0)
+        for data in raw:
+            human.publish(data)
+            time.sleep(1 / 30)
+        assert planner.wait_for(lambda: int(values(planner).get("undecodable", 0)) > 0, 5.0), node.text()[-2000:]
+        said = [d.status[0].message for d in planner.diagnostics if "today's definition" in d.status[0].message]
+        assert said and said[0].startswith("no usable HumanPose yet: rejected"), said
+        assert "remake the bag" in node.text() and node.proc.poll() is None
+    finally:
+        pub_node.destroy_node()
+        planner.close()
+        node.stop()
+
+
+def test_an_input_limit_set_at_run_time_applies_to_the_next_pose(ros, tmp_path):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    node = NodeProcess(tmp_path, checkpoint="constant_velocity")
+    planner = Planner()
+    pub_node = rclpy.create_node("test_limit_publisher")
+    try:
+        wait_node_ready(planner, node)
+        client = pub_node.create_client(SetParameters, "/anticipator/set_parameters")
+        assert client.wait_for_service(timeout_sec=20.0)
+        value = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=22)
+        future = client.call_async(SetParameters.Request(parameters=[Parameter(name="min_usable_joints", value=value)]))
+        rclpy.spin_until_future_complete(pub_node, future, timeout_sec=10.0)
+        assert future.done() and future.result().results[0].successful
+        human = pub_node.create_publisher(HumanPose, HUMAN_TOPIC, STREAM)
+        assert wait_for(lambda: human.get_subscription_count() > 0, 20.0)
+        seq = handmade_sequence(5)
+        joints = seq.joints[0].copy()
+        joints[20] = np.nan  # one hand not seen: 21 usable joints, fewer than 22
+        human.publish(conv.human_pose_msg(live_types, seq.stamps[0], "map", seq.body_model, seq.local_rotations[0],
+                                          seq.pelvis[0], joints, seq.betas))
+        assert planner.wait_for(lambda: "fewer than min_usable_joints (22)" in node.text(), 10.0), node.text()[-2000:]
+    finally:
+        pub_node.destroy_node()
+        planner.close()
+        node.stop()

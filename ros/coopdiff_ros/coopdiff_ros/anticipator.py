@@ -38,6 +38,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
@@ -132,8 +133,9 @@ class Anticipator(Node):
         self.pub_markers = self.create_publisher(MarkerArray, "hoi/prediction/markers", 10)
         self.pub_quality = self.create_publisher(PredictionQuality, "hoi/prediction/quality", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self.create_subscription(HumanPose, "hoi/human/pose", self.on_human, SENSOR)
-        self.create_subscription(PoseStamped, "hoi/object/pose", self.on_object, SENSOR)
+        # taken as bytes and deserialized here, so that bytes of another message definition are counted and said
+        self.create_subscription(HumanPose, "hoi/human/pose", self.on_human, SENSOR, raw=True)
+        self.create_subscription(PoseStamped, "hoi/object/pose", self.on_object, SENSOR, raw=True)
         self.create_subscription(String, "hoi/object/id", self.on_object_id, LATCHED)
         # diagnostics tick on the wall clock: they must report even while sim time stands still
         self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -195,6 +197,8 @@ class Anticipator(Node):
                 elif name == "max_mesh_vertices":
                     self.mesh_gate.set_limit(value)
             self.params.update(changes)
+            if set(GateLimits.__dataclass_fields__) & set(changes):
+                self.gate.limits = GateLimits.from_parameters(self.params)
             if {"fallback", "fallback_margin", "fallback_hold", "fallback_min_scored",
                     "fallback_min_support"} & set(changes):
                 self.guarded.fallback.set(self.params["fallback"], self.params["fallback_margin"], self.params["fallback_hold"],
@@ -220,8 +224,21 @@ class Anticipator(Node):
         """The node's clock for stamps too far ahead; None under sim time, which follows the stamps."""
         return None if self.get_parameter("use_sim_time").value else self._now()
 
-    def on_human(self, msg: HumanPose) -> None:
+    def _deserialized(self, raw: bytes, msg_type, what: str):
+        """The message, or None when its bytes are not today's definition of its type (counted, said): a bag
+        recorded with an older definition and played as recorded would otherwise be dropped unseen."""
+        try:
+            return deserialize_message(raw, msg_type)
+        except Exception:  # rclpy raises RMWError (Fast CDR's reason) for bytes of another definition
+            self.gate.reject(what, f"{len(raw)} bytes that are not a {what} of today's definition (recorded with an "
+                                   "older one? remake the bag: bags/README.md)", "undecodable")
+            return None
+
+    def on_human(self, raw: bytes) -> None:
         self.gate.arrived("HumanPose")
+        msg = self._deserialized(raw, HumanPose, "HumanPose")
+        if msg is None:
+            return
         try:
             arrays = conv.tracked_pose_arrays(msg, self.gate.skeleton)
         except ValueError as exc:
@@ -229,8 +246,11 @@ class Anticipator(Node):
         if self.gate.human(conv.stamp_seconds(msg.header.stamp), msg.header.frame_id or "world", arrays):
             self._on_new_frame()
 
-    def on_object(self, msg: PoseStamped) -> None:
+    def on_object(self, raw: bytes) -> None:
         self.gate.arrived("PoseStamped")
+        msg = self._deserialized(raw, PoseStamped, "PoseStamped")
+        if msg is None:
+            return
         try:
             rotation, translation = conv.pose_arrays(msg.pose)
         except ValueError as exc:
