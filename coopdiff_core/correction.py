@@ -12,12 +12,12 @@ The correction, per sample, in the window's canonical frame:
   2. attach: on the future frames where that region is in contact, the
      object is translated so its anchor point lies on the nearest body
      surface (pull). Following the predicted part first, and holding the
-     relative rotation too, were tried and measured worse (docs/experiments.md);
+     relative rotation too, were tried and measured worse (research/experiments.md);
   3. push out: each future frame's object is translated out of the body
      surface along the outward normal at its deepest point, a few times.
 Only `strength` of the move (pull and push together) is applied: a small move
 in a direction unrelated to the true error costs little accuracy, a full one
-more (docs/results.md has the sweep). Samples whose penetration and contact
+more (research/results.md has the sweep). Samples whose penetration and contact
 gap are already small are left alone, and so is a sample the correction would
 leave deeper inside the body.
 The human and the past are never changed.

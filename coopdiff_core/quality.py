@@ -38,7 +38,7 @@ SPREAD_QUANTILE = 0.9
 COVERAGE_TOLERANCE_M = 0.001
 FALLBACK_MODES = ("off", "auto", "always")
 # The fallback's defaults (node and `guarded`), chosen on the validation split with the shipped model and
-# with a model no better than constant velocity (docs/results.md "Trust", experiments/fallback_sweep.py).
+# with a model no better than constant velocity (research/results.md "Trust", research/fallback_sweep.py).
 # A switch waits for 30 scores (1 s of predictions at 30 Hz) and a 1 s hold: the first scores of a stream
 # are too few to tell the two apart.
 DEFAULT_MARGIN, DEFAULT_HOLD_S, DEFAULT_WINDOW_S, DEFAULT_MIN_SCORED = 0.1, 1.0, 10.0, 30
@@ -192,7 +192,7 @@ class QualityMonitor:
 # training data may be, handling an object it is not): one switch for both would give up one of them.
 PART_ERRORS = {"body": "mpjpe_h_mm", "object": "trans_mm"}
 # The parts a stream starts on constant velocity in `auto`, until the model has shown it is better. The
-# object: on people and objects that training did not have, the model's object is worse than a straight
+# object: on people and objects that training did not have, the model's object is no better than a straight
 # line (docs/model_card.md), and before any prediction has been scored nothing tells which case a stream
 # is; the body: the model's is better than constant velocity's on new people too, so it starts on the model.
 STARTS_ON_CV = {"body": False, "object": True}

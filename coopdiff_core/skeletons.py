@@ -208,7 +208,7 @@ ALIASES = {layout: {n: _alias(n) for n in names
 
 # Where the derived joints sit: mean offsets in the body's frame (left, up, forward; metres) and
 # fractions along segments, measured on the real training clips by
-# experiments/fit_skeleton_proportions.py. The right side mirrors the left (x negated).
+# research/fit_skeleton_proportions.py. The right side mirrors the left (x negated).
 OFFSETS = {"pelvis_from_hips": (0.0012, 0.0594, -0.0203), "neck_from_shoulders": (-0.0030, 0.0765, -0.0005),
            "head_from_neck": (0.0112, 0.1166, 0.0391), "foot_from_ankle": (0.0473, -0.0348, 0.1278)}
 ALONG = {"spine1": (0.1567, (0.0028, 0.0019, -0.0677)),   # pelvis -> neck

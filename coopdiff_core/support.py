@@ -20,7 +20,7 @@ from coopdiff_core.data.windows import window_frames
 
 REGION_NAMES = {index: name for name, index in JOINT.items()}
 # A region touched in fewer than 1 in 100 training histories counts as unseen. Set before any
-# measurement: validation holds almost no such history (docs/results.md "Trust").
+# measurement: validation holds almost no such history (research/results.md "Trust").
 DEFAULT_MIN_SHARE = 0.01
 
 

@@ -10,7 +10,7 @@ from torch.utils.data import DataLoader
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, read_metadata, save_checkpoint
-from coopdiff_core.model.coopdiff import VARIANTS, WINDOW_FIELDS, CoopDiff, ModelConfig
+from coopdiff_core.model.coopdiff import VARIANTS, CoopDiff, ModelConfig
 from coopdiff_core.model.losses import consistency, loss_terms, losses
 from coopdiff_core.model.sampler import central_first, sample
 from coopdiff_core.train import init_him_from_object_branch, trainable_for_stage
@@ -96,16 +96,9 @@ def test_consistency_loss_is_zero_exactly_for_consistent_contacts(batch):
     assert consistency(model, shifted, no_mask).item() == 0.0
 
 
-def test_retired_options_read_only_with_the_value_kept():
-    """Options tried and not adopted are gone from ModelConfig; a checkpoint's config that names one
-    loads when it holds the behaviour kept and is refused otherwise."""
-    old = {"variant": "coopdiff", "reference": "none", "consistency_weighting": "signal", "past_input": "noisy",
-           "consistency_grad": "both", "him_grad": "both", "empty_contacts": "centroid", "human_sees_object": False}
-    assert ModelConfig.from_dict(old) == ModelConfig()
-    for name, other in (("reference", "velocity"), ("empty_contacts", "joint"), ("human_sees_object", True),
-                        ("consistency_weighting", "uniform")):
-        with pytest.raises(ValueError, match=f"sets {name}, an option tried and not adopted"):
-            ModelConfig.from_dict({**old, name: other})
+def test_an_option_removed_from_the_model_config_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"unknown fields \['reference'\]"):
+        ModelConfig.from_dict({**ModelConfig().to_dict(), "reference": "none"})
     with pytest.raises(TypeError):
         ModelConfig(reference="none")
 
@@ -232,8 +225,6 @@ def test_checkpoint_round_trip_and_errors(tmp_path, batch):
     with pytest.raises(CheckpointError, match="truncated"):
         load_checkpoint(truncated)
     foreign = tmp_path / "foreign.safetensors"
-    from safetensors.torch import save_file
-
     save_file({"w": torch.zeros(2)}, foreign)
     with pytest.raises(CheckpointError, match="not a CoopDiff checkpoint"):
         load_checkpoint(foreign)
@@ -244,8 +235,6 @@ def test_checkpoint_round_trip_and_errors(tmp_path, batch):
     with pytest.raises(CheckpointError, match="not found"):
         load_checkpoint(tmp_path / "missing.safetensors")
     # weights that do not fit the declared config
-    from safetensors.torch import load_file
-
     tensors = load_file(str(path))
     tensors.pop(next(iter(tensors)))
     with open(path, "rb") as f:
@@ -284,19 +273,5 @@ def test_the_model_config_owns_its_window(tmp_path):
     path = save_checkpoint(tmp_path / "m.safetensors", CoopDiff(cfg))
     meta = read_metadata(path)
     assert "window_config" not in meta and json.loads(meta["model_config"])["window"]["object_points"] == 32
-    # the layout before: the window fields flat in the model config and the window beside it, folded together
-    old = cfg.to_dict()
-    window = old.pop("window")
-    flat = {k: window[k] for k in WINDOW_FIELDS}
-    assert ModelConfig.from_dict({**old, **flat}, window=window) == cfg
-    with pytest.raises(ValueError, match="disagree"):
-        ModelConfig.from_dict({**old, **flat, "past": 12}, window=window)
-    # a file of that layout still loads
-    tensors = load_file(str(path))
-    legacy = tmp_path / "legacy.safetensors"
-    save_file(tensors, str(legacy), metadata={**meta, "model_config": json.dumps({**old, **flat}),
-                                              "window_config": json.dumps(window)})
-    model, window_cfg, _ = load_checkpoint(legacy)
-    assert model.cfg == cfg and window_cfg is model.cfg.window
     model, window_cfg, _ = load_checkpoint(EMBEDDED_CHECKPOINT)
     assert window_cfg is model.cfg.window and window_cfg.length == 35

@@ -136,3 +136,35 @@ def test_weighted_bag_folders_and_snapshots(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         train_main([str(folders[0]), str(folders[1]), "--weights", "1", "--out", str(tmp_path / "r2")])
     assert exc.value.code == 2 and "2 bag folders" in capsys.readouterr().err
+
+
+def test_a_recipe_file_gives_the_options_and_the_command_line_wins(bags, tmp_path, capsys):
+    recipe = tmp_path / "recipe.yaml"
+    run = tmp_path / "from_recipe"
+    recipe.write_text(f"bags:\n  - {{path: {bags}, weight: 1}}\nvariant: baseline\nsteps: [3, 0, 0]\nbatch_size: 2\n"
+                      f"seed: 4\nmodel_config: {TINY}\nout: {run}\n")
+    train_main(["--recipe", str(recipe)])
+    model, _, info = load_checkpoint(run / "model.safetensors")
+    assert model.cfg.variant == "baseline" and model.cfg.width == 32
+    assert info["recipe"]["seed"] == 4 and [(e["stage"], e["step"]) for e in log_lines(run)] == [(1, 3)]
+    other = tmp_path / "overridden"
+    train_main(["--recipe", str(recipe), "--out", str(other), "--steps", "2", "0", "0"])
+    assert [(e["stage"], e["step"]) for e in log_lines(other)] == [(1, 2)]
+    recipe.write_text(recipe.read_text() + "learning_rate: 0.1\n")
+    with pytest.raises(SystemExit) as exc:
+        train_main(["--recipe", str(recipe)])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "unknown recipe keys ['learning_rate']" in err and str(recipe) in err
+
+
+def test_the_shipped_recipe_builds_the_embedded_checkpoints_network():
+    from coopdiff_core.cli.train import SIZES, recipe_defaults
+    from coopdiff_core.model.coopdiff import ModelConfig
+    from coopdiff_core.predictor import EMBEDDED_CHECKPOINT
+
+    recipe = recipe_defaults(str(REPO / "configs" / "shipped.yaml"))
+    base = SIZES[recipe["size"]](variant=recipe["variant"]).to_dict()
+    cfg = ModelConfig.from_dict({**base, **json.loads(recipe["model_config"])})
+    shipped, _, info = load_checkpoint(EMBEDDED_CHECKPOINT)
+    assert cfg == shipped.cfg
+    assert info["recipe"]["steps"] == recipe["steps"] and info["recipe"]["seed"] == recipe["seed"]

@@ -1,5 +1,6 @@
 """coopdiff-train: train CoopDiff (or an ablation) on bags.
 
+    coopdiff-train --recipe configs/shipped.yaml                      # remake the embedded checkpoint
     coopdiff-train bags/synthetic --out runs/coopdiff                 # all stages
     coopdiff-train bags/synthetic --out runs/x --variant baseline
     coopdiff-train bags/synthetic --out runs/coopdiff --stages 2 3    # resume with stages 2 and 3
@@ -14,8 +15,11 @@ import os
 import shlex
 import sys
 
+import yaml
+
 from coopdiff_core.data.windows import WindowError
-from coopdiff_core.model.coopdiff import VARIANTS, WINDOW_FIELDS, ModelConfig
+from coopdiff_core.data.windows import WindowConfig
+from coopdiff_core.model.coopdiff import VARIANTS, ModelConfig
 from coopdiff_core.train import TrainConfig, train
 from coopdiff_core.io.bags import BagError
 from coopdiff_core.cli.common import fail
@@ -23,19 +27,49 @@ from coopdiff_core.io.datasets import weighted_windows
 from coopdiff_core.support import training_contact_support
 
 SIZES = {"cpu": ModelConfig.cpu, "paper": ModelConfig.paper}
+# A recipe's keys: the options of the same names (dashes as underscores), and `bags`, a list of
+# {path, weight}. Options given on the command line win over the recipe's.
+RECIPE_KEYS = ("bags", "out", "variant", "size", "model_config", "stages", "steps", "batch_size", "lr", "seed",
+               "threads", "snapshot_every", "init", "split")
+
+
+def recipe_defaults(path: str) -> dict:
+    """The argparse defaults a recipe file (YAML, plain data) sets; ValueError naming the file and the problem."""
+    try:
+        with open(path) as f:
+            recipe = yaml.safe_load(f)
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"{path}: cannot read the recipe ({' '.join(str(exc).split())})") from exc
+    if not isinstance(recipe, dict):
+        raise ValueError(f"{path}: a recipe is a mapping of option names to values")
+    unknown = sorted(set(recipe) - set(RECIPE_KEYS))
+    if unknown:
+        raise ValueError(f"{path}: unknown recipe keys {unknown} (known: {', '.join(RECIPE_KEYS)})")
+    values = dict(recipe)
+    bags = values.pop("bags", None)
+    if not isinstance(bags, list) or not bags or not all(isinstance(b, dict) and set(b) == {"path", "weight"}
+                                                         for b in bags):
+        raise ValueError(f"{path}: bags must be a list of {{path, weight}} mappings")
+    values["bags"] = [str(b["path"]) for b in bags]
+    values["weights"] = [float(b["weight"]) for b in bags]
+    if "model_config" in values:
+        values["model_config"] = json.dumps(values["model_config"])
+    return values
 
 
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     p = argparse.ArgumentParser(prog="coopdiff-train", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("bags", nargs="+", help="bag folders; their train split is used")
+    p.add_argument("bags", nargs="*", help="bag folders; their train split is used")
+    p.add_argument("--recipe", help="YAML file of these options and the bags with their weights (configs/shipped.yaml); "
+                                    "options given here win over it")
     p.add_argument("--weights", nargs="+", type=float, metavar="W",
                    help="one weight per bag folder: windows are drawn from folder i with probability W_i / sum(W), "
                         "whatever its size (default: every window equally)")
     p.add_argument("--split", default="train", choices=["train", "val", "test"],
                    help="which split of the bags to train on (default: train)")
-    p.add_argument("--out", required=True, help="run folder: model.safetensors, log.jsonl, resume.pt")
+    p.add_argument("--out", help="run folder: model.safetensors, log.jsonl, resume.pt")
     p.add_argument("--variant", default="coopdiff", choices=sorted(VARIANTS))
     p.add_argument("--size", default="cpu", choices=sorted(SIZES), help="cpu: the shipped default; paper: 8+8 layers, width 256")
     p.add_argument("--model-config", help="JSON object of ModelConfig fields overriding the size")
@@ -54,13 +88,28 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--init", help="start from this checkpoint's weights (same network; --model-config may change "
                         "the loss fields), e.g. with --stages 3")
     args = p.parse_args(argv)
+    recipe = None
+    if args.recipe:
+        try:
+            recipe = recipe_defaults(args.recipe)
+        except ValueError as exc:
+            fail(str(exc))
+        p.set_defaults(**{k: v for k, v in recipe.items() if k != "bags"})
+        args = p.parse_args(argv)
+        args.bags = args.bags or recipe["bags"]
+        if args.bags != recipe["bags"] and "--weights" not in argv:
+            args.weights = None  # the recipe's weights are for its own bags
+    if not args.bags:
+        fail("no bag folders: name them, or give --recipe")
+    if not args.out:
+        fail("--out is required (or an `out` in the recipe)")
     try:
         overrides = json.loads(args.model_config) if args.model_config else {}
         if not isinstance(overrides, dict):
             raise ValueError("expected a JSON object of ModelConfig fields")
         base = SIZES[args.size](variant=args.variant).to_dict()
         window = {**base.pop("window"), **overrides.pop("window", {}),
-                  **{k: overrides.pop(k) for k in WINDOW_FIELDS if k in overrides}}
+                  **{k: overrides.pop(k) for k in WindowConfig.__dataclass_fields__ if k in overrides}}
         model_cfg = ModelConfig.from_dict({**base, **overrides, "window": window})
     except (ValueError, TypeError) as exc:
         fail(f"--model-config: {exc}")
@@ -85,6 +134,8 @@ def main(argv: list[str] | None = None) -> None:
     # the contact regions the model learns from: the node's fallback trusts it only on these
     info = {"command": "coopdiff-train " + shlex.join(argv), "sequences": len(dataset.sequences),
             "contact_support": training_contact_support(dataset)}
+    if recipe is not None:
+        info["recipe"] = recipe
     try:
         path = train(model_cfg, train_cfg, dataset, args.out, stages=args.stages, info=info,
                      init=args.init)

@@ -49,7 +49,7 @@ class WindowConfig:
         data = dict(data)
         if data.pop("anchor_frames", "past") != "past":
             raise ValueError("window config sets anchor_frames, an option tried and not adopted and since "
-                             "removed (docs/experiments.md); only 'past' is supported")
+                             "removed (research/experiments.md); only 'past' is supported")
         return cls(**data)
 
 

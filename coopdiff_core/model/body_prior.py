@@ -23,11 +23,11 @@ POSITIONS = 3 * NUM_JOINTS  # the joint-position columns at the head of the huma
 DEFAULT_RIDGE = 1.0
 # Tracker noise (standard deviation per joint, metres; one level drawn per window) on the histories the
 # prior is fitted from. Constant velocity repeats the last step's noise over the whole future; a fit on
-# clean histories alone keeps that amplification, one on noisy ones learns to damp it (docs/experiments.md).
+# clean histories alone keeps that amplification, one on noisy ones learns to damp it (research/experiments.md).
 TRACKER_NOISE_M = (0.0, 0.01, 0.03)
 # What the linear function reads of the history: its joint positions and their frame-to-frame steps, or the
 # steps alone. Positions carry the skeleton's proportions and posture, which differ between capture systems;
-# steps carry the motion only (docs/results.md, "The body prior's features").
+# steps carry the motion only (research/results.md, "The body prior's features").
 FEATURES = ("positions_and_steps", "steps")
 
 

@@ -65,9 +65,7 @@ def load_checkpoint(path: str | Path, expect_network: ModelConfig | None = None,
         raise ValueError(f"device '{device}': this torch build sees no CUDA device")
     meta = read_metadata(path)
     try:
-        # checkpoints before the model config owned its window kept it beside, as window_config
-        old_window = json.loads(meta["window_config"]) if "window_config" in meta else None
-        cfg = ModelConfig.from_dict(json.loads(meta["model_config"]), window=old_window)
+        cfg = ModelConfig.from_dict(json.loads(meta["model_config"]))
         info = json.loads(meta.get("info", "{}"))
         use_him = json.loads(meta.get("use_him", "false"))
     except (KeyError, TypeError, ValueError) as exc:

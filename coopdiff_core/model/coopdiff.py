@@ -17,7 +17,7 @@ The losses are in losses.py, the sampling loop in sampler.py, the training
 stages in coopdiff_core/train.py: this module only computes forward passes.
 
 Choices the paper leaves open (each alternative that was tried and not adopted
-is listed, with its run, in docs/experiments.md, "Options tried and not adopted"):
+is listed, with its run, in research/experiments.md, "Options tried and not adopted"):
   the network denoises the absolute canonical state (InterDiff's), and the
   decoders see the past frames noised like the future;
   for a region without contact (M_i = 0), where the paper's c_i is undefined,
@@ -65,15 +65,6 @@ VARIANTS = {
 }
 
 
-# Options tried and not adopted (docs/experiments.md), removed from the code, and the value each
-# had in the behaviour kept: a checkpoint that names one is readable only with that value.
-RETIRED_FIELDS = {"reference": "none", "consistency_weighting": "signal", "past_input": "noisy",
-                  "consistency_grad": "both", "him_grad": "both", "empty_contacts": "centroid",
-                  "human_sees_object": False}
-# Checkpoints written before contact_weight existed weighted every column alike.
-LEGACY_DEFAULTS = {"contact_weight": 1.0}
-# The window fields checkpoints before the config owned its window held flat in the model config.
-WINDOW_FIELDS = ("past", "future", "points_per_region", "object_points")
 # Fields that change only the training loss, not the network: a fine-tune (`--init`) may change them.
 LOSS_FIELDS = ("lambda_human", "lambda_object", "lambda_consistency", "contact_weight", "dropout")
 
@@ -93,7 +84,7 @@ class ModelConfig:
     diffusion_steps: int = 1000
     lambda_human: float = 1.0
     lambda_object: float = 1.0
-    lambda_consistency: float = 0.1         # chosen on the validation split (docs/results.md); 1.0 costs accuracy
+    lambda_consistency: float = 0.1         # chosen on the validation split (research/results.md); 1.0 costs accuracy
     contact_weight: float = 1.0             # the contacts' weight in L_human (see the module docstring)
     body_prior: bool = False                # the head adds a fixed linear prediction of the body (body_prior.py)
     body_prior_features: str = "positions_and_steps"  # what it reads of the history (body_prior.FEATURES)
@@ -124,30 +115,12 @@ class ModelConfig:
         return cls(**overrides)
 
     @classmethod
-    def from_dict(cls, data: dict, window: dict | None = None) -> "ModelConfig":
-        """From a checkpoint's (or --model-config's) JSON. Checkpoints before the config owned its
-        window held the window fields flat here and the window in a `window` dict of their own
-        beside it: they are folded together, and must agree."""
-        data = dict(data)
-        flat = {k: data.pop(k) for k in WINDOW_FIELDS if k in data}
-        if "window" in data:
-            if flat:
-                raise ValueError(f"model config sets {sorted(flat)} both flat and in its window")
-        elif flat or window is not None:
-            window = window or {}
-            clash = {k: (v, window[k]) for k, v in flat.items() if k in window and window[k] != v}
-            if clash:
-                raise ValueError(f"model config and window config disagree (model, window): {clash}")
-            data["window"] = {**window, **flat}
-        for name, kept in RETIRED_FIELDS.items():
-            if name in data and data.pop(name) != kept:
-                raise ValueError(f"model config sets {name}, an option tried and not adopted and since removed "
-                                 f"(docs/experiments.md); only {kept!r} is supported")
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
+    def from_dict(cls, data: dict) -> "ModelConfig":
+        """From a checkpoint's (or --model-config's) JSON."""
+        unknown = sorted(set(data) - {f.name for f in fields(cls)})
         if unknown:
             raise ValueError(f"model config has unknown fields {unknown}")
-        return cls(**{**LEGACY_DEFAULTS, **data})
+        return cls(**data)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -3,7 +3,7 @@
     L_all = lambda_H L_human + lambda_O L_object + lambda_C L_consistency,
     L_consistency = mean over regions with M_i = 1 of |C_H^i - (R_hat c_i + L_hat)|^2.
 
-Choices the paper leaves open (the alternatives tried are in docs/experiments.md):
+Choices the paper leaves open (the alternatives tried are in research/experiments.md):
   L_consistency is weighted per sample by alpha_bar_t, so it acts on near-clean
   estimates (at high noise the x0 estimate is a blurred mean whose contacts
   need not agree), and trains both branches;

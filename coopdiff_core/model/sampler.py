@@ -71,7 +71,7 @@ def sample(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", samp
     the x0 estimate are moved by the estimate's error on the last past frame
     (known there), so the body and the object continue from where they were
     seen instead of from where the network thinks they were; see "Anchored
-    in-painting" in docs/results.md.
+    in-painting" in research/results.md.
 
     Sample 0 of each history starts from zero noise, the prior's mode (`central_first`): it is the
     model's central estimate, the point prediction a planner reads; samples 1..K-1 are random draws.
@@ -129,7 +129,7 @@ def sample(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", samp
 def central_first(noise, num_samples: int):
     """`noise` with sample 0 of every history (rows 0, K, 2K, ...) set to zero. A sample drawn from
     the prior's mode follows the sampler's deterministic path to a central future: closer on average
-    to the true one than a random draw (docs/results.md, "Sample 0"). The other rows keep their draws."""
+    to the true one than a random draw (research/results.md, "Sample 0"). The other rows keep their draws."""
     def draw(shape):
         x = noise(shape)
         x.view(-1, num_samples, *x.shape[1:])[:, 0] = 0.0
