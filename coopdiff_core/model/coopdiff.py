@@ -48,20 +48,16 @@ from coopdiff_core.model.layers import (ContactTokens, DecoderBlock, Encoder, Se
                                         timestep_embedding, zero_linear)
 from coopdiff_core.model.schedule import CosineSchedule
 
-# Each row of the paper's ablation, and the two symmetric variants.
-#   decoupled: two branches; contacts: C predicted by the human branch and fed to both;
-#   human_contacts / object_contacts: how history contacts enter a branch ("encoder" = raw
-#   sequence into the condition encoder, "tokens" = learnable-token aggregation).
+# Each row of the paper's ablation.
+#   decoupled: two branches; contacts: C predicted by the human branch and fed to both: the history's
+#   contacts enter the human branch's encoder as a raw sequence, and the object branch's decoders
+#   through learnable-token aggregation.
 VARIANTS = {
     "baseline": dict(decoupled=False, contacts=False, consistency=False, him=False),
     "dcp": dict(decoupled=True, contacts=False, consistency=False, him=False),
     "cont": dict(decoupled=True, contacts=True, consistency=False, him=False),
     "ccc": dict(decoupled=True, contacts=True, consistency=True, him=False),
     "coopdiff": dict(decoupled=True, contacts=True, consistency=True, him=True),
-    "human_aligned": dict(decoupled=True, contacts=True, consistency=True, him=True,
-                          human_contacts="encoder", object_contacts="encoder"),
-    "object_aligned": dict(decoupled=True, contacts=True, consistency=True, him=True,
-                           human_contacts="tokens", object_contacts="tokens"),
 }
 
 
@@ -135,7 +131,7 @@ class ModelConfig:
 
     @property
     def flags(self) -> dict:
-        return {"human_contacts": "encoder", "object_contacts": "tokens", **VARIANTS[self.variant]}
+        return VARIANTS[self.variant]
 
     @property
     def human_stream_dim(self) -> int:
@@ -234,15 +230,11 @@ class CoopDiff(nn.Module):
             self.decoder = StreamDecoder(cfg, cfg.state_dim, second_cross=False)
             return
         use = f["contacts"]
-        self.human_raw = use and f["human_contacts"] == "encoder"
-        self.human_tok = use and f["human_contacts"] == "tokens"
-        self.object_raw = use and f["object_contacts"] == "encoder"
-        self.object_tok = use and f["object_contacts"] == "tokens"
+        self.human_raw = self.object_tok = use
         self.human_encoder = Encoder(hist_dim + (contact_hist_dim if self.human_raw else 0), cfg.window.past, **enc)
-        self.object_encoder = Encoder(hist_dim + (contact_hist_dim if self.object_raw else 0), cfg.window.past, **enc)
-        self.human_tokens = ContactTokens(contact_hist_dim, **tok) if self.human_tok else None
+        self.object_encoder = Encoder(hist_dim, cfg.window.past, **enc)
         self.object_tokens = ContactTokens(contact_hist_dim, **tok) if self.object_tok else None
-        self.human_decoder = StreamDecoder(cfg, cfg.human_stream_dim, second_cross=self.human_tok)
+        self.human_decoder = StreamDecoder(cfg, cfg.human_stream_dim, second_cross=False)
         self.object_decoder = StreamDecoder(cfg, feat.OBJECT_DIM, second_cross=self.object_tok)
         if f["him"]:
             self.him = StreamDecoder(cfg, feat.OBJECT_DIM, second_cross=self.object_tok)
@@ -292,11 +284,10 @@ class CoopDiff(nn.Module):
             return Condition(memory=self.encoder(hist, shape), **priors)
         contact_hist = torch.cat([feat.contacts(batch), feat.labels(batch)], dim=-1)[:, :p]
         human_in = torch.cat([hist, contact_hist], -1) if self.human_raw else hist
-        object_in = torch.cat([hist, contact_hist], -1) if self.object_raw else hist
         return Condition(
             human=self.human_encoder(human_in),
-            object=self.object_encoder(object_in, shape),
-            human_tokens=self.human_tokens(contact_hist) if self.human_tok else None,
+            object=self.object_encoder(hist, shape),
+            human_tokens=None,
             object_tokens=self.object_tokens(contact_hist) if self.object_tok else None,
             **priors,
         )
