@@ -27,10 +27,12 @@ def writable_dir(path: str | Path) -> Path:
     return path
 
 
-def add_sampling_arguments(parser, correction_choices=("off", "on")) -> None:
-    """The sampling flags every tool shares, named as the node's parameters (SamplingConfig)."""
+def add_sampling_arguments(parser, correction_choices=("off", "on"), samplers: bool = True) -> None:
+    """The sampling flags every tool shares, named as the node's parameters (SamplingConfig); without
+    `samplers`, no --sampler (the node samples with DDIM only)."""
     parser.add_argument("--num-samples", type=int, default=1, help="K futures per history (best-of-K metrics when > 1)")
-    parser.add_argument("--sampler", default="ddim", choices=SAMPLERS)
+    if samplers:
+        parser.add_argument("--sampler", default="ddim", choices=SAMPLERS)
     parser.add_argument("--sampling-steps", type=int, default=DEFAULT_DDIM_STEPS, help="DDIM steps")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--correction", default="off", choices=correction_choices,
@@ -47,7 +49,8 @@ def sampling_from_args(args, correction: bool | None = None) -> SamplingConfig:
     A bad value ends the tool with one line and exit code 2."""
     on = args.correction == "on" if correction is None else correction
     try:
-        return SamplingConfig(num_samples=args.num_samples, sampler=args.sampler, sampling_steps=args.sampling_steps,
+        return SamplingConfig(num_samples=args.num_samples, sampler=getattr(args, "sampler", "ddim"),
+                              sampling_steps=args.sampling_steps,
                               seed=args.seed, correction=CorrectionConfig() if on else None,
                               anchor=args.anchor == "on", runtime=args.runtime, device=args.device)
     except (ValueError, RuntimeError) as exc:

@@ -5,7 +5,6 @@
 /**:
   ros__parameters:
     checkpoint: ""            # empty: the embedded default; or a .safetensors file, constant_velocity, zero_velocity
-    sampler: ddim             # ddim or ddpm
     device: cpu
     runtime: auto             # onnxruntime (fast, CPU) or torch; auto: onnxruntime on the CPU
     threads: 1                # torch CPU threads; 0: torch's default

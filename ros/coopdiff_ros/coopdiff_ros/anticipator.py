@@ -65,7 +65,7 @@ SAMPLING_PARAMETERS = ("num_samples", "sampling_steps", "correction", "seed")
 
 def sampling_config(p: dict) -> SamplingConfig:
     """The SamplingConfig of the node's parameters (the same names)."""
-    return SamplingConfig(num_samples=p["num_samples"], sampler=p["sampler"], sampling_steps=p["sampling_steps"],
+    return SamplingConfig(num_samples=p["num_samples"], sampling_steps=p["sampling_steps"],
                           seed=p["seed"], correction=CorrectionConfig() if p["correction"] else None,
                           anchor=p["anchor"], runtime=p["runtime"], device=p["device"])
 

@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("bag", help="source bag (BEHAVE-converted or synthetic)")
     p.add_argument("--record", required=True, help="bag to write /hoi/prediction into")
     p.add_argument("--checkpoint", default="", help="checkpoint path, a baseline name, or empty for the embedded model")
-    add_sampling_arguments(p)
+    add_sampling_arguments(p, samplers=False)
     p.add_argument("--rate", type=float, default=0.25, help="replay speed factor")
     p.add_argument("--fallback", default="off", choices=["off", "auto", "always"],
                    help="the node's fallback to constant velocity (default off: score the model itself)")
@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> None:
     if record.exists() and not args.overwrite:
         fail(f"{record}: already exists (use --overwrite to replace it)")
     sampling_from_args(args)  # a bad value fails here, before the node starts
-    params = {"checkpoint": args.checkpoint, "num_samples": args.num_samples, "sampler": args.sampler,
+    params = {"checkpoint": args.checkpoint, "num_samples": args.num_samples,
               "sampling_steps": args.sampling_steps, "seed": args.seed, "correction": args.correction == "on",
               "anchor": args.anchor == "on", "runtime": args.runtime, "device": args.device,
               "fallback": args.fallback}

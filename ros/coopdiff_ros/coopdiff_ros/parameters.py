@@ -49,8 +49,7 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("checkpoint", "", "CoopDiff checkpoint (.safetensors); empty: the embedded default; or a baseline: "
               + ", ".join(BASELINES)),
     Parameter("num_samples", 1, "K futures per prediction", True, 1, 64),
-    Parameter("sampling_steps", DEFAULT_DDIM_STEPS, "DDIM steps (ignored by ddpm, which runs all)", True, 1, 1000),
-    Parameter("sampler", "ddim", "ddim or ddpm", choices=("ddim", "ddpm")),
+    Parameter("sampling_steps", DEFAULT_DDIM_STEPS, "DDIM steps", True, 1, 1000),
     Parameter("device", "cpu", "torch device, e.g. cpu or cuda:0"),
     Parameter("runtime", "auto", "what computes the network: onnxruntime (the fast path, CPU) or torch (the "
               "reference); auto: onnxruntime on the CPU, torch on other devices",
