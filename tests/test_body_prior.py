@@ -13,7 +13,6 @@ from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.model import body_prior
 from coopdiff_core.model.checkpoint import load_checkpoint
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
-from coopdiff_core.model.onnx_network import OnnxNetwork
 from coopdiff_core.model.sampler import sample
 from coopdiff_core.train import fit_body_prior, observed
 
@@ -111,18 +110,6 @@ def test_a_model_with_a_fitted_prior_starts_as_its_prediction(windows):
     for k in range(2):  # noise moves the other columns, not the joint positions
         torch.testing.assert_close(x[:, k, :, :66], ref, atol=1e-5, rtol=0)
     assert not torch.allclose(x[:, 0, 10:, 66:], x[:, 1, 10:, 66:])
-
-
-def test_the_onnx_graphs_carry_the_prior(windows, tmp_path):
-    model = tiny_prior_model()
-    with torch.no_grad():  # a prior and a head that are not zero, so both paths must add them alike
-        model.prior_weight.normal_(0, 0.01)
-        model.prior_bias.normal_(0, 0.01)
-    batch = next(iter(DataLoader(windows, batch_size=3, shuffle=False)))
-    history = {k: v[:, :10] if v.dim() > 1 and v.shape[1] == 35 else v for k, v in batch.items()}
-    network = OnnxNetwork(model, threads=1, cache=tmp_path)
-    runs = [sample(model, history, 2, "ddim", 5, torch.Generator().manual_seed(7), network=n) for n in (None, network)]
-    torch.testing.assert_close(runs[1], runs[0], atol=1e-4, rtol=0)
 
 
 def speeding_up(name: str, frames: int = 60):

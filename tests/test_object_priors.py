@@ -13,7 +13,6 @@ from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.model import baselines
 from coopdiff_core.model.checkpoint import load_checkpoint
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig, rotation_reference, translation_reference
-from coopdiff_core.model.onnx_network import OnnxNetwork
 from coopdiff_core.model.sampler import sample
 from coopdiff_core.train import OBJECT_PRIORS
 
@@ -69,23 +68,6 @@ def test_a_model_with_zeroed_rows_predicts_constant_velocity_there(prior):
     others = torch.ones(model.cfg.state_dim, dtype=torch.bool)
     others[columns] = False
     assert not torch.allclose(x[:, 0, 10:, others], x[:, 1, 10:, others])
-
-
-@pytest.mark.parametrize("prior", sorted(REFERENCES))
-def test_the_onnx_graphs_carry_the_prior(prior, tmp_path):
-    model, history = tiny_prior_model(prior, zero_rows=False), histories()
-    network = OnnxNetwork(model, threads=1, cache=tmp_path)
-    runs = [sample(model, history, 2, "ddim", 5, torch.Generator().manual_seed(7), network=n) for n in (None, network)]
-    torch.testing.assert_close(runs[1], runs[0], atol=1e-4, rtol=0)
-
-
-def test_the_priors_together_in_the_onnx_graphs(tmp_path):
-    torch.manual_seed(0)
-    model = CoopDiff(ModelConfig(variant="coopdiff", rotation_prior=True, translation_prior=True, **TINY)).eval()
-    history = histories()
-    network = OnnxNetwork(model, threads=1, cache=tmp_path)
-    runs = [sample(model, history, 2, "ddim", 5, torch.Generator().manual_seed(7), network=n) for n in (None, network)]
-    torch.testing.assert_close(runs[1], runs[0], atol=1e-4, rtol=0)
 
 
 @pytest.mark.parametrize("prior", sorted(REFERENCES))

@@ -9,6 +9,7 @@ import pytest
 from coopdiff_core.body import JOINT
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.evaluate import Guarded, evaluate, evaluation_windows, guarded_predictions, predict_windows
+from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import Predictor
 from coopdiff_core.quality import ConstantVelocityParts, Fallback
 from coopdiff_core.support import DEFAULT_MIN_SHARE, ContactSupport, training_contact_support
@@ -95,7 +96,7 @@ def test_guarded_uses_constant_velocitys_object_from_the_first_history_beyond_th
 
 
 def test_the_shipped_model_records_the_contacts_it_learned_from():
-    support = Predictor.from_checkpoint(None).support
+    support = Predictor.from_checkpoint(None, SamplingConfig(runtime="torch")).support  # no graph export
     assert support is not None and np.all((support.shares >= 0) & (support.shares <= 1))
     assert min(support.shares[JOINT["left_wrist"]], support.shares[JOINT["right_wrist"]]) > 0.3
     # no real or synthetic training clip carries an object on the back (the BEHAVE sample's backpack)
