@@ -139,3 +139,67 @@ def test_a_history_restart_drops_the_pending_predictions():
     assert len(live.monitor.pending) == 5
     live.assess(live.predict(history_of(seq, 5, CFG)), resets=1)
     assert live.monitor.unscored == 5 and len(live.monitor.pending) == 1
+
+
+def _pipeline(seq, published, **settings):
+    from coopdiff_core.live import LivePipeline
+
+    def publish(step, frame_id, object_id):
+        published.append((float(step.history.stamps[-1]), frame_id, object_id, step))
+
+    live = LivePipeline({"checkpoint": "constant_velocity", "fallback": "off", **settings}, publish)
+    live.gate.buffer.set_template(seq.template)
+    return live
+
+
+def _wait(condition, timeout=20.0):
+    import time
+    deadline = time.monotonic() + timeout
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return condition()
+
+
+def test_the_pipeline_predicts_each_history_once_on_its_worker_and_reports_it():
+    seq = handmade_sequence(CFG.past + 5)
+    published = []
+    live = _pipeline(seq, published, frame_id="base_link")
+    try:
+        assert live.status() == (True, "waiting for hoi/human/pose")
+        feed(live.gate, seq, range(CFG.past - 1))
+        live.submit()  # not ready yet: nothing goes to the worker
+        assert live.status()[1].startswith("filling history")
+        for i in range(CFG.past - 1, CFG.past + 5):
+            feed(live.gate, seq, [i])
+            live.submit()
+            live.submit()  # the same history again: predicted once
+            assert _wait(lambda: live.counts["predictions"] + live.counts["dropped"] == i - CFG.past + 2)
+    finally:
+        live.close()
+    assert live.counts["predictions"] == len(published) >= 1
+    stamps = [p[0] for p in published]
+    assert stamps == sorted(set(stamps)) and stamps[-1] == pytest.approx(seq.stamps[-1])
+    assert {p[1] for p in published} == {"base_link"} and {p[2] for p in published} == {"object"}
+    assert published[-1][3].published.joints.shape[-2:] == (22, 3)
+    values = live.diagnostic_values()
+    assert values["predictions"] == str(len(published)) and values["inference_latency_ms_p50"] != "-"
+    assert live.status() == (False, "predicting")
+
+
+def test_the_pipeline_checks_a_change_before_it_applies_it():
+    seq = handmade_sequence(CFG.past)
+    live = _pipeline(seq, [])
+    try:
+        with pytest.raises(ValueError, match="fallback must be one of"):
+            live.check({"fallback": "sometimes"})
+        assert live.settings["fallback"] == "off"  # checking applies nothing
+        live.check({"fallback": False, "max_gap": 0.5})
+        live.apply({"fallback": False, "max_gap": 0.5, "quality_window": 3.0, "horizon": 40})
+        assert live.gate.limits.max_gap == 0.5 and live.guarded.monitor.window_s == 3.0
+        assert live.guarded.horizon == 40 and live.guarded.fallback.mode == "off"
+        live.apply({"fallback": "always"})
+        assert live.guarded.fallback.mode == "always"
+    finally:
+        live.close()
+    with pytest.raises(ValueError, match="fallback"):
+        _pipeline(seq, [], fallback="never")

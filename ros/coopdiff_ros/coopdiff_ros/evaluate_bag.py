@@ -120,7 +120,7 @@ def run(bag: Path, record: Path, params: dict, rate: float, overwrite: bool, set
         for n in (node, recorder, player):
             n.destroy_node()
         write_prediction_bag(recorder.messages, record, overwrite)
-        return len(recorder.messages), node.predictor.cfg
+        return len(recorder.messages), node.live.predictor.cfg
     finally:
         if rclpy.ok():
             rclpy.shutdown()

@@ -1,12 +1,5 @@
-"""The live pipeline, without ROS: what the anticipator node runs between its subscriptions and its publishers.
-
-`InputGate` takes each incoming human pose, object pose, mesh and object name: it checks stamps,
-frames, jumps and joint confidence, drops what cannot be used (counted, with its reason) and keeps the
-history. `GuardedPredictor` predicts a history with the model and constant velocity beside it, publishes
-the fallback's choice of the two, and scores each prediction once its future has been seen. The node
-(coopdiff_ros.anticipator) only moves messages in and out of these two; `coopdiff-evaluate --methods
-guarded` runs the same `GuardedPredictor` over recorded streams.
-"""
+"""The input gate: each incoming human pose, object pose, mesh and object name is checked (stamps, frames,
+jumps, joint confidence), dropped with a counted reason when it cannot be used, or kept in the history."""
 
 from __future__ import annotations
 
@@ -20,20 +13,38 @@ import numpy as np
 from coopdiff_core.body import NUM_JOINTS
 from coopdiff_core.history import HistoryBuffer
 from coopdiff_core.io.messages import template_from_mesh_cdr
-from coopdiff_core.predictor import History, Prediction, Predictor
-from coopdiff_core.quality import PART_ERRORS, ConstantVelocityParts, Fallback, QualityMonitor, combined
 from coopdiff_core.skeleton_fit import fit_rotations
 from coopdiff_core.skeletons import Skeleton
 
 STALE_INPUT_S = 1.0   # no input for this long (wall clock): the status says so
 THROTTLE_S = 5.0      # at most one log line per cause this often
 
-Log = Callable[[str, str], None]  # (level: "info" or "warning", message)
+Log = Callable[[str, str], None]  # (level: "info", "warning" or "error", message)
 
 
 def problem_kind(why: str) -> str:
     """A rejection's reason without its numbers: messages of one kind share it."""
     return "".join(c for c in why if not c.isdigit())
+
+
+class ThrottledLog:
+    """`log`, saying each cause at most once per THROTTLE_S (a bad stream must not flood the log).
+
+    Args:
+        log: where lines go, (level, text).
+    """
+
+    def __init__(self, log: Log):
+        self._log = log
+        self._last_logged: dict[tuple, float] = {}
+
+    def __call__(self, level: str, text: str, cause: tuple | None = None) -> None:
+        """Log `text` unless its `cause` (by default the text without numbers) was logged within THROTTLE_S."""
+        cause = cause or (level, problem_kind(text))
+        now = time.monotonic()
+        if now - self._last_logged.get(cause, -np.inf) >= THROTTLE_S:
+            self._last_logged[cause] = now
+            self._log(level, text)
 
 
 @dataclass(frozen=True)
@@ -68,7 +79,8 @@ class InputGate:
 
     def __init__(self, past: int, fps: float, limits: GateLimits = GateLimits(), skeleton: Skeleton | None = None,
                  clock: Callable[[], float | None] = lambda: None, log: Log = lambda level, text: None):
-        self.limits, self.clock, self._log = limits, clock, log
+        self.limits, self.clock = limits, clock
+        self.note = ThrottledLog(log)
         self.skeleton = skeleton or Skeleton("smplh")
         self.buffer = HistoryBuffer(past, fps, limits.stamp_tolerance, limits.max_gap)
         self.counts = {"rejected": 0, "undecodable": 0, "mixed_frames": 0, "jumps": 0, "unseen_joints": 0}
@@ -82,17 +94,8 @@ class InputGate:
         self._recent_rejections: deque = deque(maxlen=200)  # (wall time, message type, why)
         self._arrivals = {"HumanPose": deque(maxlen=300), "PoseStamped": deque(maxlen=300)}  # wall times
         self._accepted: dict[str, float] = {}  # message type -> wall time of the last usable one
-        self._last_logged: dict[tuple, float] = {}
 
     # ---------------------------------------------------------------- notes
-    def note(self, level: str, text: str, cause: tuple | None = None) -> None:
-        """Log `text`, at most once per THROTTLE_S for its `cause` (the text without numbers by default)."""
-        cause = cause or (level, problem_kind(text))
-        now = time.monotonic()
-        if now - self._last_logged.get(cause, -np.inf) >= THROTTLE_S:
-            self._last_logged[cause] = now
-            self._log(level, text)
-
     def reject(self, what: str, why: str, counter: str = "rejected") -> bool:
         """Count and log a dropped message (`what`: its type); False, as no frame was made."""
         self.counts[counter] += 1
@@ -232,116 +235,4 @@ class InputGate:
                 return f"no usable {what} {since}: {self._rejected_lately(what)}"
             if what == "HumanPose" and self.buffer.template is None:
                 return "waiting for the object mesh"
-        return None
-
-
-@dataclass
-class Step:
-    """One history's predictions: what was published, and what it was made of."""
-
-    history: History
-    published: Prediction
-    model: Prediction
-    cv: Prediction | None            # None when skipped: the worker was behind and the model's was published
-    parts: ConstantVelocityParts     # the parts constant velocity gave
-    unsupported: list[int]           # contact regions of the history the model did not learn
-
-
-class GuardedPredictor:
-    """The model with constant velocity beside it, the quality monitor and the fallback, in one order.
-
-    For each history: the fallback chooses by what it has scored so far, the model and constant
-    velocity predict, the choice is published (`predict`); then the frames the history brings score
-    the earlier predictions they complete, and the fallback updates for the next one (`assess`).
-
-    Args:
-        predictor: the model (or a baseline).
-        fallback: the switch between the model and constant velocity (`quality.Fallback`).
-        window_s: stream seconds of scored predictions the running means cover.
-        horizon: future frames per prediction; None or the model's own: one prediction, longer: a rollout.
-    """
-
-    def __init__(self, predictor: Predictor, fallback: Fallback, window_s: float, horizon: int | None = None):
-        self.predictor, self.fallback = predictor, fallback
-        # deterministic, so one sample: it is scored beside the model and published under fallback
-        self.cv = Predictor.baseline("constant_velocity", predictor.cfg)
-        self.monitor = QualityMonitor(predictor.cfg, window_s)
-        self.horizon = horizon or predictor.cfg.future
-        self.unsupported: list[int] = []  # of the last history
-        # what gave the last published body and object
-        self.method = self.object_method = "constant_velocity" if fallback.mode == "always" else predictor.name
-        self.quality: dict | None = None  # the monitor's summary after the last `assess` that made one
-        self.scoring_skipped = 0
-        self._seen_resets = 0
-
-    @property
-    def rolls_out(self) -> bool:
-        return self.horizon != self.predictor.cfg.future
-
-    def predict(self, history: History, behind: Callable[[], bool] = lambda: False) -> Step:
-        """Predict `history` and choose what to publish. When `behind()` (a newer history waits) after the
-        model's prediction, constant velocity's is made only if it is published, and nothing is scored."""
-        window = self.predictor.history_window(history)  # one canonical window for all three
-        parts, unsupported = self.fallback.choose(window["contact_labels"])
-        model = self._predict(self.predictor, history, window)
-        cv = self._predict(self.cv, history, window) if parts.any or not behind() else None
-        return self._published(history, parts, unsupported, model, cv)
-
-    def choose(self, history: History, contact_labels: np.ndarray, model: Prediction, cv: Prediction) -> Step:
-        """`predict` for predictions already made (batched: offline evaluation)."""
-        parts, unsupported = self.fallback.choose(contact_labels)
-        return self._published(history, parts, unsupported, model, cv)
-
-    def _published(self, history, parts, unsupported, model, cv) -> Step:
-        self.method, self.object_method = ("constant_velocity" if on_cv else self.predictor.name
-                                           for on_cv in (parts.body, parts.object))
-        self.unsupported = unsupported
-        return Step(history, combined(parts, model, cv, self.predictor, history.template), model, cv, parts,
-                    unsupported)
-
-    def _predict(self, predictor: Predictor, history: History, window: dict) -> Prediction:
-        return predictor.rollout(history, self.horizon) if self.rolls_out else predictor.predict(history, window)
-
-    def assess(self, step: Step, resets: int = 0, summarise: bool = True) -> list[str]:
-        """Score the predictions this history's frames complete, update the fallback for the next
-        prediction and keep this one (the model's own horizon only; not without constant velocity's)
-        until its future is seen. `resets`: the history's restart count (a restart drops pending futures).
-        Returns a line for each part the fallback switched; with `summarise`, `quality` is brought up to date."""
-        if resets != self._seen_resets:
-            self._seen_resets = resets
-            self.monitor.reset()
-        was = self.fallback.active
-        self.monitor.observe_history(step.history)
-        if not self.rolls_out:
-            if step.cv is None:
-                self.scoring_skipped += 1
-            else:
-                self.monitor.submit(step.history, step.model, step.cv)
-        now = self.fallback.update(float(step.history.stamps[-1]), self.monitor.scores)
-        switched = [part for part in PART_ERRORS if getattr(now, part) != getattr(was, part)]
-        if summarise or switched:
-            self.quality = self.monitor.summary()
-        return [self._switch_line(part, getattr(now, part)) for part in switched]
-
-    def _switch_line(self, part: str, on: bool) -> str:
-        error, q = PART_ERRORS[part], self.quality
-        return (f"fallback {'on' if on else 'off'} for the {part}: publishing "
-                f"{'constant velocity' if on else 'the model'}'s {part} ({error} over the window: the model "
-                f"{q[f'model_{error}']:.0f} against {q[f'cv_{error}']:.0f} for constant velocity; the switch judged "
-                f"the predictions since the part's last switch)")
-
-    def problem(self) -> tuple[bool, str] | None:
-        """(whether it is a warning, what) when constant velocity gives a part, or None."""
-        active, unproven = self.fallback.active, self.fallback.unproven
-        auto = self.fallback.mode == "auto"
-        worse = " and ".join(p for p in PART_ERRORS if auto and getattr(active, p) and p not in unproven)
-        if worse:
-            return True, (f"the model scores worse than constant velocity on the {worse}: "
-                          f"publishing constant velocity's {worse}")
-        if self.unsupported:
-            return True, ("contact outside the model's training (" + self.fallback.support.describe(
-                self.unsupported) + "): publishing constant velocity's object")
-        if auto and unproven:
-            return False, (f"publishing constant velocity's {' and '.join(unproven)} until the model "
-                           f"has been scored better on it")
         return None
