@@ -50,7 +50,16 @@ class CorrectionConfig:
 
 
 def correction_steps(visited: list[int], cfg: CorrectionConfig = CorrectionConfig()) -> set[int]:
-    """Which of the sampler's steps (in visiting order, high to low) are corrected."""
+    """Which of the sampler's steps (in visiting order, high to low) are corrected.
+
+    Args:
+        visited: the diffusion steps the sampler visits, in order.
+        cfg: the correction's settings; `start` and `every` are read.
+
+    Returns:
+        The steps at or below `cfg.start`, each at least `cfg.every` below the last one chosen, and
+        step 0 when visited.
+    """
     chosen, last = set(), None
     for t in visited:
         if t <= cfg.start and (last is None or last - t >= cfg.every or t == 0):
@@ -60,7 +69,12 @@ def correction_steps(visited: list[int], cfg: CorrectionConfig = CorrectionConfi
 
 
 class InteractionCorrection:
-    """Callable on absolute canonical states, split into their parts by the model."""
+    """Callable on absolute canonical states, split into their parts by the model.
+
+    Args:
+        cfg: the correction's settings.
+        body: the body whose capsule surface objects are pulled onto and pushed out of; None: FreeBody.
+    """
 
     def __init__(self, cfg: CorrectionConfig = CorrectionConfig(), body: FreeBody | None = None):
         self.cfg = cfg
@@ -68,10 +82,25 @@ class InteractionCorrection:
 
     def __call__(self, joints, rot6d, obj_trans, obj_rot6d, anchors, mask, points, past: int, t: int,
                  contacts=None):
-        """Numpy arrays for N samples: joints (N,T,22,3), rot6d (N,T,22,6) local with a global root,
-        obj_trans (N,T,3), obj_rot6d (N,T,6), anchors (N,22,S,3), mask (N,22), points (N,P,3),
-        contacts (N,T,22,S,3) from the human branch or None. Returns the blended (obj_trans, obj_rot6d).
-        All samples and frames at once: per sample the same steps as one at a time."""
+        """Correct the object of N samples (numpy arrays, the window's canonical frame, metres).
+        All samples and frames at once: per sample the same steps as one at a time.
+
+        Args:
+            joints: (N, T, 22, 3) body joint positions, T = past + future frames.
+            rot6d: (N, T, 22, 6) local joint rotations with a global root.
+            obj_trans: (N, T, 3) object translations.
+            obj_rot6d: (N, T, 6) object rotations.
+            anchors: (N, 22, S, 3) each region's contact anchors, in the object's frame.
+            mask: (N, 22) bool, the regions touched in the history.
+            points: (N, P, 3) the object's point sample, in its frame.
+            past: the history frames at the start of T; they are not moved.
+            t: the diffusion step; the result keeps t / 1000 of the estimate.
+            contacts: (N, T, 22, S, 3) the human branch's contact points; None: the anchors carried
+                by the object estimate.
+
+        Returns:
+            The blended (obj_trans (N, T, 3), obj_rot6d (N, T, 6)).
+        """
         f = slice(past, None)
         rot = sixd_to_matrix(obj_rot6d)
         glob = global_rotations(sixd_to_matrix(rot6d[:, f]))                       # the future's only

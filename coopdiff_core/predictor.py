@@ -75,7 +75,17 @@ def history_frame(joints: np.ndarray) -> CanonicalFrame:
 
 
 def canonical_of(prediction: "Prediction", frame: CanonicalFrame) -> dict:
-    """The world-frame futures of `prediction` in `frame` (the arrays metrics read)."""
+    """The world-frame futures of `prediction` in `frame` (the arrays metrics read).
+
+    Args:
+        prediction: K world-frame futures.
+        frame: the canonical frame to express them in, e.g. `history_frame` of their history.
+
+    Returns:
+        joints (K, Tf, 22, 3), local_rotations and global_rotations (K, Tf, 22, 3, 3),
+        object_rotation (K, Tf, 3, 3), object_translation (K, Tf, 3) in `frame`, and
+        contact_labels (K, Tf, 22) as they are.
+    """
     return {"joints": frame.points_in(prediction.joints), "local_rotations": frame.local_in(prediction.local_rotations),
             "global_rotations": frame.rotations_in(prediction.global_rotations),
             "object_rotation": frame.rotations_in(prediction.object_rotation),
@@ -85,13 +95,27 @@ def canonical_of(prediction: "Prediction", frame: CanonicalFrame) -> dict:
 
 def prediction_seed(seed: int, stamp: float) -> int:
     """The sampler's seed for the history ending at `stamp`: the same history
-    gives the same samples whether predicted live, replayed or offline."""
+    gives the same samples whether predicted live, replayed or offline.
+
+    Args:
+        seed: the predictor's seed (plus the history's stream, `Predictor.predict_batch`).
+        stamp: the stamp of the history's last frame, seconds; read to the microsecond.
+
+    Returns:
+        A seed in 0 .. 2**63 - 2.
+    """
     return (seed * 1_000_003 + int(round(stamp * 1e6))) % (2**63 - 1)
 
 
 class DiffusionMethod:
     """A learned model sampled as `sampling` says; `configure` takes the settings that may change
-    between predictions (all but the runtime and the device)."""
+    between predictions (all but the runtime and the device).
+
+    Args:
+        model: a CoopDiff (`coopdiff_core.model.coopdiff`), as `load_checkpoint` gives it, on
+            `sampling.device`.
+        sampling: how it samples; with the onnxruntime runtime the network's graphs are built here.
+    """
 
     def __init__(self, model, sampling: SamplingConfig = SamplingConfig()):
         self.model, self.sampling = model, sampling
@@ -99,11 +123,22 @@ class DiffusionMethod:
         self.configure(sampling)
 
     def check(self, sampling: SamplingConfig, changed=()) -> None:
-        """Raise ValueError if `sampling` cannot replace the current settings."""
+        """Raise ValueError if `sampling` cannot replace the current settings.
+
+        Args:
+            sampling: the whole new config.
+            changed: the names of the settings that differ (unused here: every other setting may change).
+        """
         if (sampling.network_runtime, sampling.device) != (self.sampling.network_runtime, self.sampling.device):
             raise ValueError("runtime and device are chosen at start-up and cannot change")
 
     def configure(self, sampling: SamplingConfig, changed=()) -> None:
+        """Sample as `sampling` says from the next prediction on; refused as by `check`.
+
+        Args:
+            sampling: the whole new config.
+            changed: the names of the settings that differ.
+        """
         self.check(sampling, changed)
         self.sampling = sampling
         self.correction = InteractionCorrection(sampling.correction) if sampling.correction else None
@@ -111,6 +146,19 @@ class DiffusionMethod:
                      + ("" if sampling.anchor else " (unanchored)"))
 
     def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
+        """K canonical futures of each history in a batch.
+
+        Args:
+            batch: the histories' `Predictor.history_window` arrays, stacked on a first axis B, as
+                tensors on the model's device.
+            num_samples: K.
+            generator: one generator for the batch, or a list of one per history (`sample`).
+
+        Returns:
+            joints (B, K, Tf, 22, 3), rot6d (B, K, Tf, 22, 6) local with a global root, obj_trans
+            (B, K, Tf, 3), obj_rot6d (B, K, Tf, 6), and, from a model with contacts, contacts
+            (B, K, Tf, 22, 3) (the mean of each region's points); all in the windows' canonical frames.
+        """
         s = self.sampling
         x = sample(self.model, batch, num_samples, s.sampler, s.sampling_steps, generator, self.correction,
                    s.anchor, self.network)[:, :, self.model.cfg.window.past:]
@@ -125,6 +173,19 @@ class DiffusionMethod:
 
 
 class BaselineMethod:
+    """A non-learned method: the history extrapolated (`coopdiff_core.model.baselines`).
+
+    Args:
+        name: `zero_velocity` (the last frame held) or `constant_velocity` (the last frame-to-frame
+            motion repeated).
+        past: history frames read.
+        future: frames predicted.
+        num_samples: K; every sample is the same future.
+
+    Raises:
+        ValueError: `name` is not one of BASELINES.
+    """
+
     def __init__(self, name: str, past: int, future: int, num_samples: int = 1):
         if name not in BASELINES:
             raise ValueError(f"unknown baseline '{name}', expected one of {BASELINES}")
@@ -133,24 +194,50 @@ class BaselineMethod:
 
     def check(self, sampling: SamplingConfig, changed=()) -> None:
         """Only `num_samples` and `seed` apply; any sampling setting named in `changed` is refused
-        (correction only when turned on: off is what a baseline does anyway)."""
+        (correction only when turned on: off is what a baseline does anyway).
+
+        Args:
+            sampling: the whole new config.
+            changed: the names of the settings that differ.
+
+        Raises:
+            ValueError: `changed` names sampling_steps, sampler or anchor, or turns correction on.
+        """
         for setting in changed:
             if setting in ("sampling_steps", "sampler", "anchor") or (setting == "correction" and sampling.correction):
                 raise ValueError(f"{setting}: {self.name} does not sample (learned methods only)")
 
     def configure(self, sampling: SamplingConfig, changed=()) -> None:
+        """Take `sampling` (its `num_samples` and `seed`) from the next prediction on; refused as by `check`.
+
+        Args:
+            sampling: the whole new config.
+            changed: the names of the settings that differ.
+        """
         self.check(sampling, changed)
         self.sampling = sampling
 
     def __call__(self, batch: dict, num_samples: int, generator: torch.Generator) -> dict[str, torch.Tensor]:
+        """As `DiffusionMethod`'s, without contacts: the one extrapolated future, repeated K times
+        (`generator` is not used)."""
         out = baselines.extrapolate(batch, self.past, self.future, self.name == "constant_velocity")
         return {k: v.expand(-1, num_samples, *v.shape[2:]) for k, v in out.items()}
 
 
 class Predictor:
+    """World-frame histories in, K futures each out, through one method.
+
+    Args:
+        method: what maps canonical history windows to canonical futures (a `DiffusionMethod` or a
+            `BaselineMethod`); its `sampling` gives the device, the seed and K.
+        window_cfg: the method's window (past and future frames, frame rate, object points).
+        body: the body model contacts are computed on (of histories without `contact_regions`, and of
+            the predicted futures); None: `FreeBody`.
+        support: the contact regions the model learned from (a checkpoint's `contact_support`); None
+            for the baselines and for checkpoints that do not record it.
+    """
+
     def __init__(self, method, window_cfg: WindowConfig, body=None, support: ContactSupport | None = None):
-        """`support`: the contact regions the model learned from (a checkpoint's `contact_support`; None
-        for the baselines and for checkpoints that do not record it)."""
         self.method, self.cfg, self.support = method, window_cfg, support
         self.device = torch.device(method.sampling.device)
         self.generator = torch.Generator(device=self.device).manual_seed(self.seed)
@@ -170,7 +257,15 @@ class Predictor:
         return self.sampling.seed
 
     def check(self, **changes) -> None:
-        """Raise ValueError, changing nothing, if `configure(**changes)` would refuse them."""
+        """Raise ValueError, changing nothing, if `configure(**changes)` would refuse them.
+
+        Args:
+            **changes: as `configure`'s.
+
+        Raises:
+            ValueError: a bad value, or a setting the method does not take.
+            TypeError: a name that is not a SamplingConfig field.
+        """
         self.method.check(replace(self.sampling, **changes), changed=set(changes))
 
     def configure(self, **changes) -> None:
@@ -179,6 +274,10 @@ class Predictor:
 
         Args:
             **changes: SamplingConfig fields and their new values (num_samples, sampling_steps, seed, correction).
+
+        Raises:
+            ValueError: a bad value, or a setting the method does not take.
+            TypeError: a name that is not a SamplingConfig field.
         """
         self.method.configure(replace(self.sampling, **changes), changed=set(changes))
         if "seed" in changes:
@@ -186,7 +285,16 @@ class Predictor:
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, sampling: SamplingConfig = SamplingConfig()) -> "Predictor":
-        """A checkpoint's model (default: the embedded one shipped in the package), sampled as `sampling` says."""
+        """A checkpoint's model (default: the embedded one shipped in the package), sampled as `sampling` says.
+
+        Args:
+            path: a `.safetensors` checkpoint; None: EMBEDDED_CHECKPOINT.
+            sampling: how the model samples; the model is loaded onto its `device`.
+
+        Raises:
+            CheckpointError: the file is missing or not a usable checkpoint (a ValueError).
+            ValueError: a CUDA device where torch sees none.
+        """
         model, window_cfg, info = load_checkpoint(path or EMBEDDED_CHECKPOINT, device=sampling.device)
         support = ContactSupport(info["contact_support"]) if "contact_support" in info else None
         return cls(DiffusionMethod(model, sampling), window_cfg, support=support)
@@ -194,7 +302,16 @@ class Predictor:
     @classmethod
     def from_spec(cls, spec: str, sampling: SamplingConfig = SamplingConfig()) -> tuple[str, "Predictor"]:
         """(name, predictor) of a method as the tools name it: a baseline (zero_velocity,
-        constant_velocity), `embedded` (the shipped checkpoint) or NAME=CHECKPOINT."""
+        constant_velocity), `embedded` (the shipped checkpoint) or NAME=CHECKPOINT.
+
+        Args:
+            spec: the method, in one of those forms.
+            sampling: how a checkpoint's model samples (a baseline reads only `num_samples`); with a
+                correction, the name of a checkpoint's method ends in `+correction`.
+
+        Raises:
+            ValueError: `spec` is in none of those forms (and as `from_checkpoint`).
+        """
         if spec in BASELINES:
             return spec, cls.baseline(spec, num_samples=sampling.num_samples)
         name, _, path = spec.partition("=")
@@ -209,6 +326,16 @@ class Predictor:
 
     @classmethod
     def baseline(cls, name: str, window_cfg: WindowConfig = WindowConfig(), num_samples: int = 1) -> "Predictor":
+        """A non-learned baseline (`BaselineMethod`).
+
+        Args:
+            name: one of BASELINES.
+            window_cfg: its window (past frames read, future frames predicted, frame rate).
+            num_samples: K; every sample is the same future.
+
+        Raises:
+            ValueError: `name` is not one of BASELINES.
+        """
         return cls(BaselineMethod(name, window_cfg.past, window_cfg.future, num_samples), window_cfg)
 
     @property
@@ -222,7 +349,18 @@ class Predictor:
         return self._points_cache[key]
 
     def history_window(self, history: History) -> dict[str, np.ndarray]:
-        """The canonical arrays the method reads (the same code as training windows)."""
+        """The canonical arrays the method reads (the same code as training windows).
+
+        Args:
+            history: `cfg.past` world-frame frames.
+
+        Returns:
+            `coopdiff_core.data.windows.window_arrays` of the history: float32 arrays of its past frames
+            in its canonical frame, and the frame itself (`canon_rot`, `canon_origin`).
+
+        Raises:
+            ValueError: a history array has another shape than History lists, or holds NaN or inf.
+        """
         history.validate(self.cfg.past)
         regions = history.contact_regions
         if regions is None:
@@ -234,6 +372,16 @@ class Predictor:
                              self._object_points(history.template), self.cfg)
 
     def predict(self, history: History, window: dict[str, np.ndarray] | None = None) -> Prediction:
+        """K futures of one history (`predict_batch` of one).
+
+        Args:
+            history: `cfg.past` world-frame frames.
+            window: its `history_window`, already made by a predictor of the same WindowConfig; None:
+                made here.
+
+        Raises:
+            ValueError: as `history_window`.
+        """
         return self.predict_batch([history], windows=None if window is None else [window])[0]
 
     def predict_batch(self, histories: list[History], num_samples: int | None = None,
@@ -243,7 +391,21 @@ class Predictor:
         predictor's seed plus the history's `streams` entry), independent of batching;
         without stamps the predictor's running generator is used. `windows`: the histories'
         `history_window`s, already made by a predictor of the same WindowConfig (the node and
-        the guarded evaluation predict each history with the model and constant velocity)."""
+        the guarded evaluation predict each history with the model and constant velocity).
+
+        Args:
+            histories: world-frame histories of `cfg.past` frames each.
+            num_samples: K for this call; None: the predictor's `num_samples`.
+            streams: per history, an offset added to the seed, so that equal histories can get
+                different samples (`rollout`); None: 0 for every history.
+            windows: one per history, or None to make them here.
+
+        Returns:
+            One Prediction of K futures per history, in order.
+
+        Raises:
+            ValueError: as `history_window`.
+        """
         windows = windows or [self.history_window(h) for h in histories]
         batch = {k: torch.from_numpy(np.stack([w[k] for w in windows])).to(self.device) for k in windows[0]}
         streams = streams or [0] * len(histories)
@@ -260,7 +422,20 @@ class Predictor:
     def rollout(self, history: History, horizon: int) -> Prediction:
         """`horizon` future frames, autoregressively: each of the K futures goes on from
         its own last `past` predicted frames as the next history. The canonical arrays
-        are in the first history's canonical frame (the frame ground truth is scored in)."""
+        are in the first history's canonical frame (the frame ground truth is scored in).
+
+        Args:
+            history: `cfg.past` world-frame frames; with stamps, the later histories get stamps one
+                frame period apart after them.
+            horizon: future frames to predict, at least 1; may exceed `cfg.future`.
+
+        Returns:
+            K futures of `horizon` frames.
+
+        Raises:
+            ValueError: `horizon` is below 1, the model predicts fewer frames than it reads, or as
+                `history_window`.
+        """
         past, future = self.cfg.past, self.cfg.future
         if horizon < 1:
             raise ValueError(f"horizon must be at least 1 frame, got {horizon}")
@@ -287,7 +462,13 @@ class Predictor:
     def combine(self, body: Prediction, obj: Prediction, template: ObjectTemplate) -> Prediction:
         """The body of `body` with the object of `obj` (two predictions of one history, so one canonical
         frame); a one-sample prediction is repeated to the other's K. The contacts are made again for
-        the pair, as `_to_world` makes them, the contact points being the object's nearest points."""
+        the pair, as `_to_world` makes them, the contact points being the object's nearest points.
+
+        Args:
+            body: the prediction whose body is kept.
+            obj: the prediction whose object is kept; its K equals `body`'s, or one of them is 1.
+            template: the object of their history.
+        """
         k = max(len(body.joints), len(obj.joints))
         rep = lambda a: np.repeat(a, k // len(a), axis=0)  # noqa: E731
         joints, glob = rep(body.joints), rep(body.global_rotations)

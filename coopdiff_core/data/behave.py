@@ -68,7 +68,18 @@ def _check_finite(path: Path, arrays: dict[str, np.ndarray], keys: tuple[str, ..
 
 
 def parse_frame_times(path: Path, times: np.ndarray) -> np.ndarray:
-    """'t0003.000' -> 3.0 seconds."""
+    """'t0003.000' -> 3.0 seconds.
+
+    Args:
+        path: the file the times come from, for the error message.
+        times: (T,) BEHAVE frame times, strings of the form 't0003.000'.
+
+    Returns:
+        (T,) float64 stamps, seconds.
+
+    Raises:
+        BehaveFormatError: a time not of that form.
+    """
     try:
         return np.array([float(str(t).lstrip("t")) for t in times], dtype=np.float64)
     except ValueError as exc:
@@ -93,7 +104,15 @@ def object_category(seq_dir: Path) -> str:
 
 
 def find_template(root: Path, category: str) -> Path:
-    """`objects/<cat>/<cat>.obj` (full resolution), else `objects/<cat>/*_f1000.ply`."""
+    """`objects/<cat>/<cat>.obj` (full resolution), else `objects/<cat>/*_f1000.ply`.
+
+    Args:
+        root: the BEHAVE root folder.
+        category: the object's category (`object_category`).
+
+    Raises:
+        BehaveFormatError: neither file exists.
+    """
     folder = root / "objects" / category
     full = folder / f"{category}.obj"
     if full.is_file():
@@ -105,7 +124,21 @@ def find_template(root: Path, category: str) -> Path:
 
 
 def read_sequence(root: str | Path, name: str, body: BodyModel | None = None) -> Sequence:
-    """Read one BEHAVE sequence and convert it to REP-103."""
+    """Read one BEHAVE sequence and convert it to REP-103.
+
+    Args:
+        root: the BEHAVE root folder, holding `sequences/<name>/` and `objects/`.
+        name: the sequence folder's name (DateXX_SubYY_<object>_<action>).
+        body: the body model the SMPL parameters are posed with; None: FreeBody.
+
+    Returns:
+        The sequence, stamped with BEHAVE's frame times (seconds), named `name`.
+
+    Raises:
+        BehaveFormatError: a fit file or info.json is missing, unreadable or inconsistent, or the
+            object has no template file.
+        ValueError: the template mesh cannot be read.
+    """
     root = Path(root)
     body = body or FreeBody()
     seq_dir = root / "sequences" / name

@@ -73,7 +73,14 @@ NPZ_KEYS = ("joints", "fps", "name", "source")
 @dataclass(frozen=True, eq=False)
 class BodyClip:
     """A body-only clip: (T, 22, 3) SMPL-H body joint positions, metres, world z up (REP-103),
-    at `fps`, named `name` (the take), read from `source`."""
+    at `fps`, named `name` (the take), read from `source`.
+
+    Args:
+        name: the take's name.
+        fps: frames per second.
+        joints: (T, 22, 3) body joint positions, metres, REP-103.
+        source: the file it was read from; empty when unknown.
+    """
     name: str
     fps: float
     joints: np.ndarray
@@ -86,7 +93,17 @@ class BodyClip:
 @dataclass(frozen=True, eq=False)
 class BvhSkeleton:
     """A BVH file as written: joints in file order (parents first), their parents (-1: a root),
-    OFFSETs and channel names, and the (T, channels) motion; lengths in the file's units."""
+    OFFSETs and channel names, and the (T, channels) motion; lengths in the file's units.
+
+    Args:
+        names: the joints' names, in file order.
+        parents: each joint's parent index; -1 for the root.
+        offsets: (J, 3) each joint's OFFSET from its parent, file units and axes.
+        channels: each joint's channel names, lower case, as listed (e.g. "zrotation").
+        frame_time: seconds per frame.
+        motion: (T, sum of the channel counts) the channel values, joints in file order; rotations
+            in degrees.
+    """
     names: tuple[str, ...]
     parents: tuple[int, ...]
     offsets: np.ndarray  # (J, 3)
@@ -263,6 +280,10 @@ def unit_scale(path: str | Path, skeleton: BvhSkeleton, joint_map: dict[str, str
         path: the file, for the error message.
         skeleton: the parsed file.
         joint_map: SMPL-H body joint -> the file's joint.
+
+    Raises:
+        ClipFormatError: the ankle-to-head length is a person's in none of metres, centimetres
+            or millimetres.
     """
     index = {n: i for i, n in enumerate(skeleton.names)}
     length = _chain_length(skeleton, index[joint_map["left_ankle"]], index[joint_map["head"]])
@@ -293,6 +314,10 @@ def body_joints(path: str | Path, skeleton: BvhSkeleton, joint_map: dict[str, st
         path: the file, for error messages.
         skeleton: the parsed file.
         joint_map: SMPL-H body joint -> the file's joint, for all but spine2.
+
+    Raises:
+        ClipFormatError: a mapped joint is missing, the units cannot be told, or a position is not
+            finite or too far out.
     """
     missing = [joint_map[n] for n in JOINT_NAMES if n in joint_map and joint_map[n] not in skeleton.names]
     if missing:
@@ -342,6 +367,9 @@ def save_body_only(clip: BodyClip, path: str | Path) -> Path:
     Args:
         clip: the clip.
         path: the `.npz` file to write (replaced if it exists).
+
+    Returns:
+        The path written.
     """
     arrays = {"joints": np.asarray(clip.joints, dtype=np.float32), "fps": np.float64(clip.fps),
               "name": np.str_(clip.name), "source": np.str_(clip.source)}

@@ -61,7 +61,14 @@ def object_name(path: Path) -> str:
 
 
 def load_recording(path: str | Path) -> dict[str, np.ndarray]:
-    """{"joints": (T, 21, 3), "contact": (T,), "pose": (T, 7), "keypoints": (T, 12, 3)} as recorded (y up)."""
+    """{"joints": (T, 21, 3), "contact": (T,), "pose": (T, 7), "keypoints": (T, 12, 3)} as recorded (y up).
+
+    Args:
+        path: a `.data` recording.
+
+    Raises:
+        ClipFormatError: the file is unreadable, names a class or function, or is not of the layout.
+    """
     path = Path(path)
     try:
         data = _ListsOnly(io.BytesIO(path.read_bytes())).load()
@@ -97,7 +104,20 @@ def load_recording(path: str | Path) -> dict[str, np.ndarray]:
 def keypoint_template(name: str, keypoints: np.ndarray, pose: np.ndarray, path: Path) -> tuple[ObjectTemplate, np.ndarray]:
     """The template (centred: the 12 keypoints as its first vertices, more covering their convex hull)
     from the first frame's keypoints and pose, and the centre taken off it (in the frame the poses
-    map from)."""
+    map from).
+
+    Args:
+        name: the template's name (the object's).
+        keypoints: (12, 3) the first frame's object keypoints, metres, as recorded (y up).
+        pose: (7,) the first frame's object pose: translation, then quaternion x y z w.
+        path: the recording, for the error message.
+
+    Returns:
+        (template, centre (3,)).
+
+    Raises:
+        ClipFormatError: the keypoints span no volume.
+    """
     rotation = quaternion_to_matrix(pose[3:])
     zero = (keypoints - pose[:3]) @ rotation  # R^T (p - t), row-wise
     centre = zero.mean(axis=0)
@@ -115,7 +135,16 @@ def keypoint_template(name: str, keypoints: np.ndarray, pose: np.ndarray, path: 
 
 def read_recording(path: str | Path, phase: int | None = None) -> Sequence:
     """One recording at 30 fps as a Sequence: frames 0, 4, 8, ... named after the file, or with
-    `phase` frames phase, phase + 4, ... named `<file>_phase<phase>`."""
+    `phase` frames phase, phase + 4, ... named `<file>_phase<phase>`.
+
+    Args:
+        path: a `<actor>_<object>_..._<take>.data` recording.
+        phase: the first recorded frame kept, 0 to 3; None: frame 0, and the name without a phase.
+
+    Raises:
+        ValueError: `phase` is not 0 to 3.
+        ClipFormatError: the file is unreadable or not of the layout, or its name tells no object.
+    """
     path = Path(path)
     name = path.stem if phase is None else f"{path.stem}_phase{phase}"
     phase = phase or 0

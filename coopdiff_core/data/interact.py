@@ -62,7 +62,18 @@ def _load_torch_file(path: Path):
 
 
 def load_clip_tensor(path: Path, columns: int | tuple[int, ...]) -> np.ndarray:
-    """One plain float tensor of (frames, columns) (one of `columns`), loaded without unpickling code."""
+    """One plain float tensor of (frames, columns) (one of `columns`), loaded without unpickling code.
+
+    Args:
+        path: a `.pt` file holding one tensor.
+        columns: the column count, or the counts, allowed.
+
+    Returns:
+        (T, columns) float64, T at least 2, all finite.
+
+    Raises:
+        ClipFormatError: the file is unreadable or holds something else.
+    """
     data = _load_torch_file(path)
     if not isinstance(data, torch.Tensor):
         raise ClipFormatError(f"{path}: holds a {type(data).__name__}, expected one tensor")
@@ -126,7 +137,21 @@ def load_interact_clip(path: str | Path) -> InterActClip:
 
 
 def load_object(objects_dir: Path, name: str) -> tuple[ObjectTemplate, np.ndarray, str]:
-    """(centred template, centre subtracted in the object frame, where it came from)."""
+    """(centred template, centre subtracted in the object frame, where it came from).
+
+    Args:
+        objects_dir: the object templates, `<objects_dir>/<name>/<name>.obj`, else
+            `<objects_dir>/<name>/sample_points.npy` (its convex hull).
+        name: the object's name.
+
+    Returns:
+        The template, the centre (3,) taken off it (metres, in the file's frame), and a line saying
+        which file it came from.
+
+    Raises:
+        ClipFormatError: neither file exists, or the points are unreadable or fewer than 4.
+        ValueError: the mesh cannot be read.
+    """
     folder = objects_dir / name
     mesh = folder / f"{name}.obj"
     if mesh.is_file():
@@ -148,7 +173,14 @@ def load_object(objects_dir: Path, name: str) -> tuple[ObjectTemplate, np.ndarra
 
 
 def contact_flag(path: Path) -> np.ndarray:
-    """(T,) the clip's own object-contact flag (the plain form's column 330, the dict form's contact value)."""
+    """(T,) the clip's own object-contact flag (the plain form's column 330, the dict form's contact value).
+
+    Args:
+        path: a clip of either form.
+
+    Raises:
+        ClipFormatError: as `load_interact_clip`.
+    """
     clip = load_interact_clip(path)
     return clip.frames[:, clip.contact_column] > 0.5
 
@@ -160,8 +192,13 @@ def read_clip(path: str | Path, objects_dir: str | Path, template: tuple | None 
     Args:
         path: the clip file.
         objects_dir: the object templates, `<objects_dir>/<name>/<name>.obj` (or `sample_points.npy`).
-        template: a `load_object` result to reuse for the clip's object.
-        clip: the clip already read by `load_interact_clip`.
+        template: a `load_object` result to reuse for the clip's object; None: loaded from `objects_dir`.
+        clip: the clip already read by `load_interact_clip`; None: read from `path`.
+
+    Raises:
+        ClipFormatError: the clip is unreadable or not of either form, its object quaternion is not
+            unit, or its object has no template.
+        ValueError: the object's mesh cannot be read.
     """
     path = Path(path)
     clip = clip or load_interact_clip(path)

@@ -27,7 +27,18 @@ class ClipFormatError(ValueError):
 
 
 def list_clip_files(paths, suffix: str) -> list[Path]:
-    """Clip files: each path is a file or a folder searched for `*<suffix>` and `*/*<suffix>`."""
+    """Clip files: each path is a file or a folder searched for `*<suffix>` and `*/*<suffix>`.
+
+    Args:
+        paths: files (taken whatever their suffix) and folders.
+        suffix: the clip files' ending, e.g. ".pt".
+
+    Returns:
+        The files in the order of `paths`, each folder's sorted.
+
+    Raises:
+        ClipFormatError: a path that is neither a file nor a folder.
+    """
     clips = []
     for p in map(Path, paths):
         if p.is_file():
@@ -46,7 +57,17 @@ MAX_COORDINATE_M = 1e4
 def measured_sequence(source: str | Path, fps: float, joints: np.ndarray, object_rotation: np.ndarray,
                       object_translation: np.ndarray, template: ObjectTemplate, frame_id: str = "world") -> Sequence:
     """Assemble a Sequence named after the clip file `source` from (T, 22, 3) measured joints and
-    (T, 3, 3) / (T, 3) object poses; values a Sequence cannot hold raise ClipFormatError naming `source`."""
+    (T, 3, 3) / (T, 3) object poses; values a Sequence cannot hold raise ClipFormatError naming `source`.
+
+    Args:
+        source: the clip file; the sequence is named after its stem.
+        fps: the frames' rate; the stamps are 0, 1 / fps, ... seconds.
+        joints: (T, 22, 3) SMPL-H body joint positions, metres, z up.
+        object_rotation: (T, 3, 3) the template's rotations into the world.
+        object_translation: (T, 3) its translations, metres.
+        template: the object (the poses map its vertices to the world as R p + t).
+        frame_id: the world frame's name.
+    """
     joints = np.asarray(joints, dtype=np.float64)
     object_rotation = np.asarray(object_rotation, dtype=np.float64)
     object_translation = np.asarray(object_translation, dtype=np.float64)

@@ -58,7 +58,17 @@ def ball_template() -> ObjectTemplate:
 
 
 def read_clip(path: str | Path, objects_dir: str | Path) -> Sequence:
-    """A BallPlay or a ParaHome clip, told by its columns."""
+    """A BallPlay or a ParaHome clip, told by its columns.
+
+    Args:
+        path: the clip's `.pt` file, a (T, C) tensor (module docstring).
+        objects_dir: the folder of ParaHome object meshes, `<name>.obj` (not read for BallPlay).
+
+    Raises:
+        ClipFormatError: the file is unreadable or not of either layout, or the object cannot be told
+            or has no mesh.
+        ValueError: the object's mesh cannot be read.
+    """
     path = Path(path)
     data = load_clip_tensor(path, (BALLPLAY_COLUMNS, *PARAHOME_COLUMNS))
     if data.shape[1] == BALLPLAY_COLUMNS:
@@ -67,11 +77,31 @@ def read_clip(path: str | Path, objects_dir: str | Path) -> Sequence:
 
 
 def read_ballplay(path: str | Path) -> Sequence:
+    """A BallPlay clip, resampled to 30 fps.
+
+    Args:
+        path: the clip's `.pt` file, a (T, 337) tensor at 60 fps.
+
+    Raises:
+        ClipFormatError: the file is unreadable or not of the layout.
+    """
     path = Path(path)
     return _ballplay_sequence(path, load_clip_tensor(path, BALLPLAY_COLUMNS))
 
 
 def read_parahome(path: str | Path, objects_dir: str | Path) -> Sequence:
+    """A ParaHome clip, with the object that moves more of its one or two.
+
+    Args:
+        path: the clip's `.pt` file, a (T, 409) or (T, 415) tensor at 30 fps, in a folder
+            `<action>_<object>`.
+        objects_dir: the folder of object meshes, `<name>.obj`.
+
+    Raises:
+        ClipFormatError: the file is unreadable or not of the layout, or the object cannot be told or
+            has no mesh.
+        ValueError: the object's mesh cannot be read.
+    """
     path = Path(path)
     return _parahome_sequence(path, load_clip_tensor(path, PARAHOME_COLUMNS), Path(objects_dir))
 
@@ -88,7 +118,17 @@ def _ballplay_sequence(path: Path, data: np.ndarray) -> Sequence:
 
 
 def parahome_object_names(path: Path, objects_dir: Path, count: int) -> list[str]:
-    """Names of the clip's `count` objects from its folder (`pour_kettlecup` -> kettle, cup)."""
+    """Names of the clip's `count` objects from its folder (`pour_kettlecup` -> kettle, cup).
+
+    Args:
+        path: the clip file, in a folder `<action>_<object>`.
+        objects_dir: the folder of object meshes: with two objects, the first name is the mesh
+            (`<name>.obj`) the folder's object word starts with, the second the rest.
+        count: 1 or 2.
+
+    Raises:
+        ClipFormatError: the folder name tells no object, or, for two, no mesh name starts it.
+    """
     words = path.parent.name.split("_")
     if len(words) < 2:
         raise ClipFormatError(f"{path}: cannot tell the object: the folder is not <action>_<object>")

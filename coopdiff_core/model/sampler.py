@@ -29,7 +29,24 @@ DEFAULT_DDIM_STEPS = 5
 @dataclass(frozen=True)
 class SamplingConfig:
     """How a learned method samples: built once, from the node's parameters or a tool's flags
-    (the same names), and passed down whole. Baselines read only `num_samples`."""
+    (the same names), and passed down whole. Baselines read only `num_samples`.
+
+    Args:
+        num_samples: K, the futures per history; at least 1.
+        sampler: "ddim" or "ddpm".
+        sampling_steps: DDIM steps, at least 1 (ddpm visits every training step).
+        seed: the seed of the sampler's noise (`coopdiff_core.predictor.prediction_seed`).
+        correction: the interaction correction's settings; None: no correction.
+        anchor: anchored in-painting (`sample`).
+        runtime: what computes the network's forward passes: "auto" (onnxruntime on the CPU, torch
+            elsewhere), "onnxruntime" (CPU only) or "torch".
+        device: a torch device name, e.g. "cpu" or "cuda:0".
+
+    Raises:
+        ValueError: a value out of range, an unknown sampler or runtime, or onnxruntime on a device
+            other than the CPU.
+        RuntimeError: a malformed device name (from torch).
+    """
 
     num_samples: int = 1                     # K futures per history
     sampler: str = "ddim"
@@ -70,16 +87,31 @@ def sample(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", samp
     `anchor`: at every step, the future body joint positions and object pose in
     the x0 estimate are moved by the estimate's error on the last past frame
     (known there), so the body and the object continue from where they were
-    seen instead of from where the network thinks they were; see "Anchored
-    in-painting" in research/results.md.
+    seen instead of from where the network thinks they were.
 
     Sample 0 of each history starts from zero noise, the prior's mode (`central_first`): it is the
     model's central estimate, the point prediction a planner reads; samples 1..K-1 are random draws.
 
-    `generator` may be one generator for the batch, or one per history, which
-    makes each history's samples independent of what else is in the batch.
-    `correction` refines the object's x0 estimate at its steps (coopdiff_core.correction).
-    `network` computes the forward passes (default: `model` itself)."""
+    Args:
+        model: a CoopDiff: its config, noise schedule and state layout.
+        batch: the histories' windows (`coopdiff_core.data.windows.window_arrays`), stacked on a first
+            axis B, as tensors on the model's device; their first `past` frames are read.
+        num_samples: K.
+        sampler: "ddim" or "ddpm".
+        sampling_steps: DDIM steps, 1 to the schedule's training steps; ddpm visits every training step.
+        generator: one generator for the batch, or a list of one per history, which makes each
+            history's samples independent of what else is in the batch; None: torch's global generator.
+        correction: refines the object's x0 estimate at its steps (coopdiff_core.correction); None: off.
+        anchor: anchored in-painting, as above.
+        network: computes the forward passes; None: `model` itself.
+
+    Returns:
+        (B, K, T, state_dim) canonical states, T = past + future, the past frames the batch's own.
+
+    Raises:
+        ValueError: an unknown sampler, DDIM steps out of range, or a list of generators that is not
+            one per history.
+    """
     if sampler not in SAMPLERS:
         raise ValueError(f"unknown sampler '{sampler}' ({' or '.join(SAMPLERS)})")
     network = network or model
@@ -128,8 +160,16 @@ def sample(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", samp
 
 def central_first(noise, num_samples: int):
     """`noise` with sample 0 of every history (rows 0, K, 2K, ...) set to zero. A sample drawn from
-    the prior's mode follows the sampler's deterministic path to a central future: closer on average
-    to the true one than a random draw (research/results.md, "Sample 0"). The other rows keep their draws."""
+    the prior's mode follows the sampler's deterministic path to a central future, the point
+    prediction a planner reads. The other rows keep their draws.
+
+    Args:
+        noise: draws noise of a shape whose first axis holds K rows per history (`shape -> tensor`).
+        num_samples: K.
+
+    Returns:
+        A draw of the same kind.
+    """
     def draw(shape):
         x = noise(shape)
         x.view(-1, num_samples, *x.shape[1:])[:, 0] = 0.0
@@ -139,7 +179,19 @@ def central_first(noise, num_samples: int):
 
 def corrected_object(model, x: torch.Tensor, correction: InteractionCorrection, scene: dict,
                      step: int) -> torch.Tensor:
-    """The absolute state x with its object stream corrected (numpy geometry, float64)."""
+    """The absolute state x with its object stream corrected (numpy geometry, float64).
+
+    Args:
+        model: the CoopDiff whose state layout `x` has.
+        x: (N, T, state_dim) canonical x0 estimates, N = B * K rows.
+        correction: the interaction correction.
+        scene: per row, float64 numpy arrays: contact_anchors (N, 22, S, 3), contact_mask (N, 22)
+            and object_points (N, P, 3).
+        step: the diffusion step t being corrected; the result keeps t / 1000 of the estimate.
+
+    Returns:
+        `x`'s shape, dtype and device, the human columns unchanged.
+    """
     cfg = model.cfg
     parts = model.split(x.double().cpu())
     joints, rot6d = (v.numpy() for v in feat.split_human(parts["human"]))
