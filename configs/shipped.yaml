@@ -13,8 +13,7 @@ bags:
 variant: coopdiff
 size: cpu
 model_config:
-  contact_weight: 0.25
-  lambda_object: 2.0
+  loss: {contact: 0.25, object: 2.0}   # the contacts' weight in the body loss, the object loss's weight
   body_prior: true            # the body: a ridge on the history's joint steps (fitted at the start) + the network
   body_prior_features: steps
   rotation_prior: true        # the object's rotation and translation: constant velocity's + the network

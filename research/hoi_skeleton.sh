@@ -13,7 +13,7 @@ BAGS=out/hoi/bags
 [[ -f runs/hoi/ft/model.safetensors ]] || $BIN/coopdiff-train $BAGS --all-sequences --frames 0 0.6 \
   --out runs/hoi/ft --variant coopdiff --init coopdiff_core/checkpoints/coopdiff_cpu.safetensors --stages 3 \
   --steps 12000 4000 1200 --lr 1e-4 --seed 0 --threads 1 --snapshot-every 300 \
-  --model-config '{"contact_weight": 0.25, "lambda_object": 2.0}' > runs/hoi/ft.log 2>&1
+  --model-config '{"loss": {"contact": 0.25, "object": 2.0}}' > runs/hoi/ft.log 2>&1
 EVAL="$BIN/python research/hoi_skeleton_eval.py $BAGS"
 [[ -f out/hoi/all.json ]] || $EVAL --methods zero_velocity constant_velocity embedded --json out/hoi/all.json
 snaps=(); for s in 300 600 900; do snaps+=("ft_step$s=runs/hoi/ft/model_stage3_step$s.safetensors"); done

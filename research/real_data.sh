@@ -35,7 +35,7 @@ convert() {
 
 train() {  # fine-tunings of the synthetic-trained model (stage 3, 8,000 steps), without and with synthetic data
   local common=(--variant coopdiff --init "$SHIP" --stages 3 --steps 12000 4000 8000 --seed 0 --threads 1
-                --snapshot-every 2000 --model-config '{"contact_weight": 0.25}')
+                --snapshot-every 2000 --model-config '{"loss": {"contact": 0.25}}')
   [[ -f runs/real/ft_real/model.safetensors ]] || \
     $BIN/coopdiff-train $REAL --weights 1 1 0.1 --out runs/real/ft_real "${common[@]}" > runs/real/ft_real.log 2>&1 &
   [[ -f runs/real/ft_real_synth/model.safetensors ]] || \
@@ -46,7 +46,7 @@ train() {  # fine-tunings of the synthetic-trained model (stage 3, 8,000 steps),
   [[ -f runs/real/ft_real_synth_obj/model.safetensors ]] || $BIN/coopdiff-train $REAL bags/synthetic/train \
     --weights 1 1 0.1 0.7 --out runs/real/ft_real_synth_obj --variant coopdiff \
     --init runs/real/ft_real_synth/model.safetensors --stages 3 --steps 12000 4000 3000 --seed 1 --lr 1.5e-4 \
-    --threads 1 --snapshot-every 1000 --model-config '{"contact_weight": 0.25, "lambda_object": 2.0}' \
+    --threads 1 --snapshot-every 1000 --model-config '{"loss": {"contact": 0.25, "object": 2.0}}' \
     > runs/real/ft_real_synth_obj.log 2>&1 &
   # the comparison at one budget from scratch on real data only: CoopDiff, the single-model Baseline and Dcp
   for v in coopdiff baseline dcp; do
@@ -102,7 +102,7 @@ prior() {  # the model shipped 2026-12-20: a body prior added to the one before 
   [[ -f runs/real/ft_prior/model.safetensors ]] || $BIN/coopdiff-train $REAL bags/synthetic/train \
     --weights 1 1 0.1 0.7 --init $before --stages 3 --steps 12000 4000 8000 --lr 1.5e-4 --seed 3 --threads 1 \
     --snapshot-every 2000 --out runs/real/ft_prior \
-    --model-config '{"contact_weight": 0.25, "lambda_object": 2.0, "body_prior": true}' > runs/real/ft_prior.log 2>&1
+    --model-config '{"loss": {"contact": 0.25, "object": 2.0}, "body_prior": true}' > runs/real/ft_prior.log 2>&1
   local snaps=(before=$before ft_prior_step8000=runs/real/ft_prior/model.safetensors)
   for s in 2000 4000 6000; do snaps+=("ft_prior_step$s=runs/real/ft_prior/model_stage3_step$s.safetensors"); done
   $EVAL constant_velocity "${snaps[@]}" --split val --out out/real/val_prior
@@ -117,7 +117,7 @@ noise() {  # the model shipped on 2026-12-21: the body prior refitted under trac
   [[ -f runs/real/ft_noise/model.safetensors ]] || $BIN/coopdiff-train $REAL bags/synthetic/train \
     --weights 1 1 0.1 0.7 --init $refit --stages 3 --steps 12000 4000 6000 --lr 1.5e-4 --seed 5 --threads 1 \
     --snapshot-every 2000 --out runs/real/ft_noise \
-    --model-config '{"contact_weight": 0.25, "lambda_object": 2.0, "body_prior": true}' > runs/real/ft_noise.log 2>&1
+    --model-config '{"loss": {"contact": 0.25, "object": 2.0}, "body_prior": true}' > runs/real/ft_noise.log 2>&1
   local snaps=(before=$before refit=$refit ft_noise_step6000=runs/real/ft_noise/model.safetensors)
   for s in 2000 4000; do snaps+=("ft_noise_step$s=runs/real/ft_noise/model_stage3_step$s.safetensors"); done
   $EVAL constant_velocity "${snaps[@]}" --split val --out out/real/val_noise
@@ -133,7 +133,7 @@ rotation() {  # the model shipped 2026-12-21 (evening) to 2026-12-23: a rotation
   [[ -f runs/real/ft_rotation/model.safetensors ]] || $BIN/coopdiff-train $REAL bags/synthetic/train \
     --weights 1 1 0.1 0.7 --init $before --stages 3 --steps 12000 4000 6000 --lr 1.5e-4 --seed 6 --threads 1 \
     --snapshot-every 2000 --out runs/real/ft_rotation \
-    --model-config '{"contact_weight": 0.25, "lambda_object": 2.0, "body_prior": true, "rotation_prior": true}' \
+    --model-config '{"loss": {"contact": 0.25, "object": 2.0}, "body_prior": true, "rotation_prior": true}' \
     > runs/real/ft_rotation.log 2>&1
   local snaps=(before=$before ft_rotation_step6000=runs/real/ft_rotation/model.safetensors)
   for s in 2000 4000; do snaps+=("ft_rotation_step$s=runs/real/ft_rotation/model_stage3_step$s.safetensors"); done
@@ -152,7 +152,7 @@ steps() {  # the shipped model since 2026-12-23: the body prior reading the hist
   [[ -f runs/real/ft_steps2/model.safetensors ]] || $BIN/coopdiff-train $REAL bags/synthetic/train \
     --weights 1 1 0.1 0.7 --init $before --stages 3 --steps 12000 4000 6000 --lr 1.5e-4 --seed 9 --threads 1 \
     --snapshot-every 2000 --out runs/real/ft_steps2 \
-    --model-config '{"contact_weight": 0.25, "lambda_object": 2.0, "body_prior": true, "rotation_prior": true,
+    --model-config '{"loss": {"contact": 0.25, "object": 2.0}, "body_prior": true, "rotation_prior": true,
                      "body_prior_features": "steps"}' > runs/real/ft_steps2.log 2>&1
   local snaps=(before=$before ft_steps2_step6000=runs/real/ft_steps2/model.safetensors)
   for s in 2000 4000; do snaps+=("ft_steps2_step$s=runs/real/ft_steps2/model_stage3_step$s.safetensors"); done
@@ -170,7 +170,7 @@ general() {  # the cross-group recipe (2026-12-23): the split that holds out who
   [[ -f runs/real/ft_general/model.safetensors ]] || $BIN/coopdiff-train $REAL bags/synthetic/train \
     --weights 1 1 0.1 1 0.7 --init out/real/shipped_1223.safetensors --stages 3 --steps 12000 4000 4000 --lr 1.5e-4 --seed 10 --threads 1 \
     --snapshot-every 1000 --out runs/real/ft_general \
-    --model-config '{"contact_weight": 0.25, "lambda_object": 2.0, "body_prior": true, "rotation_prior": true,
+    --model-config '{"loss": {"contact": 0.25, "object": 2.0}, "body_prior": true, "rotation_prior": true,
                      "body_prior_features": "steps", "translation_prior": true}' > runs/real/ft_general.log 2>&1
 }
 
@@ -180,7 +180,7 @@ paper() {  # the paper's claim on the cross-group recipe: CoopDiff against the s
     local steps="2500 0 0"; [[ $v == coopdiff ]] && steps="1500 500 500"
     [[ -f runs/real/xg_scratch/$v/model.safetensors ]] || nice -n 10 $BIN/coopdiff-train $REAL bags/synthetic/train \
       --weights 1 1 0.1 1 0.7 --out runs/real/xg_scratch/$v --variant $v --steps $steps --seed 0 --threads 1 \
-      --model-config '{"contact_weight": 0.25, "lambda_object": 2.0, "body_prior": true, "rotation_prior": true,
+      --model-config '{"loss": {"contact": 0.25, "object": 2.0}, "body_prior": true, "rotation_prior": true,
                        "body_prior_features": "steps", "translation_prior": true}' > runs/real/xg_scratch_$v.log 2>&1 &
   done
   wait

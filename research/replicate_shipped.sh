@@ -6,7 +6,7 @@
 # before they were run".
 #   bash research/replicate_shipped.sh            # seeds 2 (first 20,000 steps) and 3 (last 8,000)
 #   SEED=4 FT_SEED=5 RUNS=runs/rep4 bash research/replicate_shipped.sh
-#   VARIANTS=coopdiff MODEL_CONFIG='{"contact_weight": 1.0}' RUNS=runs/cw1 SEED=0 FT_SEED=1 bash research/replicate_shipped.sh
+#   VARIANTS=coopdiff MODEL_CONFIG='{"loss": {"contact": 1.0}}' RUNS=runs/cw1 SEED=0 FT_SEED=1 bash research/replicate_shipped.sh
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
 cd "$REPO_ROOT"
@@ -23,7 +23,7 @@ finetune() {  # variant
   local v=$1 stages="1" steps="8000 0 0" config=$MODEL_CONFIG
   if [[ $v == coopdiff ]]; then
     stages=3 steps="12000 4000 8000"
-    config=$($BIN/python -c 'import json, sys; print(json.dumps({**json.loads(sys.argv[1]), "contact_weight": 0.25}))' "$MODEL_CONFIG")
+    config=$($BIN/python -c 'import json, sys; print(json.dumps({**json.loads(sys.argv[1]), "loss": {"contact": 0.25}}))' "$MODEL_CONFIG")
   fi
   $BIN/coopdiff-train out/synth/train --out "$RUNS/$v" --variant "$v" --init "$RUNS/20k/$v/model.safetensors" \
       --stages $stages --steps $steps --seed "$FT_SEED" --threads 1 --model-config "$config" > "$RUNS/$v.log" 2>&1

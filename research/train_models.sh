@@ -6,7 +6,7 @@
 #   bash research/train_models.sh                       # 5,000 steps each, runs/seed0/
 #   VARIANTS="coopdiff" SEED=1 bash research/train_models.sh
 #   BUDGET=20000 RUNS=runs/long VARIANTS="coopdiff" bash research/train_models.sh   # step 1 of the shipped model (coopdiff_core/checkpoints/README.md)
-#   MODEL_CONFIG='{"lambda_consistency": 1.0}' VARIANTS=coopdiff bash research/train_models.sh   # ModelConfig fields for every run
+#   MODEL_CONFIG='{"loss": {"consistency": 1.0}}' VARIANTS=coopdiff bash research/train_models.sh   # ModelConfig fields for every run
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
 cd "$REPO_ROOT"

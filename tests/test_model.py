@@ -10,7 +10,7 @@ from torch.utils.data import DataLoader
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint, read_metadata, save_checkpoint
-from coopdiff_core.model.coopdiff import VARIANTS, CoopDiff, ModelConfig
+from coopdiff_core.model.coopdiff import VARIANTS, CoopDiff, LossWeights, ModelConfig
 from coopdiff_core.model.losses import consistency, loss_terms, losses
 from coopdiff_core.model.sampler import central_first, sample
 from coopdiff_core.train import init_him_from_object_branch, trainable_for_stage
@@ -103,7 +103,7 @@ def test_an_option_removed_from_the_model_config_is_refused_by_name():
         ModelConfig(reference="none")
 
 
-def test_contact_weight_scales_the_contacts_share_of_the_human_loss(batch):
+def test_the_contact_weight_scales_the_contacts_share_of_the_human_loss(batch):
     model = CoopDiff(ModelConfig(**TINY))
     x0 = model.pack(batch)
     hd, hs = feat.HUMAN_DIM, model.cfg.human_stream_dim
@@ -112,12 +112,14 @@ def test_contact_weight_scales_the_contacts_share_of_the_human_loss(batch):
     pred[..., hd:hs] += 0.2  # ... every contact column 0.2 off
     plain = loss_terms(model, pred, x0, batch)["human"].item()
     assert plain == pytest.approx((hd * 0.01 + (hs - hd) * 0.04) / hs, rel=1e-4)  # weight 1: one MSE over [h, C]
-    model.cfg.contact_weight = 0.25
+    model.cfg.loss.contact = 0.25
     assert loss_terms(model, pred, x0, batch)["human"].item() == pytest.approx(
         (hd * 0.01 + 0.25 * (hs - hd) * 0.04) / hs, rel=1e-4)
-    assert ModelConfig.from_dict({}).contact_weight == 1.0  # checkpoints from before the field
-    with pytest.raises(ValueError, match="contact_weight"):
-        ModelConfig(contact_weight=-1.0)
+    assert ModelConfig.from_dict({"loss": {"object": 2.0}}).loss == LossWeights(object=2.0)  # the rest: defaults
+    with pytest.raises(ValueError, match="loss weight contact must be >= 0"):
+        ModelConfig(loss={"contact": -1.0})
+    with pytest.raises(ValueError, match=r"unknown fields \['lambda_object'\]"):
+        ModelConfig.from_dict({"loss": {"lambda_object": 2.0}})
 
 
 def test_loss_terms_are_zero_for_a_perfect_prediction(batch):

@@ -74,10 +74,10 @@ def test_init_starts_from_a_checkpoint_of_the_same_network(bags, tmp_path, capsy
     again = load_checkpoint(tmp_path / "again" / "model.safetensors")[0].state_dict()
     assert all(torch.equal(start[k], again[k]) for k in start)
     # a fine-tune may change the loss, not the network
-    loss_only = json.dumps({**json.loads(TINY), "lambda_object": 2.0, "lambda_consistency": 0.5})
+    loss_only = json.dumps({**json.loads(TINY), "loss": {"object": 2.0, "consistency": 0.5}})
     train_main([str(bags), "--model-config", loss_only, "--steps", "1", "1", "1", "--batch-size", "4",
                 "--out", str(tmp_path / "new_loss"), "--init", str(first), "--stages", "3"])
-    assert load_checkpoint(tmp_path / "new_loss" / "model.safetensors")[0].cfg.lambda_object == 2.0
+    assert load_checkpoint(tmp_path / "new_loss" / "model.safetensors")[0].cfg.loss.object == 2.0
     with pytest.raises(SystemExit) as exc:  # another network
         train_main([str(bags), "--model-config", json.dumps({**json.loads(TINY), "width": 16}), "--steps", "1", "1",
                     "1", "--batch-size", "4", "--out", str(tmp_path / "other"), "--init", str(first), "--stages", "3"])

@@ -110,7 +110,8 @@ def main(argv: list[str] | None = None) -> None:
         base = SIZES[args.size](variant=args.variant).to_dict()
         window = {**base.pop("window"), **overrides.pop("window", {}),
                   **{k: overrides.pop(k) for k in WindowConfig.__dataclass_fields__ if k in overrides}}
-        model_cfg = ModelConfig.from_dict({**base, **overrides, "window": window})
+        loss = {**base.pop("loss"), **overrides.pop("loss", {})}
+        model_cfg = ModelConfig.from_dict({**base, **overrides, "window": window, "loss": loss})
     except (ValueError, TypeError) as exc:
         fail(f"--model-config: {exc}")
     window_cfg = model_cfg.window

@@ -62,7 +62,35 @@ VARIANTS = {
 
 
 # Fields that change only the training loss, not the network: a fine-tune (`--init`) may change them.
-LOSS_FIELDS = ("lambda_human", "lambda_object", "lambda_consistency", "contact_weight", "dropout")
+LOSS_FIELDS = ("loss", "dropout")
+
+
+@dataclass
+class LossWeights:
+    """The training loss's weights (losses.py): L_all = human L_human + object L_object + consistency L_consistency.
+
+    Args:
+        human, object, consistency: lambda_H, lambda_O and lambda_C. consistency 1.0 costs accuracy on
+            validation; 0.1 does not.
+        contact: the contact columns' weight inside L_human (1: every column of [h, C] alike).
+    """
+
+    human: float = 1.0
+    object: float = 1.0
+    consistency: float = 0.1
+    contact: float = 1.0
+
+    def __post_init__(self):
+        for name in ("human", "object", "consistency", "contact"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"loss weight {name} must be >= 0, got {getattr(self, name)}")
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "LossWeights":
+        unknown = sorted(set(data) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ValueError(f"loss weights have unknown fields {unknown}")
+        return cls(**data)
 
 
 @dataclass
@@ -78,10 +106,7 @@ class ModelConfig:
     contact_tokens: int = 8
     token_layers: int = 1
     diffusion_steps: int = 1000
-    lambda_human: float = 1.0
-    lambda_object: float = 1.0
-    lambda_consistency: float = 0.1         # chosen on the validation split (research/results.md); 1.0 costs accuracy
-    contact_weight: float = 1.0             # the contacts' weight in L_human (see the module docstring)
+    loss: LossWeights = field(default_factory=LossWeights)  # the training loss's weights (losses.py)
     body_prior: bool = False                # the head adds a fixed linear prediction of the body (body_prior.py)
     body_prior_features: str = "positions_and_steps"  # what it reads of the history (body_prior.FEATURES)
     rotation_prior: bool = False            # the object head adds constant velocity's rotation (rotation_reference)
@@ -90,10 +115,10 @@ class ModelConfig:
     def __post_init__(self):
         if isinstance(self.window, dict):
             self.window = WindowConfig.from_dict(self.window)
+        if isinstance(self.loss, dict):
+            self.loss = LossWeights.from_dict(self.loss)
         if self.variant not in VARIANTS:
             raise ValueError(f"unknown variant '{self.variant}', expected one of {sorted(VARIANTS)}")
-        if not self.contact_weight >= 0:
-            raise ValueError(f"contact_weight must be >= 0, got {self.contact_weight}")
         if self.width % self.heads:
             raise ValueError(f"width {self.width} is not divisible by heads {self.heads}")
         if self.body_prior_features not in body_prior.FEATURES:

@@ -7,7 +7,7 @@ Choices the paper leaves open (the alternatives tried are in research/experiment
   L_consistency is weighted per sample by alpha_bar_t, so it acts on near-clean
   estimates (at high noise the x0 estimate is a blurred mean whose contacts
   need not agree), and trains both branches;
-  contact_weight: the contact columns' weight inside L_human (1: every column
+  loss.contact: the contact columns' weight inside L_human (1: every column
   of [h, C] alike, as one MSE). The contacts are points carried by the object,
   so they ask the human branch to predict the object's motion as well.
 """
@@ -39,19 +39,19 @@ def loss_terms(model, pred: torch.Tensor, x0: torch.Tensor, batch: dict,
     """Losses of the x0 estimate `pred` against `x0`; `t` (B,) weights L_consistency by alpha_bar_t."""
     cfg = model.cfg
     hs = cfg.human_stream_dim
-    if cfg.flags["contacts"] and cfg.contact_weight != 1.0:  # at weight 1: the plain MSE below
+    if cfg.flags["contacts"] and cfg.loss.contact != 1.0:  # at weight 1: the plain MSE below
         hd = feat.HUMAN_DIM
         human = (F.mse_loss(pred[..., :hd], x0[..., :hd]) * hd
-                 + cfg.contact_weight * F.mse_loss(pred[..., hd:hs], x0[..., hd:hs]) * (hs - hd)) / hs
+                 + cfg.loss.contact * F.mse_loss(pred[..., hd:hs], x0[..., hd:hs]) * (hs - hd)) / hs
     else:
         human = F.mse_loss(pred[..., :hs], x0[..., :hs])
     obj = F.mse_loss(pred[..., hs:], x0[..., hs:])
     out = {"human": human, "object": obj}
-    total = cfg.lambda_human * human + cfg.lambda_object * obj
+    total = cfg.loss.human * human + cfg.loss.object * obj
     if cfg.flags["consistency"]:
         weight = None if t is None else model.schedule.alphas_cumprod.to(pred.device, pred.dtype)[t]
         out["consistency"] = consistency(model, pred, batch, weight)
-        total = total + cfg.lambda_consistency * out["consistency"]
+        total = total + cfg.loss.consistency * out["consistency"]
     out["total"] = total
     return out
 
