@@ -36,33 +36,41 @@ from coopdiff_core.geometry import matrix_to_6d, sixd_to_matrix
 WRISTS = (JOINT["left_wrist"], JOINT["right_wrist"])
 
 
+# The correction's schedule and geometry: InterDiff's schedule, and tolerances of the body model's scale.
+START_STEP = 500        # first diffusion step that is corrected
+EVERY = 50              # at least this many training steps between corrections
+ATTACH_GAP_M = 0.05     # an anchor this close to the body counts as still in contact
+SKIP_GAP_M = 0.01       # a sample with no object point inside and at most this mean anchor gap is left alone
+MARGIN_M = 0.0002       # pushed-out objects and pulled-on anchors end this far outside the surface
+PUSH_ITERATIONS = 10
+MAX_PUSH_M = 0.05       # a wedged object is pushed at most this much beyond its depth
+
+
 @dataclass(frozen=True)
 class CorrectionConfig:
-    start: int = 500            # first diffusion step that is corrected
-    every: int = 50             # at least this many training steps between corrections
-    attach_gap_m: float = 0.05  # an anchor this close to the body counts as still in contact
-    skip_pene: float = 0.0      # leave a sample alone with at most this share of object points inside...
-    skip_gap_m: float = 0.01    # ...and this mean anchor gap on its contact frames
-    margin_m: float = 0.0002    # pushed-out objects and pulled-on anchors end this far outside the surface
-    iterations: int = 10
-    max_push_m: float = 0.05    # a wedged object is pushed at most this much beyond its depth
-    strength: float = 0.3       # share of the computed move that is applied (chosen on validation)
+    """The interaction correction, switched on.
+
+    Args:
+        strength: the share of the computed move that is applied (chosen on validation: a full move in a
+            direction unrelated to the true error costs accuracy).
+    """
+
+    strength: float = 0.3
 
 
-def correction_steps(visited: list[int], cfg: CorrectionConfig = CorrectionConfig()) -> set[int]:
+def correction_steps(visited: list[int]) -> set[int]:
     """Which of the sampler's steps (in visiting order, high to low) are corrected.
 
     Args:
         visited: the diffusion steps the sampler visits, in order.
-        cfg: the correction's settings; `start` and `every` are read.
 
     Returns:
-        The steps at or below `cfg.start`, each at least `cfg.every` below the last one chosen, and
+        The steps at or below START_STEP, each at least EVERY below the last one chosen, and
         step 0 when visited.
     """
     chosen, last = set(), None
     for t in visited:
-        if t <= cfg.start and (last is None or last - t >= cfg.every or t == 0):
+        if t <= START_STEP and (last is None or last - t >= EVERY or t == 0):
             chosen.add(t)
             last = t
     return chosen
@@ -114,7 +122,7 @@ class InteractionCorrection:
         else:
             contact_pts = contacts[:, f].mean(3)                                    # (N, Tf, 22, 3)
         gaps = np.maximum(signed_distance(contact_pts, a, b, r), 0.0)              # (N, Tf, 22)
-        near = (gaps < self.cfg.attach_gap_m) & mask[:, None, :]
+        near = (gaps < ATTACH_GAP_M) & mask[:, None, :]
         counts = near.sum(1)                                                        # (N, 22)
         wrist_counts = counts[:, list(WRISTS)]
         part = np.where(wrist_counts.max(1) > 0, np.asarray(WRISTS)[wrist_counts.argmax(1)],
@@ -124,7 +132,7 @@ class InteractionCorrection:
         part_frames = near[rows, :, part] & attached[:, None]                       # (N, Tf)
         frames_used = np.maximum(part_frames.sum(1), 1)
         gap = np.where(part_frames, gaps[rows, :, part], 0.0).sum(1) / frames_used
-        moved = (inside > self.cfg.skip_pene) | (attached & (gap >= self.cfg.skip_gap_m))
+        moved = (inside > 0) | (attached & (gap >= SKIP_GAP_M))
         m = np.nonzero(moved)[0]  # the samples corrected; the others are left alone
         if len(m):
             original = trans.copy()
@@ -135,7 +143,7 @@ class InteractionCorrection:
             cfg = self.cfg
             pushed = push_out(trans[m].reshape(-1, 3), posed[m].reshape(-1, *posed.shape[2:]),
                               a[m].reshape(-1, *a.shape[2:]), b[m].reshape(-1, *b.shape[2:]), r,
-                              cfg.iterations, cfg.margin_m, cfg.max_push_m)
+                              PUSH_ITERATIONS, MARGIN_M, MAX_PUSH_M)
             trans[m] = original[m] + cfg.strength * (pushed.reshape(trans[m].shape) - original[m])
             after = inside_shares(posed[m] + trans[m][:, :, None], a[m], b[m], r)
             stuck = m[after > inside[m]]  # stuck between parts: keep the estimate
@@ -152,5 +160,5 @@ class InteractionCorrection:
         once the state is rounded to float32, and counts as penetration."""
         q = np.einsum("tij,tj->ti", rot, anchor) + trans                              # (T, 3)
         depth, normal = penetration(q[:, None], a, b, r)                             # (T, 1), (T, 1, 3)
-        margin = self.cfg.margin_m
+        margin = MARGIN_M
         return trans + np.where(depth < 0, depth + margin, 0.0) * normal[:, 0]       # outside: in to `margin` off it

@@ -26,7 +26,6 @@ FULL = CorrectionConfig(strength=1.0)
 SETTINGS = {
     "no correction": None,
     "pull on, push out, full strength": FULL,
-    "pull, push, full strength, gap 0.02 m": replace(FULL, attach_gap_m=0.02),
     "pull, push, strength 0.5": replace(FULL, strength=0.5),
     "pull, push, strength 0.3 (default)": CorrectionConfig(),
 }

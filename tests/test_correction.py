@@ -9,6 +9,7 @@ from torch.utils.data import DataLoader
 
 from coopdiff_core.body import JOINT, FreeBody, capsule_signed_distance
 from coopdiff_core.capsules import inside_shares, penetration
+from coopdiff_core import correction
 from coopdiff_core.correction import CorrectionConfig, InteractionCorrection, correction_steps
 from coopdiff_core.data.windows import WindowConfig, WindowDataset
 from coopdiff_core.evaluate import evaluate, evaluation_windows, ground_truth, history_of
@@ -116,7 +117,7 @@ def test_push_out_leaves_no_point_inside_and_never_touches_the_past():
     np.testing.assert_allclose(weak[0, 10:], trans[0, 10:] + 0.7 * (new_trans[0, 10:] - trans[0, 10:]))
 
 
-def test_a_sample_already_touching_and_outside_is_left_alone():
+def test_a_sample_already_touching_and_outside_is_left_alone(monkeypatch):
     body = FreeBody()
     seq = handmade_sequence(35)
     joints, glob = body.forward(seq.local_rotations, seq.joints[:, 0])
@@ -130,13 +131,14 @@ def test_a_sample_already_touching_and_outside_is_left_alone():
     args = (joints[None], matrix_to_6d(seq.local_rotations)[None], trans[None],
             matrix_to_6d(np.repeat(np.eye(3)[None], 35, 0))[None], np.zeros((1, 22, 1, 3)), mask, points[None])
     kept, _ = InteractionCorrection(CorrectionConfig(strength=1.0))(*args, past=10, t=0)
-    np.testing.assert_array_equal(kept, trans[None])  # nothing inside, gap under skip_gap_m: skipped
-    pulled, _ = InteractionCorrection(CorrectionConfig(strength=1.0, skip_gap_m=0.001))(*args, past=10, t=0)
+    np.testing.assert_array_equal(kept, trans[None])  # nothing inside, gap under SKIP_GAP_M: skipped
+    monkeypatch.setattr(correction, "SKIP_GAP_M", 0.001)
+    pulled, _ = InteractionCorrection(CorrectionConfig(strength=1.0))(*args, past=10, t=0)
     assert np.abs(pulled[0, 10:] - trans[10:]).max() > 0.004  # a stricter skip pulls it onto the skin
-    # ...to margin_m outside it (here the push-out would leave it there too; the window test below
+    # ...to MARGIN_M outside it (here the push-out would leave it there too; the window test below
     # is the one that failed while the pull put anchors exactly onto the surface)
     gap = capsule_signed_distance(pulled[0, 10:, None].astype(np.float32).astype(np.float64), a[10:], b[10:], r)
-    np.testing.assert_allclose(gap, CorrectionConfig().margin_m, atol=1e-6)
+    np.testing.assert_allclose(gap, correction.MARGIN_M, atol=1e-6)
 
 
 def test_sampling_with_correction_keeps_the_past_exact():

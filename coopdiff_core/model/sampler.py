@@ -121,7 +121,7 @@ def sample(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", samp
     p = cfg.window.past
     past = model.pack(batch)[:, :p].repeat_interleave(num_samples, dim=0)
     visited = schedule.ddim_timesteps(sampling_steps) if sampler == "ddim" else list(range(schedule.steps - 1, -1, -1))
-    corrected = correction_steps(visited, correction.cfg) if correction is not None else set()
+    corrected = correction_steps(visited) if correction is not None else set()
     anchored_cols = model.anchored_columns.to(past)
     scene = {k: batch[k].repeat_interleave(num_samples, dim=0).double().cpu().numpy()
              for k in ("contact_anchors", "contact_mask", "object_points")} if corrected else {}
