@@ -3,7 +3,7 @@
 A fresh node per case (its own process, default parameters), fed the bundled test bag at 30 Hz by
 `coopdiff_ros.recovery.Streamer`: 3 s of good frames, then the case's 5 s (150 frames), then 1 s
 more. Reported per case: the predictions whose input stamps fall in the case's 5 s, their share of
-the clean run's, the diagnostics messages seen meanwhile, and the counters that grew.
+the clean run's, the diagnostics messages seen while input arrived, and the counters that grew.
 
     .venv/bin/python research/input_cases.py [--json out/input_cases.json]
 """
@@ -79,13 +79,14 @@ def run_case(name: str) -> dict:
             s.frames(max(0, CASE_FRAMES - (s.n - sent_at)))
         last = first + (CASE_FRAMES - 0.5) * PERIOD
         s.frames(30)
+        said = sorted(set(probe.messages[n_messages:]))  # while input arrived: the stream ends next
         time.sleep(1.5)
         predicted = sum(1 for stamp in probe.arrived if first - 1e-3 <= stamp * 1e-9 <= last)
         grew = sorted(k for k, v in probe.diagnostics.items()
                       if k in before and v != before[k] and v.replace(".", "", 1).isdigit())
         spinner.shutdown()
         return {"case": name, "predicted": predicted, "frames": CASE_FRAMES, "counters_changed": grew,
-                "messages": sorted(set(probe.messages[n_messages:])), "node_running": node.poll() is None}
+                "messages": said, "node_running": node.poll() is None}
     finally:
         if sender:
             sender.close()
@@ -96,9 +97,11 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--json", help="write the rows here")
     p.add_argument("--cases", nargs="+", default=["clean", "NaN joint for 5 s", "one bad object stamp", "huge mesh"])
+    p.add_argument("--repeat", type=int, default=1, help="run the cases this many times, in turn")
     args = p.parse_args()
-    rows = [run_case(name) for name in args.cases]
-    clean = next((r["predicted"] for r in rows if r["case"] == "clean"), None)
+    rows = [run_case(name) for _ in range(args.repeat) for name in args.cases]
+    cleans = [r["predicted"] for r in rows if r["case"] == "clean"]
+    clean = sum(cleans) / len(cleans) if cleans else None  # the clean runs' mean
     for r in rows:
         share = f"{100 * r['predicted'] / clean:.1f}% of clean" if clean else ""
         print(f"{r['case']}: {r['predicted']}/{r['frames']} frames predicted {share}; counters {r['counters_changed']};"
