@@ -1,6 +1,6 @@
 """Speed measurements of `Predictor`: latency, FLOPs, the machine's peak
 matmul throughput and a description of the machine. `coopdiff-bench`
-(coopdiff_ros/bench_cli.py) puts them together with accuracy and the node's
+(coopdiff_ros/tools/bench_cli.py) puts them together with accuracy and the node's
 end-to-end latency; nothing here is a timed test."""
 
 from __future__ import annotations

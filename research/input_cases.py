@@ -1,7 +1,7 @@
 """Frames predicted while one kind of bad input arrives, against a clean run (the reliability issue, #41).
 
 A fresh node per case (its own process, default parameters), fed the bundled test bag at 30 Hz by
-`coopdiff_ros.recovery.Streamer`: 3 s of good frames, then the case's 5 s (150 frames), then 1 s
+`coopdiff_ros.tools.recovery.Streamer`: 3 s of good frames, then the case's 5 s (150 frames), then 1 s
 more. Reported per case: the predictions whose input stamps fall in the case's 5 s, their share of
 the clean run's, the diagnostics messages seen while input arrived, and the counters that grew.
 
@@ -20,8 +20,8 @@ import rclpy
 
 from coopdiff_core.io import messages as conv
 from coopdiff_core.io.bags import PREDICTION_TOPIC, read_sequence_bag
-from coopdiff_ros.bench_cli import Probe, start_node, stop
-from coopdiff_ros.recovery import PERIOD, HugeMeshSender, Streamer
+from coopdiff_ros.tools.bench_cli import Probe, start_node, stop
+from coopdiff_ros.tools.recovery import PERIOD, HugeMeshSender, Streamer
 from coopdiff_ros.spinner import Spinner
 
 BAG = Path(__file__).resolve().parents[1] / "bags" / "synthetic" / "test" / "synth_s1_0000_chair_push"

@@ -19,7 +19,7 @@ from coopdiff_core.io.bags import find_bags, read_sequence_bag
 from coopdiff_core.model.sampler import SamplingConfig
 from coopdiff_core.predictor import Predictor
 from coopdiff_core.quality import QualityMonitor
-from coopdiff_ros.bench_cli import DEFAULT_BAGS
+from coopdiff_ros.tools.bench_cli import DEFAULT_BAGS
 from coopdiff_ros.message_types import live_types
 
 

@@ -15,7 +15,7 @@ import torch
 from coopdiff_core.correction import CorrectionConfig
 from coopdiff_core.model.sampler import DEFAULT_DDIM_STEPS, SamplingConfig
 from coopdiff_core.predictor import Predictor
-from coopdiff_ros.bench_cli import DEFAULT_BAGS, histories_with_contacts
+from coopdiff_ros.tools.bench_cli import DEFAULT_BAGS, histories_with_contacts
 from coopdiff_core.io.datasets import load_sequences
 
 

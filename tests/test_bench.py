@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from coopdiff_ros.bench_cli import main as bench_main
+from coopdiff_ros.tools.bench_cli import main as bench_main
 
 pytestmark = pytest.mark.system
 

@@ -12,7 +12,7 @@ from coopdiff_core.metrics import aggregate, window_metrics
 from coopdiff_core.model.checkpoint import save_checkpoint
 from coopdiff_core.model.coopdiff import CoopDiff, ModelConfig
 from coopdiff_core.io.bags import write_sequence_bag
-from coopdiff_ros.evaluate_bag import run, score_recording
+from coopdiff_ros.tools.evaluate_bag import run, score_recording
 from coopdiff_core.cli.evaluate import main as evaluate_main
 
 from .test_bags import handmade_sequence

@@ -37,8 +37,9 @@ def test_core_never_imports_ros():
 
 
 def test_every_ros_module_touches_ros():
-    package = REPO / "ros" / "coopdiff_ros" / "coopdiff_ros"
-    modules = {p.stem: imported(p) for p in package.glob("*.py") if p.stem != "__init__"}
+    package = REPO / "coopdiff_ros" / "coopdiff_ros"
+    modules = {".".join(p.relative_to(package).with_suffix("").parts): imported(p) for p in package.rglob("*.py")
+               if p.stem != "__init__"}
     touching = {m for m, names in modules.items() if names & (set(ROS_MODULES) - {"coopdiff_ros"})}
     grew = True
     while grew:  # a module built on one that touches ROS (the demo runs the node) counts too
@@ -46,6 +47,20 @@ def test_every_ros_module_touches_ros():
         grew = not more <= touching
         touching |= more
     assert set(modules) - touching == set(), "modules in coopdiff_ros that do not touch ROS"
+
+
+def test_the_distribution_lists_every_package_and_the_ros_package_sits_at_the_top():
+    import tomllib
+
+    setuptools = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    folders = {"coopdiff_core": REPO / "coopdiff_core", "coopdiff_ros": REPO / "coopdiff_ros" / "coopdiff_ros"}
+    assert setuptools["package-dir"] == {"coopdiff_ros": "coopdiff_ros/coopdiff_ros"}
+    found = {".".join((name, *init.parent.relative_to(folder).parts)) for name, folder in folders.items()
+             for init in folder.rglob("__init__.py")}
+    assert set(setuptools["packages"]) == found  # a package left out is missing from a wheel install
+    assert (REPO / "coopdiff_ros" / "package.xml").is_file() and (REPO / "coopdiff_ros" / "setup.py").is_file()
+    tools = {p.stem for p in (REPO / "coopdiff_ros" / "coopdiff_ros" / "tools").glob("*.py")} - {"__init__"}
+    assert tools == {"bench_cli", "recovery", "demo", "evaluate_bag"}  # the tools that run the node, apart
 
 
 def declared_tiers(path: Path) -> list[str]:

@@ -203,3 +203,28 @@ def test_the_pipeline_checks_a_change_before_it_applies_it():
         live.close()
     with pytest.raises(ValueError, match="fallback"):
         _pipeline(seq, [], fallback="never")
+
+
+def test_a_worker_behind_predicts_the_waiting_history_before_it_scores():
+    seq = handmade_sequence(CFG.past + 3)
+    published = []
+    live = _pipeline(seq, published)
+    nxt = iter(range(CFG.past, CFG.past + 3))
+
+    def newer_frame_arrives(step, frame_id, object_id):  # while the worker publishes
+        published.append(float(step.history.stamps[-1]))
+        i = next(nxt, None)
+        if i is not None:
+            feed(live.gate, seq, [i])
+            live.submit()
+
+    live._publish = newer_frame_arrives
+    try:
+        feed(live.gate, seq, range(CFG.past))
+        live.submit()
+        assert _wait(lambda: len(published) == 4)
+    finally:
+        live.close()
+    assert published == [pytest.approx(t) for t in seq.stamps[CFG.past - 1:]]  # every history, none dropped
+    assert live.counts["dropped"] == 0
+    assert live.guarded.scoring_skipped == 3  # each one with a newer history waiting went unscored

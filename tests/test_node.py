@@ -17,7 +17,7 @@ from coopdiff_msgs.msg import HOIPrediction, HumanPose
 from coopdiff_core.io import messages as conv
 from coopdiff_ros.message_types import live_types
 from coopdiff_core.io.bags import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC, write_sequence_bag
-from coopdiff_ros.bench_cli import rss_mb
+from coopdiff_ros.tools.bench_cli import rss_mb
 from coopdiff_ros.qos import LATCHED, STREAM
 from coopdiff_ros.replay import BagPlayer, read_bag
 from coopdiff_ros.spinner import Spinner

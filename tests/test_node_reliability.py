@@ -17,7 +17,7 @@ from coopdiff_core.io import messages as conv
 from coopdiff_ros.message_types import live_types
 from coopdiff_core.io.bags import HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJECT_TOPIC
 from coopdiff_ros.qos import LATCHED, STREAM
-from coopdiff_ros.recovery import huge_mesh_cdr
+from coopdiff_ros.tools.recovery import huge_mesh_cdr
 
 from .test_bags import handmade_sequence
 from .test_node import NodeProcess, Planner, values, wait_node_ready

@@ -13,7 +13,7 @@ from coopdiff_ros.parameters import BY_NAME, PARAMETERS, RUNTIME_PARAMETERS
 pytestmark = pytest.mark.unit
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGE = REPO / "ros" / "coopdiff_ros"
+PACKAGE = REPO / "coopdiff_ros"
 
 
 def reference_rows() -> dict[str, list[str]]:

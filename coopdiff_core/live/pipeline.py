@@ -38,7 +38,7 @@ class LivePipeline:
     The worker holds ONE pending history: when prediction is slower than the input, the newest history
     replaces the waiting one (counted as dropped), so nothing queues without bound and `submit` returns at
     once. After publishing, the worker scores each earlier prediction whose future the history completes
-    and lets the fallback switch.
+    and lets the fallback switch, unless a newer history waits: then that one is predicted first.
 
     Args:
         settings: the settings by name (coopdiff_core.live.settings.PARAMETERS); missing ones take their
@@ -154,6 +154,11 @@ class LivePipeline:
                 continue
             self.counts["predictions"] += 1
             self.last_prediction_wall = time.monotonic()
+            if self._pending is not None:
+                # behind: the next history is predicted first; it brings this one's frames again, for
+                # the predictions they complete, so only this prediction goes unscored
+                self.guarded.scoring_skipped += 1
+                continue
             try:  # scoring after publishing: off the latency
                 with self._lock:
                     for line in self.guarded.assess(step, resets):

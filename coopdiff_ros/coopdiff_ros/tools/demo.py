@@ -29,7 +29,7 @@ from coopdiff_core.files import REPOSITORY
 from coopdiff_core.render import render_window
 from coopdiff_core.io.bags import BagError, find_bags, read_sequence_bag, write_sequence_bag
 from coopdiff_core.cli.common import fail, writable_dir
-from coopdiff_ros.evaluate_bag import run, score_recording
+from coopdiff_ros.tools.evaluate_bag import run, score_recording
 
 REPO = REPOSITORY
 DEFAULT_BEHAVE = REPO.parent / "shared" / "behave_sample"

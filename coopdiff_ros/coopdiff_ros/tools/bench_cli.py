@@ -69,7 +69,7 @@ from coopdiff_core.io.bags import (HUMAN_TOPIC, MESH_TOPIC, OBJECT_ID_TOPIC, OBJ
 from coopdiff_core.cli.common import fail
 from coopdiff_core.io.datasets import load_sequences
 from coopdiff_ros.qos import LATCHED, STREAM
-from coopdiff_ros.recovery import number, recovery
+from coopdiff_ros.tools.recovery import number, recovery
 from coopdiff_ros.replay import BagPlayer, read_bag
 from coopdiff_ros.spinner import Spinner
 
@@ -382,7 +382,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--soak", type=float, metavar="SECONDS", help="only a soak run of this length (module docstring)")
     p.add_argument("--targets", action="store_true", help="only the speed targets, in one run (module docstring)")
     p.add_argument("--recovery", action="store_true",
-                   help="only the recovery from each class of bad input (coopdiff_ros/recovery.py)")
+                   help="only the recovery from each class of bad input (coopdiff_ros/tools/recovery.py)")
     p.add_argument("--node-seconds", type=float, default=90.0, help="with --targets: the node run's length")
     p.add_argument("--runtime", default="auto", choices=RUNTIMES, help="the sweep's network runtime")
     p.add_argument("--busy-core", action="store_true", help="with --soak: keep one core busy meanwhile")

@@ -98,7 +98,7 @@ class HugeMeshSender:
     pause would be the start's, not the mesh's."""
 
     def __init__(self):
-        self.process = subprocess.Popen([sys.executable, "-m", "coopdiff_ros.recovery", "--send-huge-mesh",
+        self.process = subprocess.Popen([sys.executable, "-m", "coopdiff_ros.tools.recovery", "--send-huge-mesh",
                                          str(HUGE_MESH_VERTICES)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                         text=True)
         self.lines: list[str] = []  # what the sender has said, appended by the reading thread

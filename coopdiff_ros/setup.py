@@ -13,7 +13,7 @@ PACKAGE = "coopdiff_ros"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE],
+    packages=[PACKAGE, f"{PACKAGE}.tools"],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -29,6 +29,6 @@ setup(
     entry_points={"console_scripts": [
         "anticipator = coopdiff_ros.anticipator:main",
         "replay = coopdiff_ros.replay:main",
-        "evaluate_bag = coopdiff_ros.evaluate_bag:main",
+        "evaluate_bag = coopdiff_ros.tools.evaluate_bag:main",
     ]},
 )
