@@ -221,7 +221,7 @@ def train(model_cfg: ModelConfig, cfg: TrainConfig, dataset: Dataset, out_dir: s
             wrapped = LossModel(model)
             if world > 1:
                 wrapped = nn.parallel.DistributedDataParallel(wrapped)
-            sampler = _sampler(dataset, cfg, stage, rank, world)
+            sampler = window_sampler(dataset, cfg, stage, rank, world)
             loader = iter(DataLoader(dataset, batch_size=cfg.batch_size, sampler=sampler, drop_last=True))
             epoch = 0
             model.train()
@@ -288,7 +288,7 @@ class EndlessWeightedSampler(Sampler):
             yield from torch.multinomial(self.weights, self.chunk, replacement=True, generator=self.generator).tolist()
 
 
-def _sampler(dataset: Dataset, cfg: TrainConfig, stage: int, rank: int, world: int):
+def window_sampler(dataset: Dataset, cfg: TrainConfig, stage: int, rank: int, world: int):
     """Windows drawn with replacement, by the dataset's `window_weights` where it has them."""
     weights = getattr(dataset, "window_weights", None)
     if world > 1:

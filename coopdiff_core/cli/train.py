@@ -33,8 +33,9 @@ RECIPE_KEYS = ("bags", "out", "variant", "size", "model_config", "stages", "step
                "threads", "snapshot_every", "init", "split")
 
 
-def recipe_defaults(path: str) -> dict:
-    """The argparse defaults a recipe file (YAML, plain data) sets; ValueError naming the file and the problem."""
+def recipe_defaults(path: str, keys: tuple[str, ...] = RECIPE_KEYS) -> dict:
+    """The argparse defaults a recipe file (YAML, plain data) of these `keys` sets; ValueError naming the file
+    and the problem."""
     try:
         with open(path) as f:
             recipe = yaml.safe_load(f)
@@ -42,9 +43,9 @@ def recipe_defaults(path: str) -> dict:
         raise ValueError(f"{path}: cannot read the recipe ({' '.join(str(exc).split())})") from exc
     if not isinstance(recipe, dict):
         raise ValueError(f"{path}: a recipe is a mapping of option names to values")
-    unknown = sorted(set(recipe) - set(RECIPE_KEYS))
+    unknown = sorted(set(recipe) - set(keys))
     if unknown:
-        raise ValueError(f"{path}: unknown recipe keys {unknown} (known: {', '.join(RECIPE_KEYS)})")
+        raise ValueError(f"{path}: unknown recipe keys {unknown} (known: {', '.join(keys)})")
     values = dict(recipe)
     bags = values.pop("bags", None)
     if not isinstance(bags, list) or not bags or not all(isinstance(b, dict) and set(b) == {"path", "weight"}

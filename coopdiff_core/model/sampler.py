@@ -78,7 +78,6 @@ class SamplingConfig:
         return "onnxruntime" if torch.device(self.device).type == "cpu" else "torch"
 
 
-@torch.inference_mode()
 def sample(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", sampling_steps: int = 10,
            generator: torch.Generator | list[torch.Generator] | None = None,
            correction: InteractionCorrection | None = None, anchor: bool = True, network=None) -> torch.Tensor:
@@ -112,6 +111,17 @@ def sample(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", samp
         ValueError: an unknown sampler, DDIM steps out of range, or a list of generators that is not
             one per history.
     """
+    with torch.inference_mode():
+        return sampled_states(model, batch, num_samples, sampler, sampling_steps, generator, correction, anchor,
+                              network)
+
+
+def sampled_states(model, batch: dict, num_samples: int = 1, sampler: str = "ddim", sampling_steps: int = 10,
+                   generator: torch.Generator | list[torch.Generator] | None = None,
+                   correction: InteractionCorrection | None = None, anchor: bool = True,
+                   network=None) -> torch.Tensor:
+    """`sample` outside inference mode, so that gradients flow through its steps (the distilled
+    student is trained through its own sampler: coopdiff_core.distill). Same arguments and result."""
     if sampler not in SAMPLERS:
         raise ValueError(f"unknown sampler '{sampler}' ({' or '.join(SAMPLERS)})")
     network = network or model
