@@ -8,7 +8,7 @@ bags:
   - {path: out/real/bags/ParaHome, weight: 0.1}
   - {path: out/real/bags/ParaHome-InterAct, weight: 1}
   - {path: bags/synthetic/train, weight: 0.7}
-teacher: embedded
+teacher: teacher                # coopdiff_core/checkpoints/coopdiff_cpu_teacher.safetensors
 student_steps: 1
 teacher_steps: 5
 steps: 1500

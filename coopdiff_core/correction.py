@@ -1,8 +1,10 @@
 """Interaction correction during sampling (InterDiff's step), physics-based.
 
-At the sampler's steps t <= 500, at least 50 training steps apart and always
-at t = 0, the x0 estimate of the object is corrected and blended in as
-    x <- (t / 1000) x + (1 - t / 1000) x_corrected.
+At the sampler's steps t <= 500, at least 50 training steps apart, and always
+at its last step, the x0 estimate of the object is corrected and blended in as
+    x <- (t / 1000) x + (1 - t / 1000) x_corrected,
+t counted as 0 at the last step, whose estimate is the output (t = 0 for the
+teacher's samplers; t = 999 for a distilled student of one step).
 The correction, per sample, in the window's canonical frame:
   1. the contacted part: of the regions touched in the history (mask M), the
      one in contact on the most future frames, the wrists preferred; none:
@@ -65,15 +67,15 @@ def correction_steps(visited: list[int]) -> set[int]:
         visited: the diffusion steps the sampler visits, in order.
 
     Returns:
-        The steps at or below START_STEP, each at least EVERY below the last one chosen, and
-        step 0 when visited.
+        The steps at or below START_STEP, each at least EVERY below the last one chosen, and the
+        last step visited, whose estimate is the sampler's output.
     """
     chosen, last = set(), None
     for t in visited:
         if t <= START_STEP and (last is None or last - t >= EVERY or t == 0):
             chosen.add(t)
             last = t
-    return chosen
+    return chosen | set(visited[-1:])
 
 
 class InteractionCorrection:

@@ -128,8 +128,8 @@ def distill(teacher_path: str | Path, cfg: DistillConfig, dataset: Dataset, out_
     # each resume draws its windows afresh from its own seed; the noise of step N is always seed N
     loader = iter(DataLoader(dataset, batch_size=cfg.batch_size, drop_last=True,
                              sampler=window_sampler(dataset, train_cfg, stage=start + 1, rank=0, world=1)))
-    meta = {**teacher_info, **(info or {}), "teacher": str(teacher_path), "teacher_steps": cfg.teacher_steps,
-            "sampling_steps": cfg.student_steps, "distill_config": asdict(cfg), "windows": len(dataset)}
+    meta = {**teacher_info, "teacher": str(teacher_path), "teacher_steps": cfg.teacher_steps,
+            "sampling_steps": cfg.student_steps, "distill_config": asdict(cfg), "windows": len(dataset), **(info or {})}
     student.train()
     with open(out_dir / "log.jsonl", "a") as log:
         bar = tqdm(range(start, cfg.steps), initial=start, total=cfg.steps, desc="distil", dynamic_ncols=True)

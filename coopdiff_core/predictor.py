@@ -24,12 +24,15 @@ from coopdiff_core.model import baselines
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import load_checkpoint
 from coopdiff_core.model.onnx_network import OnnxNetwork
-from coopdiff_core.model.sampler import SamplingConfig, sample
+from coopdiff_core.model.sampler import DEFAULT_DDIM_STEPS, SamplingConfig, sample
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.sequence import check_arrays
 from coopdiff_core.support import ContactSupport
 
 EMBEDDED_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "coopdiff_cpu.safetensors"
+# the embedded model's teacher: the DDIM-5 sampler it was distilled from (configs/shipped.yaml)
+TEACHER_CHECKPOINT = EMBEDDED_CHECKPOINT.with_name("coopdiff_cpu_teacher.safetensors")
+SHIPPED_CHECKPOINTS = {"embedded": EMBEDDED_CHECKPOINT, "teacher": TEACHER_CHECKPOINT}
 BASELINES = ("zero_velocity", "constant_velocity")
 ROLLOUT_FIELDS = ("joints", "local_rotations", "global_rotations", "object_rotation", "object_translation",
                   "contact_points", "contact_labels")
@@ -115,10 +118,17 @@ class DiffusionMethod:
         model: a CoopDiff (`coopdiff_core.model.coopdiff`), as `load_checkpoint` gives it, on
             `sampling.device`.
         sampling: how it samples; with the onnxruntime runtime the network's graphs are built here.
+        own_steps: the DDIM steps it samples with when `sampling.sampling_steps` is 0: a distilled
+            student's count (its checkpoint's `info["sampling_steps"]`), else DEFAULT_DDIM_STEPS.
     """
 
-    def __init__(self, model, sampling: SamplingConfig = SamplingConfig()):
-        self.model, self.sampling = model, sampling
+    @property
+    def steps(self) -> int:
+        """The DDIM steps it samples with."""
+        return self.sampling.sampling_steps or self.own_steps
+
+    def __init__(self, model, sampling: SamplingConfig = SamplingConfig(), own_steps: int = DEFAULT_DDIM_STEPS):
+        self.model, self.sampling, self.own_steps = model, sampling, own_steps
         self.network = OnnxNetwork(model) if sampling.network_runtime == "onnxruntime" else None
         self.configure(sampling)
 
@@ -160,7 +170,7 @@ class DiffusionMethod:
             (B, K, Tf, 22, 3) (the mean of each region's points); all in the windows' canonical frames.
         """
         s = self.sampling
-        x = sample(self.model, batch, num_samples, s.sampler, s.sampling_steps, generator, self.correction,
+        x = sample(self.model, batch, num_samples, s.sampler, self.steps, generator, self.correction,
                    s.anchor, self.network)[:, :, self.model.cfg.window.past:]
         parts = self.model.split(x)
         joints, rot6d = feat.split_human(parts["human"])
@@ -288,21 +298,25 @@ class Predictor:
         """A checkpoint's model (default: the embedded one shipped in the package), sampled as `sampling` says.
 
         Args:
-            path: a `.safetensors` checkpoint; None: EMBEDDED_CHECKPOINT.
+            path: a `.safetensors` checkpoint, or a shipped one by name (`embedded`, `teacher`);
+                None: EMBEDDED_CHECKPOINT.
             sampling: how the model samples; the model is loaded onto its `device`.
 
         Raises:
             CheckpointError: the file is missing or not a usable checkpoint (a ValueError).
             ValueError: a CUDA device where torch sees none.
         """
-        model, window_cfg, info = load_checkpoint(path or EMBEDDED_CHECKPOINT, device=sampling.device)
+        path = SHIPPED_CHECKPOINTS.get(str(path), path) if path else EMBEDDED_CHECKPOINT
+        model, window_cfg, info = load_checkpoint(path, device=sampling.device)
         support = ContactSupport(info["contact_support"]) if "contact_support" in info else None
-        return cls(DiffusionMethod(model, sampling), window_cfg, support=support)
+        own_steps = int(info.get("sampling_steps", DEFAULT_DDIM_STEPS))  # a distilled student's count
+        return cls(DiffusionMethod(model, sampling, own_steps), window_cfg, support=support)
 
     @classmethod
     def from_spec(cls, spec: str, sampling: SamplingConfig = SamplingConfig()) -> tuple[str, "Predictor"]:
         """(name, predictor) of a method as the tools name it: a baseline (zero_velocity,
-        constant_velocity), `embedded` (the shipped checkpoint) or NAME=CHECKPOINT.
+        constant_velocity), `embedded` (the shipped checkpoint), `teacher` (the DDIM-5 sampler it was
+        distilled from) or NAME=CHECKPOINT.
 
         Args:
             spec: the method, in one of those forms.
@@ -315,11 +329,11 @@ class Predictor:
         if spec in BASELINES:
             return spec, cls.baseline(spec, num_samples=sampling.num_samples)
         name, _, path = spec.partition("=")
-        if spec == "embedded":
-            name, path = "coopdiff (embedded)", None
+        if spec in SHIPPED_CHECKPOINTS:
+            name, path = f"coopdiff ({spec})", spec
         elif not path:
-            raise ValueError(f"method '{spec}': expected a baseline ({', '.join(BASELINES)}), 'embedded' or "
-                             "NAME=CHECKPOINT")
+            raise ValueError(f"method '{spec}': expected a baseline ({', '.join(BASELINES)}), 'embedded', "
+                             "'teacher' or NAME=CHECKPOINT")
         if sampling.correction:
             name += "+correction"
         return name, cls.from_checkpoint(path, sampling)

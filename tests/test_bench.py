@@ -47,19 +47,28 @@ def test_targets_run_writes_every_target_and_prints_them(tmp_path, capsys):
     out = tmp_path / "targets.json"
     bench_main(["--json", str(out), "--targets", "--quick", "--node-seconds", "3"])
     result = json.loads(out.read_text())
-    assert set(result["targets"]) == {"k1_p50_ms", "k8_p50_ms", "k1_correction_p50_ms", "speedup_vs_eager",
-                                      "node_predicted_fraction", "node_history_resets", "node_p95_ms"}
-    plan = {(r["runtime"], r["num_samples"], r["correction"]) for r in result["rows"]}
-    assert plan == {(r, k, c) for r in ("torch", "onnxruntime") for k in (1, 8) for c in (False, True)}
+    targets = result["targets"]
+    assert set(targets) == {"k1_p50_ms", "k8_p50_ms", "k1_correction_p50_ms", "speedup_vs_eager",
+                            "student_k1_p50_ms", "student_k8_p50_ms", "student_k1_correction_p50_ms",
+                            "student_k8_over_teacher_k1", "student_k1_over_teacher_k1",
+                            "student_k1_correction_over_teacher_k1_correction",
+                            "node_predicted_fraction", "node_history_resets", "node_p95_ms"}
+    plan = {(r["model"], r["steps"], r["runtime"], r["num_samples"], r["correction"]) for r in result["rows"]}
+    assert plan == ({("teacher", 5, r, k, c) for r in ("torch", "onnxruntime") for k in (1, 8) for c in (False, True)}
+                    | {("student", 1, "onnxruntime", k, c) for k in (1, 8) for c in (False, True)})
+    # the ratios are of the same run's rows
+    assert targets["student_k1_over_teacher_k1"] == round(targets["student_k1_p50_ms"] / targets["k1_p50_ms"], 3)
     assert all(r["p50_ms"] > 0 for r in result["rows"])
     assert result["max_abs_difference_m"] < 1e-2  # the two paths predict the same futures
     node = result["node"]
     assert node["busy_core"] and node["parameters"]["correction"] == "true" and node["predictions"] > 0
+    assert node["parameters"]["num_samples"] == 8  # the node run is at K = 8
     floor = result["arithmetic_floor"]  # K = 8 does 8 times K = 1's arithmetic
     assert floor["k1_gflop"] > 0 and abs(floor["k8_gflop"] / floor["k1_gflop"] - 8) < 0.5
     assert abs(floor["k8_ms"] - 1000 * floor["k8_gflop"] / floor["peak_gflops"]) < 0.05
     printed = capsys.readouterr().out
     assert "| k1_p50_ms | <= 5.0 |" in printed and "| node_history_resets | <= 0 |" in printed
+    assert "| student_k1_over_teacher_k1 | <= 0.25 |" in printed
     assert "arithmetic alone at this core's peak" in printed
 
 

@@ -42,6 +42,8 @@ def test_correction_steps_follow_interdiff():
     chosen = sorted(correction_steps(s.ddim_timesteps(50)), reverse=True)
     assert chosen[0] <= 500 and chosen[-1] == 0 and set(chosen) <= set(s.ddim_timesteps(50))
     assert all(a - b >= 50 for a, b in zip(chosen[:-2], chosen[1:-1]))  # 50 apart, and t = 0 always
+    # a distilled student's one step is its last: its output is corrected too
+    assert correction_steps(s.ddim_timesteps(1)) == {999} and correction_steps(s.ddim_timesteps(2)) == {0}
 
 
 def test_depths_and_normals_agree_with_the_signed_distance():
@@ -141,15 +143,16 @@ def test_a_sample_already_touching_and_outside_is_left_alone(monkeypatch):
     np.testing.assert_allclose(gap, correction.MARGIN_M, atol=1e-6)
 
 
-def test_sampling_with_correction_keeps_the_past_exact():
+@pytest.mark.parametrize("steps", [5, 1])  # the teacher's, and a distilled student's
+def test_sampling_with_correction_keeps_the_past_exact(steps):
     ds = WindowDataset([handmade_sequence(60)], WindowConfig(object_points=32))
     batch = next(iter(DataLoader(ds, batch_size=2, shuffle=False)))
     model = CoopDiff(ModelConfig(**TINY)).eval()
     g = torch.Generator().manual_seed(0)
-    out = sample(model, batch, num_samples=2, sampling_steps=5, generator=g, correction=InteractionCorrection())
+    out = sample(model, batch, num_samples=2, sampling_steps=steps, generator=g, correction=InteractionCorrection())
     past = model.pack(batch)[:, :10]
     assert torch.equal(out[:, 0, :10], past) and torch.equal(out[:, 1, :10], past)
-    plain = sample(model, batch, num_samples=2, sampling_steps=5, generator=torch.Generator().manual_seed(0))
+    plain = sample(model, batch, num_samples=2, sampling_steps=steps, generator=torch.Generator().manual_seed(0))
     assert not torch.equal(plain[..., 10:, -9:], out[..., 10:, -9:])  # the object was corrected
     torch.testing.assert_close(plain[..., :198], out[..., :198])        # the human was not
 

@@ -2,6 +2,7 @@
 checkpoint carrying its own step count."""
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -16,6 +17,8 @@ from .test_bags import handmade_sequence
 from .test_train import TINY, bags, log_lines  # noqa: F401  (bags: the fixture)
 
 pytestmark = pytest.mark.integration
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -89,3 +92,18 @@ def test_bad_distillation_settings_are_one_line_errors(bags, teacher, tmp_path, 
     with pytest.raises(SystemExit) as exc:
         distill_main(["--recipe", str(recipe)])
     assert exc.value.code == 2 and "unknown recipe keys ['stages']" in capsys.readouterr().err
+
+
+def test_the_embedded_checkpoint_is_the_student_recipe_of_its_teacher():
+    import yaml
+
+    from coopdiff_core.predictor import EMBEDDED_CHECKPOINT, TEACHER_CHECKPOINT, Predictor
+
+    recipe = yaml.safe_load((REPO / "configs" / "student.yaml").read_text())
+    student, _, info = load_checkpoint(EMBEDDED_CHECKPOINT)
+    teacher, _, teacher_info = load_checkpoint(TEACHER_CHECKPOINT)
+    assert student.cfg == teacher.cfg and info["contact_support"] == teacher_info["contact_support"]
+    assert info["sampling_steps"] == recipe["student_steps"] == 1 and info["teacher_steps"] == recipe["teacher_steps"]
+    assert {k: info["distill_config"][k] for k in ("steps", "seed", "batch_size", "num_samples", "lr")} == \
+        {k: recipe[k] for k in ("steps", "seed", "batch_size", "num_samples", "lr")}
+    assert Predictor.from_checkpoint(None).method.steps == 1 and Predictor.from_checkpoint("teacher").method.steps == 5

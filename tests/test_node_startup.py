@@ -13,7 +13,7 @@ ANTICIPATOR = Path(sys.executable).parent / "anticipator"
 
 @pytest.mark.parametrize("param, message", [
     ("checkpoint:=/nonexistent.safetensors", "checkpoint not found"),
-    ("sampling_steps:=0", "sampling_steps"),
+    ("sampling_steps:=-1", "sampling_steps"),
     ("template_file:=/nonexistent.obj", "cannot read object mesh"),
     ("num_samples:=0", "num_samples out of range"),
     ("device:=cuda:0", "no CUDA device"),

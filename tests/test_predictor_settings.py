@@ -20,10 +20,12 @@ def test_settings_change_the_learned_predictor_and_bad_values_are_refused():
     with pytest.raises(ValueError, match="num_samples"):
         predictor.configure(num_samples=0)
     with pytest.raises(ValueError, match="sampling_steps"):
-        predictor.configure(sampling_steps=0)
+        predictor.configure(sampling_steps=-1)
     with pytest.raises(ValueError, match="start-up"):
         predictor.configure(runtime="onnxruntime")
     assert predictor.num_samples == 3 and predictor.sampling.sampling_steps == 7  # unchanged by the refusals
+    predictor.configure(sampling_steps=0)  # the checkpoint's own
+    assert predictor.method.steps == predictor.method.own_steps >= 1
 
 
 def test_bad_sampling_values_are_refused_with_their_name():

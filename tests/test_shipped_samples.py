@@ -1,8 +1,8 @@
-"""The shipped checkpoint's samples, pinned: a refactor of the model, the sampler or the
-Predictor must leave them unchanged. tests/fixtures/shipped_samples.npz holds what the code
-produced once sample 0 started from zero noise (DDIM 5, K = 2, seed 0, the first two test
-windows of a bundled bag); sample 1 stayed as it was since anchored in-painting took in the
-body's joints, within 3e-7. A deliberate change of the samples remakes the file.
+"""The shipped checkpoints' samples, pinned: a refactor of the model, the sampler or the
+Predictor must leave them unchanged. tests/fixtures/shipped_samples.npz holds what the teacher
+(DDIM 5, K = 2, seed 0, the first two test windows of a bundled bag) gave once sample 0 started
+from zero noise; tests/fixtures/student_samples.npz what the embedded, distilled model gives with
+its own single step. A deliberate change of the samples remakes the file (`make_fixture` below).
 The eager torch network is the reference; the ONNX Runtime path must give the same samples
 within 1e-4 (the same noise: each history is seeded by its stamp)."""
 
@@ -22,13 +22,29 @@ pytestmark = pytest.mark.integration
 REPO = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("runtime, tolerance", [("torch", 2e-5), ("onnxruntime", 1e-4)])
-def test_the_shipped_model_samples_as_it_did(runtime, tolerance):
-    torch.set_num_threads(1)
-    expected = np.load(REPO / "tests" / "fixtures" / "shipped_samples.npz")
+FIXTURES = {"teacher": "shipped_samples.npz", "embedded": "student_samples.npz"}
+
+
+def shipped_samples(checkpoint: str, runtime: str) -> list:
     seq = read_sequence_bag(REPO / "bags" / "synthetic" / "test" / "synth_s1_0002_cylinder_push")
-    predictor = Predictor.from_checkpoint(None, SamplingConfig(num_samples=2, runtime=runtime))
+    predictor = Predictor.from_checkpoint(checkpoint, SamplingConfig(num_samples=2, runtime=runtime))
     histories = [history_of(seq, s, predictor.cfg) for _, s in evaluation_windows([seq], predictor.cfg)[:2]]
-    for i, pred in enumerate(predictor.predict_batch(histories)):
+    return predictor.predict_batch(histories)
+
+
+def make_fixture(checkpoint: str) -> None:
+    """Remake a checkpoint's fixture from the eager torch path (a deliberate change of its samples)."""
+    torch.set_num_threads(1)
+    arrays = {f"{key}_{i}": getattr(pred, key) for i, pred in enumerate(shipped_samples(checkpoint, "torch"))
+              for key in ("joints", "object_translation", "object_rotation")}
+    np.savez(REPO / "tests" / "fixtures" / FIXTURES[checkpoint], **arrays)
+
+
+@pytest.mark.parametrize("checkpoint", sorted(FIXTURES))
+@pytest.mark.parametrize("runtime, tolerance", [("torch", 2e-5), ("onnxruntime", 1e-4)])
+def test_the_shipped_models_sample_as_they_did(checkpoint, runtime, tolerance):
+    torch.set_num_threads(1)
+    expected = np.load(REPO / "tests" / "fixtures" / FIXTURES[checkpoint])
+    for i, pred in enumerate(shipped_samples(checkpoint, runtime)):
         for key in ("joints", "object_translation", "object_rotation"):
             np.testing.assert_allclose(getattr(pred, key), expected[f"{key}_{i}"], atol=tolerance, err_msg=key)

@@ -157,14 +157,14 @@ def test_a_recipe_file_gives_the_options_and_the_command_line_wins(bags, tmp_pat
     assert exc.value.code == 2 and "unknown recipe keys ['learning_rate']" in err and str(recipe) in err
 
 
-def test_the_shipped_recipe_builds_the_embedded_checkpoints_network():
+def test_the_shipped_recipe_builds_the_teachers_network():
     from coopdiff_core.cli.train import SIZES, recipe_defaults
     from coopdiff_core.model.coopdiff import ModelConfig
-    from coopdiff_core.predictor import EMBEDDED_CHECKPOINT
+    from coopdiff_core.predictor import TEACHER_CHECKPOINT
 
     recipe = recipe_defaults(str(REPO / "configs" / "shipped.yaml"))
     base = SIZES[recipe["size"]](variant=recipe["variant"]).to_dict()
     cfg = ModelConfig.from_dict({**base, **json.loads(recipe["model_config"])})
-    shipped, _, info = load_checkpoint(EMBEDDED_CHECKPOINT)
+    shipped, _, info = load_checkpoint(TEACHER_CHECKPOINT)
     assert cfg == shipped.cfg
     assert info["recipe"]["steps"] == recipe["steps"] and info["recipe"]["seed"] == recipe["seed"]

@@ -33,7 +33,8 @@ def add_sampling_arguments(parser, correction_choices=("off", "on"), samplers: b
     parser.add_argument("--num-samples", type=int, default=1, help="K futures per history (best-of-K metrics when > 1)")
     if samplers:
         parser.add_argument("--sampler", default="ddim", choices=SAMPLERS)
-    parser.add_argument("--sampling-steps", type=int, default=DEFAULT_DDIM_STEPS, help="DDIM steps")
+    parser.add_argument("--sampling-steps", type=int, default=0,
+                        help=f"DDIM steps; 0: the checkpoint's own (a distilled student's count, else {DEFAULT_DDIM_STEPS})")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--correction", default="off", choices=correction_choices,
                         help="interaction correction during sampling, learned methods only")

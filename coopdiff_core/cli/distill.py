@@ -20,7 +20,7 @@ from coopdiff_core.distill import DistillConfig, distill
 from coopdiff_core.io.bags import BagError
 from coopdiff_core.io.datasets import weighted_windows
 from coopdiff_core.model.checkpoint import CheckpointError, load_checkpoint
-from coopdiff_core.predictor import EMBEDDED_CHECKPOINT
+from coopdiff_core.predictor import SHIPPED_CHECKPOINTS
 
 RECIPE_KEYS = ("bags", "out", "teacher", "split", *(f.name for f in fields(DistillConfig) if f.name != "device"))
 
@@ -34,7 +34,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--recipe", help="YAML file of these options and the bags with their weights (configs/student.yaml)")
     p.add_argument("--weights", nargs="+", type=float, metavar="W", help="one weight per bag folder, as coopdiff-train's")
     p.add_argument("--split", default="train", choices=["train", "val", "test"])
-    p.add_argument("--teacher", default="embedded", help="the teacher checkpoint; embedded: the shipped one")
+    p.add_argument("--teacher", default="teacher", help="the teacher checkpoint; teacher: the shipped teacher "
+                                                         "(coopdiff_core/checkpoints/coopdiff_cpu_teacher.safetensors)")
     p.add_argument("--out", help="run folder: model.safetensors, log.jsonl, resume.pt")
     p.add_argument("--student-steps", type=int, default=d.student_steps, help="the student's DDIM steps")
     p.add_argument("--teacher-steps", type=int, default=d.teacher_steps, help="the teacher's DDIM steps")
@@ -66,14 +67,15 @@ def main(argv: list[str] | None = None) -> None:
         fail("no bag folders: name them, or give --recipe")
     if not args.out:
         fail("--out is required (or an `out` in the recipe)")
-    teacher = EMBEDDED_CHECKPOINT if args.teacher == "embedded" else args.teacher
+    teacher = SHIPPED_CHECKPOINTS.get(args.teacher, args.teacher)
     try:
         cfg = DistillConfig(**{f.name: getattr(args, f.name) for f in fields(DistillConfig)})
         window_cfg = load_checkpoint(teacher)[1]
         if args.weights is not None and len(args.weights) != len(args.bags):
             raise ValueError(f"--weights: {len(args.weights)} weights for {len(args.bags)} bag folders")
         dataset, _ = weighted_windows(args.bags, args.split, window_cfg, args.weights)
-        info = {"command": "coopdiff-distill " + shlex.join(argv), **({"recipe": recipe} if recipe else {})}
+        info = {"command": "coopdiff-distill " + shlex.join(argv), "teacher": args.teacher,
+                **({"recipe": recipe} if recipe else {})}
         path = distill(teacher, cfg, dataset, args.out, info)
     except (BagError, WindowError, CheckpointError, ValueError) as exc:
         fail(str(exc))

@@ -4,7 +4,8 @@
         --json out/eval.json --num-samples 8
 
 A method is a baseline name (zero_velocity, constant_velocity), `embedded`
-(the shipped checkpoint), NAME=CHECKPOINT, or `guarded` / `guarded=CHECKPOINT`:
+(the shipped checkpoint), `teacher` (the DDIM-5 model it was distilled from),
+NAME=CHECKPOINT, or `guarded` / `guarded=CHECKPOINT`:
 the node's fallback to constant velocity (`fallback:=auto`) around the embedded
 model (or that checkpoint), run over each sequence in stream order. Writes the JSON, the same table
 as markdown (OUT with .md) and a plot of error against future frame (.png).

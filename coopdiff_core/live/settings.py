@@ -46,10 +46,11 @@ class Parameter:
 
 
 PARAMETERS: tuple[Parameter, ...] = (
-    Parameter("checkpoint", "", "CoopDiff checkpoint (.safetensors); empty: the embedded default; or a baseline: "
-              + ", ".join(BASELINES)),
+    Parameter("checkpoint", "", "CoopDiff checkpoint (.safetensors); empty: the embedded default; teacher: the "
+              "DDIM-5 sampler it was distilled from; or a baseline: " + ", ".join(BASELINES)),
     Parameter("num_samples", 1, "K futures per prediction", True, 1, 64),
-    Parameter("sampling_steps", DEFAULT_DDIM_STEPS, "DDIM steps", True, 1, 1000),
+    Parameter("sampling_steps", 0, f"DDIM steps; 0: the checkpoint's own (a distilled student's count, else "
+              f"{DEFAULT_DDIM_STEPS})", True, 0, 1000),
     Parameter("device", "cpu", "torch device, e.g. cpu or cuda:0"),
     Parameter("runtime", "auto", "what computes the network: onnxruntime (the fast path, CPU) or torch (the "
               "reference); auto: onnxruntime on the CPU, torch on other devices",

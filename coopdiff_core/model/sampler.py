@@ -34,7 +34,8 @@ class SamplingConfig:
     Args:
         num_samples: K, the futures per history; at least 1.
         sampler: "ddim" or "ddpm".
-        sampling_steps: DDIM steps, at least 1 (ddpm visits every training step).
+        sampling_steps: DDIM steps; 0: the checkpoint's own (a distilled student's count, else
+            DEFAULT_DDIM_STEPS); ddpm visits every training step.
         seed: the seed of the sampler's noise (`coopdiff_core.predictor.prediction_seed`).
         correction: the interaction correction's settings; None: no correction.
         anchor: anchored in-painting (`sample`).
@@ -50,7 +51,7 @@ class SamplingConfig:
 
     num_samples: int = 1                     # K futures per history
     sampler: str = "ddim"
-    sampling_steps: int = DEFAULT_DDIM_STEPS  # DDIM steps (ddpm runs every training step)
+    sampling_steps: int = 0                  # DDIM steps; 0: the checkpoint's own
     seed: int = 0
     correction: CorrectionConfig | None = None  # the interaction correction; None: off
     anchor: bool = True                      # anchored in-painting (`sample`)
@@ -60,8 +61,8 @@ class SamplingConfig:
     def __post_init__(self):
         if self.num_samples < 1:
             raise ValueError(f"num_samples must be at least 1, got {self.num_samples}")
-        if self.sampling_steps < 1:
-            raise ValueError(f"sampling_steps must be at least 1, got {self.sampling_steps}")
+        if self.sampling_steps < 0:
+            raise ValueError(f"sampling_steps must be at least 0 (the checkpoint's own), got {self.sampling_steps}")
         if self.sampler not in SAMPLERS:
             raise ValueError(f"unknown sampler '{self.sampler}' ({' or '.join(SAMPLERS)})")
         if self.runtime not in RUNTIMES:
@@ -143,8 +144,9 @@ def sampled_states(model, batch: dict, num_samples: int = 1, sampler: str = "ddi
             future = future - (est[:, p - 1: p] - past[:, p - 1: p]) * anchored_cols
         x0 = torch.cat([past, future], dim=1)  # in-painting
         step = int(t[0])
-        if step in corrected:
-            x0 = torch.cat([past, corrected_object(model, x0, correction, scene, step)[:, p:]], dim=1)
+        if step in corrected:  # the last step's estimate is the output: corrected in full, as at t = 0
+            blend = 0 if step == visited[-1] else step
+            x0 = torch.cat([past, corrected_object(model, x0, correction, scene, blend)[:, p:]], dim=1)
         return x0
 
     b = batch["joints"].shape[0]

@@ -20,7 +20,7 @@
     max_object_speed: 20.0    # run-time: m/s of the object; faster restarts the history
     max_mesh_vertices: 200000 # run-time: a larger object mesh is refused
     num_samples: 1            # run-time: K futures per prediction
-    sampling_steps: 5         # run-time: DDIM steps
+    sampling_steps: 0         # run-time: DDIM steps; 0: the checkpoint's own
     correction: false         # run-time: interaction correction during sampling
     horizon: 0                # run-time: future frames; 0: the model's own (25)
     seed: 0                   # run-time

@@ -6,15 +6,17 @@
     coopdiff-bench --json out/soak.json --soak 600 --busy-core   # 10 minutes at 30 Hz, one core kept busy
     coopdiff-bench --json out/recovery.json --recovery         # each class of bad input: recovery time
 
---targets times, in one run: the eager torch reference and the ONNX Runtime
-path at K = 1 and K = 8 with the correction off and on (DDIM 5, the shipped
-model), how far apart their predictions are, and the node replaying a bag at
-30 Hz with the correction on while another process keeps one core busy
-(--node-seconds long). It prints the targets as a table, and the arithmetic
+--targets times, in one run: the teacher (DDIM 5) through the eager torch
+reference and the ONNX Runtime path, and the distilled student (the embedded
+model, its own steps) through ONNX Runtime, at K = 1 and K = 8 with the
+correction off and on; how far apart the two paths' predictions are; and the
+node (the student, K = 8) replaying a bag at 30 Hz with the correction on while
+another process keeps one core busy (--node-seconds long). It prints the targets as a table, and the arithmetic
 floor: the network's FLOPs (torch's counter) at this core's peak matmul rate,
 what no runtime can go below.
 
-Rows: the shipped model and the paper-size config (untrained weights: timing
+Rows: the shipped teacher (the DDIM-5 model the embedded one was distilled
+from; or --checkpoint) and the paper-size config (untrained weights: timing
 only), each with DDIM 5/10/20/50 steps and 1000-step DDPM, K = 1 and K = 8.
 Latency is `Predictor.predict` on real synthetic test histories, with history
 contacts given as the node gives them (computed once per frame on arrival;
@@ -138,26 +140,36 @@ def predictor_rows(shipped: Predictor, sequences, args) -> list[dict]:
 
 
 # The speed issue's goals (docs/performance.md): (comparison, value); None: reported only.
+# The teacher's absolute latencies (k1_p50_ms ...) come from an earlier goal; the student's are ratios to
+# the teacher in the same run, so that they hold however fast the machine is that day.
 TARGETS = {"k1_p50_ms": ("<=", 5.0), "k8_p50_ms": ("<=", 15.0), "k1_correction_p50_ms": ("<=", 10.0),
-           "speedup_vs_eager": (">=", 4.0), "node_predicted_fraction": (">=", 0.995),
-           "node_history_resets": ("<=", 0), "node_p95_ms": None}
+           "speedup_vs_eager": (">=", 4.0), "student_k1_p50_ms": None, "student_k8_p50_ms": None,
+           "student_k1_correction_p50_ms": None, "student_k8_over_teacher_k1": ("<=", 1.0),
+           "student_k1_over_teacher_k1": ("<=", 0.25),
+           "student_k1_correction_over_teacher_k1_correction": ("<=", 0.4),
+           "node_predicted_fraction": (">=", 0.995), "node_history_resets": ("<=", 0), "node_p95_ms": None}
 
 
-def target_rows(model, cfg, histories, repeats: int) -> tuple[list[dict], float]:
-    """Latency of the eager reference and the ONNX Runtime path, K = 1 and 8, correction off
-    and on (DDIM 5), and the largest difference between the two paths' predictions (m)."""
+def target_rows(teacher, student, student_steps: int, cfg, histories, repeats: int) -> tuple[list[dict], float]:
+    """Latency of the teacher (DDIM 5) on the eager reference and the ONNX Runtime path and of the student
+    (`student_steps`) on ONNX Runtime, K = 1 and 8, correction off and on; and the largest difference
+    between the teacher's two paths' predictions (m)."""
     rows, predictors = [], {}
-    plan = [(r, k, c) for r in ("torch", "onnxruntime") for k in (1, 8) for c in (False, True)]
-    for runtime, k, corrected in tqdm(plan, desc="target rows", unit="row"):
-        sampling = SamplingConfig(num_samples=k, runtime=runtime, correction=CorrectionConfig() if corrected else None)
-        predictor = predictors[runtime, k, corrected] = Predictor(DiffusionMethod(model, sampling), cfg)
-        row = {"runtime": runtime, "num_samples": k, "correction": corrected,
+    plan = [("teacher", r, k, c) for r in ("torch", "onnxruntime") for k in (1, 8) for c in (False, True)]
+    plan += [("student", "onnxruntime", k, c) for k in (1, 8) for c in (False, True)]
+    for which, runtime, k, corrected in tqdm(plan, desc="target rows", unit="row"):
+        model, steps = (teacher, DEFAULT_DDIM_STEPS) if which == "teacher" else (student, student_steps)
+        sampling = SamplingConfig(num_samples=k, sampling_steps=steps, runtime=runtime,
+                                  correction=CorrectionConfig() if corrected else None)
+        predictor = predictors[which, runtime, k, corrected] = Predictor(DiffusionMethod(model, sampling), cfg)
+        row = {"model": which, "steps": steps, "runtime": runtime, "num_samples": k, "correction": corrected,
                **latency_ms(predictor, histories, warmup=3, repeats=repeats)}
         rows.append(row)
         tqdm.write(json.dumps(row))
     difference = 0.0
     for k, corrected in ((8, False), (8, True)):  # stamped histories: the same noise on both paths
-        pairs = zip(*(predictors[r, k, corrected].predict_batch(histories[:4]) for r in ("torch", "onnxruntime")))
+        pairs = zip(*(predictors["teacher", r, k, corrected].predict_batch(histories[:4])
+                      for r in ("torch", "onnxruntime")))
         for ref, fast in pairs:
             for key in ("joints", "object_translation"):
                 difference = max(difference, float(np.abs(getattr(ref, key) - getattr(fast, key)).max()))
@@ -177,13 +189,20 @@ def arithmetic_floor(model, cfg, history, peak_gflops: float) -> dict:
 
 
 def targets_summary(rows: list[dict], node: dict) -> dict:
-    def p50(runtime, k, corrected):
-        return next(r["p50_ms"] for r in rows if (r["runtime"], r["num_samples"], r["correction"])
-                    == (runtime, k, corrected))
+    def p50(model, runtime, k, corrected):
+        return next(r["p50_ms"] for r in rows if (r["model"], r["runtime"], r["num_samples"], r["correction"])
+                    == (model, runtime, k, corrected))
 
-    return {"k1_p50_ms": p50("onnxruntime", 1, False), "k8_p50_ms": p50("onnxruntime", 8, False),
-            "k1_correction_p50_ms": p50("onnxruntime", 1, True),
-            "speedup_vs_eager": round(p50("torch", 1, False) / p50("onnxruntime", 1, False), 2),
+    teacher_k1, teacher_k1_corrected = p50("teacher", "onnxruntime", 1, False), p50("teacher", "onnxruntime", 1, True)
+    student = {(k, c): p50("student", "onnxruntime", k, c) for k, c in ((1, False), (8, False), (1, True))}
+    return {"k1_p50_ms": teacher_k1, "k8_p50_ms": p50("teacher", "onnxruntime", 8, False),
+            "k1_correction_p50_ms": teacher_k1_corrected,
+            "speedup_vs_eager": round(p50("teacher", "torch", 1, False) / teacher_k1, 2),
+            "student_k1_p50_ms": student[1, False], "student_k8_p50_ms": student[8, False],
+            "student_k1_correction_p50_ms": student[1, True],
+            "student_k8_over_teacher_k1": round(student[8, False] / teacher_k1, 3),
+            "student_k1_over_teacher_k1": round(student[1, False] / teacher_k1, 3),
+            "student_k1_correction_over_teacher_k1_correction": round(student[1, True] / teacher_k1_corrected, 3),
             "node_predicted_fraction": node["predicted_fraction"],
             "node_history_resets": node["node_history_resets"], "node_p95_ms": node["p95_ms"]}
 
@@ -425,15 +444,17 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.targets:
         histories = histories_with_contacts(sequences, shipped.cfg, 20)
-        rows, difference = target_rows(shipped.method.model, shipped.cfg, histories, args.repeats)
-        node_params.update(correction="true", fallback="off")
+        teacher = Predictor.from_checkpoint("teacher")
+        rows, difference = target_rows(teacher.method.model, shipped.method.model, shipped.method.steps, shipped.cfg,
+                                       histories, args.repeats)
+        node_params.update(correction="true", fallback="off", num_samples=8)
         try:
             node = soak(bags[0], args.node_seconds, node_params, busy_core=True)
         except RuntimeError as exc:
             fail(f"node run: {exc}")
         targets = targets_summary(rows, node)
         peak = peak_matmul_gflops()
-        floor = arithmetic_floor(shipped.method.model, shipped.cfg, histories[0], peak)
+        floor = arithmetic_floor(teacher.method.model, shipped.cfg, histories[0], peak)
         result = {"machine": machine_info(), "peak_gflops": round(peak, 2), "rows": rows,
                   "max_abs_difference_m": difference, "node": node, "targets": targets, "arithmetic_floor": floor}
         write_text_atomic(out, json.dumps(result, indent=2))
@@ -456,7 +477,9 @@ def main(argv: list[str] | None = None) -> None:
               "windows": len(evaluation_windows(sequences, shipped.cfg)),
               "contact_ms_per_frame": contact_ms_per_frame(sequences)}
     if not args.node_only:
-        result["predictor"] = predictor_rows(shipped, sequences, args)
+        # the sweep varies DDIM steps: the teacher's (config "shipped"), unless --checkpoint names another model
+        result["predictor"] = predictor_rows(shipped if args.checkpoint else Predictor.from_checkpoint("teacher"),
+                                             sequences, args)
         default = next(r for r in result["predictor"] if (r["config"], r["sampler"], r["steps"], r["samples"])
                        == ("shipped", "ddim", DEFAULT_DDIM_STEPS, 1))
         result["default_share_of_peak"] = round(default["gflop"] / (default["p50_ms"] / 1000)
