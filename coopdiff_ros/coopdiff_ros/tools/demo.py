@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> None:
         bag = Path(args.bag) if args.bag else (real_demo_bag(Path(args.realdata), out) or DEFAULT_BAG)
         print(f"\nreplaying {bag.name} through the anticipator node ({args.checkpoint or 'embedded checkpoint'})")
         # the model itself, without the fallback to constant velocity: its own scores are the point here
-        params = {"checkpoint": args.checkpoint, "num_samples": 1, "sampling_steps": 10, "seed": 0, "fallback": "off"}
+        params = {"checkpoint": args.checkpoint, "num_samples": 1, "sampling_steps": 0, "seed": 0, "fallback": "off"}
         count, cfg = run(bag, out / "predictions", params, args.rate, overwrite=True)
         result = score_recording(bag, out / "predictions", cfg)
         print(f"recorded {count} predictions -> {out / 'predictions'}; "
