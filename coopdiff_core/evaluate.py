@@ -9,13 +9,14 @@ import numpy as np
 from tqdm import tqdm
 
 from coopdiff_core.data.windows import (WindowConfig, frame_step, long_enough, make_window, window_frames,
-                                         window_starts)
+                                         window_span, window_starts)
 from coopdiff_core.metrics import aggregate, window_metrics
 from coopdiff_core.predictor import History, Prediction, Predictor, canonical_of, history_frame
 from coopdiff_core.live import GuardedPredictor
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S,
                                    PART_ERRORS, SPREAD_QUANTILE, ConstantVelocityParts, Fallback, calibration,
                                    correlation, truth_from_window)
+from coopdiff_core.regions import RegionCalibration, coverage_and_radius, difficulty
 from coopdiff_core.sequence import Sequence
 from coopdiff_core.support import DEFAULT_MIN_SHARE
 from coopdiff_core.tracked_input import TrackedInput
@@ -26,6 +27,45 @@ def evaluation_windows(sequences: list[Sequence], cfg: WindowConfig) -> list[tup
     if not sequences:
         raise ValueError("no sequences to evaluate")
     return [(seq, int(s)) for seq in sequences for s in window_starts(seq, cfg, test=True)]
+
+
+def stride_windows(sequences: list[Sequence], cfg: WindowConfig, stride: int) -> list[tuple[Sequence, int]]:
+    """(sequence, first frame) of windows starting every `stride` frames (at the config's rate), overlapping;
+    sequences shorter than one window are left out."""
+    windows = []
+    for seq in long_enough(sequences, cfg)[0]:
+        step = frame_step(seq, cfg.fps)
+        windows += [(seq, int(s)) for s in range(0, len(seq) - window_span(seq, cfg) + 1, stride * step)]
+    if not windows:
+        raise ValueError("no window to calibrate on")
+    return windows
+
+
+def region_errors(predictor: Predictor, windows: list[tuple[Sequence, int]], cfg: WindowConfig,
+                  batch_size: int = 16, progress: bool = False, desc: str = "") -> tuple[np.ndarray, ...]:
+    """What the regions are calibrated on and scored by (coopdiff_core.regions), for the published sample 0
+    of each window: (body errors (n, Tf, 22), object centre errors (n, Tf), body difficulty (n, Tf, 22),
+    object difficulty (n, Tf)), metres."""
+    predictions = predict_windows(predictor, windows, cfg, batch_size, progress, desc)
+    body_e, object_e, body_d, object_d = [], [], [], []
+    for pred, (seq, start) in zip(predictions, windows):
+        gt, _ = ground_truth(seq, start, cfg)
+        body_e.append(np.linalg.norm(pred["joints"][0] - gt["joints"], axis=-1))
+        object_e.append(np.linalg.norm(pred["object_translation"][0] - gt["object_translation"], axis=-1))
+        history = history_of(seq, start, cfg)
+        b, o = difficulty(history.joints, history.object_translation, cfg.future, 1.0 / cfg.fps)
+        body_d.append(b)
+        object_d.append(o)
+    return np.array(body_e), np.array(object_e), np.array(body_d), np.array(object_d)
+
+
+def region_report(predictor: Predictor, calibration: RegionCalibration, windows: list[tuple[Sequence, int]],
+                  cfg: WindowConfig, coverage: float, progress: bool = False, desc: str = "") -> dict:
+    """Empirical coverage and mean radius per future frame of `calibration`'s regions around `predictor`'s
+    published predictions at `coverage` (`regions.coverage_and_radius`)."""
+    body_e, object_e, body_d, object_d = region_errors(predictor, windows, cfg, progress=progress, desc=desc)
+    radii = [calibration.radii(b, o, coverage) for b, o in zip(body_d, object_d)]
+    return coverage_and_radius(body_e, object_e, np.array([r[0] for r in radii]), np.array([r[1] for r in radii]))
 
 
 def history_of(seq: Sequence, start: int, cfg: WindowConfig) -> History:

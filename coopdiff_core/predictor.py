@@ -245,10 +245,14 @@ class Predictor:
             the predicted futures); None: `FreeBody`.
         support: the contact regions the model learned from (a checkpoint's `contact_support`); None
             for the baselines and for checkpoints that do not record it.
+        regions: the calibrated regions of a checkpoint (`info["regions"]`: a
+            `regions.RegionCalibration` dict per method that can publish, "model" and "constant_velocity");
+            None where the checkpoint has none.
     """
 
-    def __init__(self, method, window_cfg: WindowConfig, body=None, support: ContactSupport | None = None):
-        self.method, self.cfg, self.support = method, window_cfg, support
+    def __init__(self, method, window_cfg: WindowConfig, body=None, support: ContactSupport | None = None,
+                 regions: dict | None = None):
+        self.method, self.cfg, self.support, self.regions = method, window_cfg, support, regions
         self.device = torch.device(method.sampling.device)
         self.generator = torch.Generator(device=self.device).manual_seed(self.seed)
         self.body = body or FreeBody()
@@ -310,7 +314,8 @@ class Predictor:
         model, window_cfg, info = load_checkpoint(path, device=sampling.device)
         support = ContactSupport(info["contact_support"]) if "contact_support" in info else None
         own_steps = int(info.get("sampling_steps", DEFAULT_DDIM_STEPS))  # a distilled student's count
-        return cls(DiffusionMethod(model, sampling, own_steps), window_cfg, support=support)
+        return cls(DiffusionMethod(model, sampling, own_steps), window_cfg, support=support,
+                   regions=info.get("regions"))
 
     @classmethod
     def from_spec(cls, spec: str, sampling: SamplingConfig = SamplingConfig()) -> tuple[str, "Predictor"]:

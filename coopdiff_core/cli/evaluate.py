@@ -22,7 +22,8 @@ from pathlib import Path
 import torch
 
 from coopdiff_core.data.windows import WindowConfig, WindowError, long_enough
-from coopdiff_core.evaluate import Guarded, evaluate
+from coopdiff_core.evaluate import Guarded, evaluate, region_report, stride_windows
+from coopdiff_core.regions import RegionCalibration
 from coopdiff_core.files import write_text_atomic
 from coopdiff_core.model.checkpoint import CheckpointError
 from coopdiff_core.correction import CorrectionConfig
@@ -55,6 +56,34 @@ def build_predictors(specs: list[str], sampling: SamplingConfig, both_correction
             name, predictor = Predictor.from_spec(spec, replace(sampling, correction=corrected if learned else None))
             predictors[name] = predictor
     return predictors
+
+
+def score_regions(predictors: dict, seqs, cfg, coverage: float, stride: int, result: dict) -> str:
+    """Add each method's region `coverage` and `radius_mm` per future frame to `result`; the table of them.
+    A learned method uses its checkpoint's calibration, constant velocity the embedded checkpoint's (or the
+    first learned method's) calibration of constant velocity; the guarded output is not scored yet."""
+    embedded = Predictor.from_checkpoint(None).regions
+    learned = [p.regions for p in predictors.values() if not isinstance(p, Guarded) and p.regions]
+    cv_regions = (learned[0] if learned else embedded or {}).get("constant_velocity")
+    windows = stride_windows(seqs, cfg, stride)
+    lines = [f"regions at coverage {coverage} ({len(windows)} windows, one every {stride} frames): per future frame",
+             "| method | body coverage (min-max) | object coverage (min-max) | body radius mm (mean, last frame) "
+             "| object radius mm (mean, last frame) |", "|---|---|---|---|---|"]
+    for name, predictor in predictors.items():
+        if isinstance(predictor, Guarded):
+            continue
+        calibration = cv_regions if name == "constant_velocity" else (predictor.regions or {}).get("model")
+        if calibration is None:
+            if name in BASELINES and name != "constant_velocity":
+                continue
+            raise ValueError(f"method '{name}': its checkpoint holds no region calibration (run coopdiff-calibrate)")
+        report = region_report(predictor, RegionCalibration.from_dict(calibration), windows, cfg, coverage)
+        result["methods"][name].update(report)
+        b, o = report["coverage"]["body"], report["coverage"]["object"]
+        rb, ro = report["radius_mm"]["body"], report["radius_mm"]["object"]
+        lines.append(f"| {name} | {min(b):.3f}-{max(b):.3f} | {min(o):.3f}-{max(o):.3f} | "
+                     f"{sum(rb) / len(rb):.0f}, {rb[-1]:.0f} | {sum(ro) / len(ro):.0f}, {ro[-1]:.0f} |")
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -92,6 +121,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--fallback-min-support", type=float, default=DEFAULT_MIN_SHARE, metavar="SHARE",
                    help="guarded: constant velocity's object for a history touching a contact region that fewer "
                         "than this share of the model's training histories touched (0: never)")
+    p.add_argument("--coverage", type=float, metavar="C",
+                   help="also score the calibrated regions (coopdiff-calibrate) at this coverage, e.g. 0.9: "
+                        "per future frame the share of true joints and objects inside them, and their mean radius")
+    p.add_argument("--coverage-stride", type=int, default=5, metavar="FRAMES",
+                   help="with --coverage: the regions are scored on windows starting every this many frames")
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -111,6 +145,8 @@ def main(argv: list[str] | None = None) -> None:
                   f"{', '.join(short[:3])}{' ...' if len(short) > 3 else ''}", file=sys.stderr)
         tracked = TrackedInput(args.input, args.skeleton, args.noise, args.missing, args.seed)
         result = evaluate(predictors, seqs, cfg, seed=args.seed, horizon=args.horizon, tracked=tracked)
+        if args.coverage is not None:
+            regions_table = score_regions(predictors, seqs, cfg, args.coverage, args.coverage_stride, result)
     except (BagError, CheckpointError, WindowError, ValueError) as exc:
         fail(str(exc))
     result["config"] = {"bags": args.bags, "split": args.split, "num_samples": args.num_samples,
@@ -125,6 +161,8 @@ def main(argv: list[str] | None = None) -> None:
     write_text_atomic(out.with_suffix(".md"), table)
     plot_curves(result, out.with_suffix(".png"), 1.0 / cfg.fps)
     print(table)
+    if args.coverage is not None:
+        print(regions_table)
     print(f"wrote {out}, {out.with_suffix('.md')}, {out.with_suffix('.png')}")
 
 

@@ -1,7 +1,7 @@
 """The network's forward passes as ONNX Runtime graphs: the fast path for CPU inference.
 
 At this network's size eager torch spends most of a denoising step on
-per-operation overhead, not arithmetic (docs/performance.md). Two graphs are
+per-operation overhead, not arithmetic (research/performance_history.md). Two graphs are
 exported once per checkpoint with torch.onnx (the dynamo exporter): the
 condition encoders, and one denoising step's x0 estimate. ONNX Runtime runs
 them with its own fusions, and releases the GIL while it does, so a node's

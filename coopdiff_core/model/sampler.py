@@ -21,8 +21,8 @@ from coopdiff_core.model.schedule import gaussian
 SAMPLERS = ("ddim", "ddpm")
 # auto: onnxruntime (the fast path, coopdiff_core.model.onnx_network) on the CPU, torch on other devices
 RUNTIMES = ("auto", "onnxruntime", "torch")
-# DDIM steps of the shipped default: 5 is within 1% of 50 steps on the synthetic
-# test split and keeps K = 1 under one 30 fps frame on 2 CPU cores (docs/performance.md).
+# DDIM steps of a checkpoint that names no count of its own (the teacher): 5 is within 1% of 50 steps on the synthetic
+# test split and keeps K = 1 under one 30 fps frame on 2 CPU cores (research/performance_history.md).
 DEFAULT_DDIM_STEPS = 5
 
 

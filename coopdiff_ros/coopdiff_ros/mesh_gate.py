@@ -1,7 +1,7 @@
 """The node's object-mesh receiver: a child process, so that a huge mesh never stalls the node.
 
 rclpy copies a message out of the middleware while holding the GIL. For a mesh of 2,000,000
-vertices (48 MB) that takes several frames' time (docs/performance.md), and inside the node's
+vertices (48 MB) that takes several frames' time (research/performance_history.md), and inside the node's
 process it would hold back the executor and the inference thread alike. The child subscribes to the mesh topic (raw,
 transient-local), refuses a mesh above the vertex limit from the counts in its header, and
 forwards the serialised bytes of the others. In the node, a reader thread waits on the pipe
