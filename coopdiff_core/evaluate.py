@@ -16,7 +16,7 @@ from coopdiff_core.live import GuardedPredictor
 from coopdiff_core.quality import (DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S,
                                    PART_ERRORS, SPREAD_QUANTILE, ConstantVelocityParts, Fallback, calibration,
                                    correlation, truth_from_window)
-from coopdiff_core.regions import RegionCalibration, coverage_and_radius, difficulty
+from coopdiff_core.regions import RegionCalibration, coverage_and_radius, motion
 from coopdiff_core.sequence import Sequence
 from coopdiff_core.support import DEFAULT_MIN_SHARE
 from coopdiff_core.tracked_input import TrackedInput
@@ -44,8 +44,8 @@ def stride_windows(sequences: list[Sequence], cfg: WindowConfig, stride: int) ->
 def region_errors(predictor: Predictor, windows: list[tuple[Sequence, int]], cfg: WindowConfig,
                   batch_size: int = 16, progress: bool = False, desc: str = "") -> tuple[np.ndarray, ...]:
     """What the regions are calibrated on and scored by (coopdiff_core.regions), for the published sample 0
-    of each window: (body errors (n, Tf, 22), object centre errors (n, Tf), body difficulty (n, Tf, 22),
-    object difficulty (n, Tf)), metres."""
+    of each window: (body errors (n, Tf, 22), object centre errors (n, Tf), body motion (n, Tf, 22),
+    object motion (n, Tf)), metres (`regions.motion`)."""
     predictions = predict_windows(predictor, windows, cfg, batch_size, progress, desc)
     body_e, object_e, body_d, object_d = [], [], [], []
     for pred, (seq, start) in zip(predictions, windows):
@@ -53,7 +53,7 @@ def region_errors(predictor: Predictor, windows: list[tuple[Sequence, int]], cfg
         body_e.append(np.linalg.norm(pred["joints"][0] - gt["joints"], axis=-1))
         object_e.append(np.linalg.norm(pred["object_translation"][0] - gt["object_translation"], axis=-1))
         history = history_of(seq, start, cfg)
-        b, o = difficulty(history.joints, history.object_translation, cfg.future, 1.0 / cfg.fps)
+        b, o = motion(history.joints, history.object_translation, cfg.future, 1.0 / cfg.fps)
         body_d.append(b)
         object_d.append(o)
     return np.array(body_e), np.array(object_e), np.array(body_d), np.array(object_d)

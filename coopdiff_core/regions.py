@@ -1,20 +1,19 @@
 """Calibrated regions around a published prediction: per future frame, a radius per body joint and one for
 the object's centre, that hold the true position with probability at least `coverage` (split conformal
-prediction, normalised by each window's difficulty).
+prediction, normalised by each window's expected error).
 
-Calibration (`calibrate`): on windows of people and objects the model has not seen (the cross-group
-validation split), each future frame f's score of a body joint is its error divided by the window's
-difficulty at f (`difficulty`); the object's likewise. The radius at a new window is the score's
-conformal quantile at f times that window's difficulty at f: easy windows get tight regions, hard ones
-wide. The quantile is the ceil((n + 1) c)-th smallest of the n scores at f (pooled over the 22 joints for
-the body), for every coverage c of `COVERAGES`; a coverage between two of them is interpolated. Each
-method that can publish a part (the model, constant velocity) has its own calibration, so that the regions
-switch with the fallback.
-
-The difficulty of a window at future frame f, in metres, per body joint and for the object: a floor plus
-the history's last speed of that joint (or of the object) times the time to f. A joint or an object that
-moves fast is harder to place. The K samples' spread is left out: it barely follows the error (their bodies
-share one prior), and leaving it out makes the regions the same at any K.
+Calibration (`calibrate`), on windows of people and objects the model has not seen (the cross-group
+validation split), in two halves. On the first, each future frame f gets a linear scale of the error in
+the history's motion: scale_f(m) = a_f + b_f m, where m is the last speed of the joint (or of the object)
+times the time to f (`motion`), fitted by least squares (pooled over the 22 joints for the body). On the
+second, each window's score at f is its error over its scale, and the radius at a new window is the
+scores' conformal quantile at f times that window's scale: a still person gets a tight region, a fast one
+a wide one. The quantile is the ceil((n + 1) c)-th smallest of the n scores at f, for every coverage c of
+`COVERAGES`; a coverage between two of them is interpolated. Each method that can publish a part (the
+model, constant velocity) has its own calibration, so that the regions switch with the fallback.
+Chosen on validation (research/region_difficulty.py): the floor plus speed x time as the scale made the
+regions two to three times as wide, no scale at all slightly wider on the object. The K samples' spread
+is left out: it barely follows the error, and without it the regions are the same at any K.
 
 The calibration is plain data (`to_dict`, JSON in the checkpoint's info, `info["regions"]`).
 """
@@ -27,12 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 
 COVERAGES = tuple(round(c, 2) for c in np.arange(0.50, 0.995, 0.01))  # the calibrated levels
-FLOOR_M = 0.02  # the difficulty's floor: a still person or object is still uncertain by a few cm
+MIN_SCALE_M = 0.005  # the smallest expected error: a still joint or object is still uncertain by some mm
 
 
-def difficulty(history_joints: np.ndarray, history_translation: np.ndarray, future: int,
-               frame_period: float) -> tuple[np.ndarray, np.ndarray]:
-    """The body's and the object's difficulty (metres) at each future frame of one history.
+def motion(history_joints: np.ndarray, history_translation: np.ndarray, future: int,
+           frame_period: float) -> tuple[np.ndarray, np.ndarray]:
+    """How far each body joint and the object would move by each future frame at their last speed (metres).
 
     Args:
         history_joints: (T, 22, 3) the history's joint positions; its last two frames give the speeds.
@@ -46,7 +45,7 @@ def difficulty(history_joints: np.ndarray, history_translation: np.ndarray, futu
     t = frame_period * np.arange(1, future + 1)
     joint_speed = np.linalg.norm(history_joints[-1] - history_joints[-2], axis=-1) / frame_period  # (22,)
     object_speed = np.linalg.norm(history_translation[-1] - history_translation[-2]) / frame_period
-    return FLOOR_M + t[:, None] * joint_speed, FLOOR_M + object_speed * t
+    return t[:, None] * joint_speed, object_speed * t
 
 
 def conformal_quantiles(scores: np.ndarray) -> np.ndarray:
@@ -58,16 +57,34 @@ def conformal_quantiles(scores: np.ndarray) -> np.ndarray:
     return ordered[ranks]
 
 
+def fit_scale(errors: np.ndarray, moved: np.ndarray) -> np.ndarray:
+    """(2, F): per frame the least-squares a, b of errors (n, F, ...) against motion of the same shape,
+    a at least MIN_SCALE_M and b at least 0."""
+    out = np.zeros((2, errors.shape[1]))
+    for f in range(errors.shape[1]):
+        x, y = moved[:, f].ravel(), errors[:, f].ravel()
+        a, b = np.linalg.lstsq(np.stack([np.ones_like(x), x], 1), y, rcond=None)[0]
+        out[:, f] = max(a, MIN_SCALE_M), max(b, 0.0)
+    return out
+
+
+def _scale(fit: np.ndarray, moved: np.ndarray) -> np.ndarray:
+    shape = (-1,) + (1,) * (moved.ndim - 1)
+    return fit[0].reshape(shape) + fit[1].reshape(shape) * moved
+
+
 @dataclass
 class RegionCalibration:
-    """One method's calibrated score quantiles.
+    """One method's calibration.
 
     Args:
-        body: (len(COVERAGES), Tf) quantiles of body joint error / difficulty.
-        object: (len(COVERAGES), Tf) quantiles of object centre error / difficulty.
-        windows: calibration windows.
+        body_scale, object_scale: (2, Tf) each frame's a, b of the expected error a + b m (`fit_scale`).
+        body, object: (len(COVERAGES), Tf) quantiles of error / expected error.
+        windows: calibration windows (both halves).
     """
 
+    body_scale: np.ndarray
+    object_scale: np.ndarray
     body: np.ndarray
     object: np.ndarray
     windows: int
@@ -79,40 +96,46 @@ class RegionCalibration:
         table = getattr(self, part)
         return np.array([np.interp(coverage, COVERAGES, table[:, f]) for f in range(table.shape[1])])
 
-    def radii(self, body_difficulty: np.ndarray, object_difficulty: np.ndarray,
+    def radii(self, body_motion: np.ndarray, object_motion: np.ndarray,
               coverage: float) -> tuple[np.ndarray, np.ndarray]:
-        """(joint radius (Tf, 22), object radius (Tf,)), metres, at `coverage`, of difficulties (Tf, 22)
-        and (Tf,)."""
-        return (self.quantile("body", coverage)[:, None] * body_difficulty,
-                self.quantile("object", coverage) * object_difficulty)
+        """(joint radius (Tf, 22), object radius (Tf,)), metres, at `coverage`, of one history's `motion`."""
+        return (self.quantile("body", coverage)[:, None] * _scale(self.body_scale, body_motion),
+                self.quantile("object", coverage) * _scale(self.object_scale, object_motion))
 
     def to_dict(self) -> dict:
-        return {"coverages": list(COVERAGES), "body": np.round(self.body, 6).tolist(),
-                "object": np.round(self.object, 6).tolist(), "windows": self.windows}
+        return {"coverages": list(COVERAGES), "windows": self.windows,
+                **{k: np.round(getattr(self, k), 6).tolist() for k in ("body_scale", "object_scale", "body", "object")}}
 
     @classmethod
     def from_dict(cls, data: dict) -> "RegionCalibration":
         if [round(c, 2) for c in data["coverages"]] != list(COVERAGES):
             raise ValueError("region calibration of other coverage levels")
-        return cls(np.asarray(data["body"], float), np.asarray(data["object"], float), int(data["windows"]))
+        return cls(*(np.asarray(data[k], float) for k in ("body_scale", "object_scale", "body", "object")),
+                   int(data["windows"]))
 
 
-def calibrate(body_errors: np.ndarray, object_errors: np.ndarray, body_difficulty: np.ndarray,
-              object_difficulty: np.ndarray) -> RegionCalibration:
-    """The calibration of one method from its errors on calibration windows.
+def calibrate(body_errors: np.ndarray, object_errors: np.ndarray, body_motion: np.ndarray,
+              object_motion: np.ndarray) -> RegionCalibration:
+    """The calibration of one method from its errors on calibration windows: the scale fitted on the
+    even windows, the quantiles taken on the odd ones.
 
     Args:
         body_errors: (n, Tf, 22) joint errors, metres.
         object_errors: (n, Tf) object centre errors, metres.
-        body_difficulty: (n, Tf, 22), object_difficulty: (n, Tf): the windows' `difficulty`.
+        body_motion: (n, Tf, 22), object_motion: (n, Tf): the windows' `motion`.
     """
     n = len(body_errors)
-    if n < 10:
-        raise ValueError(f"{n} calibration windows: too few for a region")
+    if n < 20:
+        raise ValueError(f"{n} calibration windows: too few for a region (at least 20)")
+    fit, cal = slice(0, None, 2), slice(1, None, 2)
+    body_scale, object_scale = fit_scale(body_errors[fit], body_motion[fit]), fit_scale(object_errors[fit],
+                                                                                         object_motion[fit])
+    body_scores = body_errors[cal] / _scale(body_scale, body_motion[cal].transpose(1, 0, 2)).transpose(1, 0, 2)
+    object_scores = object_errors[cal] / _scale(object_scale, object_motion[cal].T).T
     # pooled over joints: the quantile at f covers the joints of a window together
-    body_scores = (body_errors / body_difficulty).transpose(0, 2, 1).reshape(n * 22, -1)
-    return RegionCalibration(conformal_quantiles(body_scores), conformal_quantiles(object_errors / object_difficulty),
-                             n)
+    body_scores = body_scores.transpose(0, 2, 1).reshape(-1, body_scores.shape[1])
+    return RegionCalibration(body_scale, object_scale, conformal_quantiles(body_scores),
+                             conformal_quantiles(object_scores), n)
 
 
 def coverage_and_radius(body_errors: np.ndarray, object_errors: np.ndarray, joint_radius: np.ndarray,

@@ -1,5 +1,5 @@
-"""Which difficulty normalises the regions best: plain split conformal (difficulty 1), the floor plus
-speed x time (coopdiff_core.regions), or a per-frame linear fit of the error on speed x time (fitted on one
+"""Which difficulty normalises the regions best: plain split conformal (difficulty 1), a floor plus
+speed x time, or a per-frame linear fit (coopdiff_core.regions since this comparison) of the error on speed x time (fitted on one
 half of the calibration windows, calibrated on the other). Calibrated on the cross-group validation windows,
 scored on the test windows: coverage and mean radius at 0.9, for the embedded model and constant velocity.
 
@@ -13,7 +13,9 @@ import numpy as np
 from coopdiff_core.evaluate import region_errors, stride_windows
 from coopdiff_core.io.datasets import load_sequences
 from coopdiff_core.predictor import Predictor
-from coopdiff_core.regions import FLOOR_M, conformal_quantiles, COVERAGES
+from coopdiff_core.regions import conformal_quantiles, COVERAGES
+
+FLOOR_M = 0.02  # the floor of the speed-times-time scale tried
 
 B = ["out/real/bags/OMOMO", "out/real/bags/BallPlay-M", "out/real/bags/ParaHome", "out/real/bags/ParaHome-InterAct"]
 
@@ -77,7 +79,7 @@ def main():
             tbe, toe, tbd, tod = region_errors(pred, test, model.cfg)
             for part, (e, d, te, td) in (("body", (be, bd, tbe, tbd)), ("object", (oe, od, toe, tod))):
                 for kind in ("plain", "speed", "linear"):
-                    print(report(f"{name} {part}", e, d - FLOOR_M, te, td - FLOOR_M, kind, rng))
+                    print(report(f"{name} {part}", e, d, te, td, kind, rng))
 
 
 if __name__ == "__main__":

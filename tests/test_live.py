@@ -228,3 +228,42 @@ def test_a_worker_behind_predicts_the_waiting_history_before_it_scores():
     assert published == [pytest.approx(t) for t in seq.stamps[CFG.past - 1:]]  # every history, none dropped
     assert live.counts["dropped"] == 0
     assert live.guarded.scoring_skipped == 3  # each one with a newer history waiting went unscored
+
+
+def test_the_regions_follow_what_is_published_and_the_coverage_setting():
+    from coopdiff_core.regions import RegionCalibration, calibrate
+
+    from .test_regions import windows
+
+    rng = np.random.default_rng(0)
+    model_cal, cv_cal = calibrate(*windows(100, rng)), calibrate(*(3 * a for a in windows(100, rng)))
+    seq = handmade_sequence(CFG.past + 2)
+    published = []
+    live = _pipeline(seq, published, coverage=0.8)
+    live.calibrations = {"model": model_cal, "constant_velocity": cv_cal}
+    try:
+        feed(live.gate, seq, range(CFG.past))
+        live.submit()
+        assert _wait(lambda: len(published) == 1)
+        step = published[-1][3]
+        coverage, joint_r, object_r = step.regions
+        assert coverage == 0.8 and joint_r.shape == (CFG.future, 22) and object_r.shape == (CFG.future,)
+        assert np.all(joint_r > 0) and np.all(object_r > 0)
+        # fallback off: both parts the model's, so both regions its calibration's
+        from coopdiff_core.regions import motion
+        body_m, object_m = motion(step.history.joints, step.history.object_translation, CFG.future, 1 / CFG.fps)
+        np.testing.assert_allclose(joint_r, model_cal.radii(body_m, object_m, 0.8)[0])
+        live.apply({"fallback": "always", "coverage": 0.95})  # constant velocity publishes: its regions
+        feed(live.gate, seq, [CFG.past])
+        live.submit()
+        assert _wait(lambda: len(published) == 2)
+        step = published[-1][3]
+        body_m, object_m = motion(step.history.joints, step.history.object_translation, CFG.future, 1 / CFG.fps)
+        assert step.regions[0] == 0.95
+        np.testing.assert_allclose(step.regions[2], cv_cal.radii(body_m, object_m, 0.95)[1])
+        live.calibrations = {"model": model_cal}  # constant velocity's missing: no regions rather than wrong ones
+        feed(live.gate, seq, [CFG.past + 1])
+        live.submit()
+        assert _wait(lambda: len(published) == 3) and published[-1][3].regions is None
+    finally:
+        live.close()

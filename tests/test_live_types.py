@@ -115,3 +115,10 @@ def test_predictions_keep_millimetres_far_from_the_world_origin():
     assert np.abs(back["contact_points"] - pred.contact_points).max() < 1e-3
     assert np.abs(back["object_translation"] - pred.object_translation).max() < 1e-6
     assert np.abs(pred.joints - far).max() < 5.0  # the person is there, not at the origin
+    joint_r, object_r = np.linspace(0.01, 0.3, 25 * 22).reshape(25, 22), np.linspace(0.02, 0.5, 25)
+    with_regions = deserialize_message(serialize_message(conv.prediction_msg(
+        live_types, 1.0, "map", "box", pred, regions=(0.9, joint_r, object_r))), HOIPrediction)
+    back = conv.prediction_arrays(with_regions)
+    assert back["coverage"] == pytest.approx(0.9)
+    np.testing.assert_allclose(back["joint_radius"], joint_r, rtol=1e-6)
+    np.testing.assert_allclose(back["object_radius"], object_r, rtol=1e-6)

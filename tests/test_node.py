@@ -132,6 +132,7 @@ def test_replay_yields_one_prediction_per_history_frame(ros, bag, tmp_path):
         assert arrays["joints"].shape == (2, 25, 22, 3) and arrays["object_translation"].shape == (2, 25, 3)
         assert arrays["contact_probability"].shape == (2, 25, 22) and arrays["contact_points"].shape == (2, 25, 22, 3)
         assert all(np.all(np.isfinite(v)) for v in arrays.values() if isinstance(v, np.ndarray))
+        assert arrays["joint_radius"] is None and msg.coverage == 0.0  # a baseline has no calibration
         assert msg.header.frame_id == "map"
         stamps = sorted(conv.stamp_seconds(m.header.stamp) for m in planner.predictions)
         seq = handmade_sequence(45)
@@ -389,6 +390,11 @@ def test_the_node_publishes_constant_velocity_for_contacts_beyond_its_models_tra
                                 and int(values(planner).get("unsupported_histories", 0)) >= 10, 20.0), node.text()[-2000:]
         assert {m.object_method for m in planner.predictions} == {"constant_velocity"}
         assert {m.method for m in planner.predictions} == {"coopdiff"}  # the body: the model's
+        # the calibrated regions travel with the checkpoint and come with every prediction
+        last = conv.prediction_arrays(planner.predictions[-1])
+        assert last["coverage"] == pytest.approx(0.9) and last["joint_radius"].shape == (25, 22)
+        assert np.all(last["joint_radius"] > 0) and np.all(last["object_radius"] > 0)
+        assert last["object_radius"][-1] > last["object_radius"][0]
         assert planner.wait_for(lambda: "contact outside the model's training" in planner.last_status().message, 3.0)
         assert "(0.00% of training histories)" in planner.last_status().message
         assert values(planner)["fallback_switches"] == "0"  # not the running scores: the contacts

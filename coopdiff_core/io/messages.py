@@ -205,9 +205,10 @@ def contact_regions_array(msg, num_vertices: int) -> np.ndarray:
 
 
 def prediction_msg(types: TypeLookup, seconds: float, frame_id: str, object_id: str, pred, method: str = "",
-                   object_method: str | None = None) -> object:
+                   object_method: str | None = None, regions: tuple | None = None) -> object:
     """coopdiff_core.predictor.Prediction -> HOIPrediction (layouts in the .msg file);
-    `method`: the name of what predicted the body, `object_method` the object's (default: `method`)."""
+    `method`: the name of what predicted the body, `object_method` the object's (default: `method`);
+    `regions`: (coverage, joint radius (Tf, 22), object radius (Tf,)) in metres, or None."""
     k, t = pred.joints.shape[:2]
     origin = np.asarray(pred.joints[0, 0, 0], dtype=np.float64)  # float32 offsets from here keep millimetres
     poses = pose_msgs(types, pred.object_rotation.reshape(k * t, 3, 3), pred.object_translation.reshape(k * t, 3))
@@ -222,7 +223,10 @@ def prediction_msg(types: TypeLookup, seconds: float, frame_id: str, object_id: 
         joint_rotations=np.asarray(quats, dtype=np.float32).ravel(),
         object_poses=poses,
         contact_probability=np.asarray(pred.contact_labels, dtype=np.float32).ravel(),
-        contact_points=np.asarray(pred.contact_points - origin, dtype=np.float32).ravel())
+        contact_points=np.asarray(pred.contact_points - origin, dtype=np.float32).ravel(),
+        coverage=float(regions[0]) if regions else 0.0,
+        joint_radius=np.asarray(regions[1] if regions else [], dtype=np.float32).ravel(),
+        object_radius=np.asarray(regions[2] if regions else [], dtype=np.float32).ravel())
 
 
 def prediction_arrays(msg) -> dict[str, np.ndarray]:
@@ -238,4 +242,8 @@ def prediction_arrays(msg) -> dict[str, np.ndarray]:
         "contact_probability": np.asarray(msg.contact_probability, dtype=np.float64).reshape(k, t, j),
         "contact_points": np.asarray(msg.contact_points, dtype=np.float64).reshape(k, t, j, 3) + origin,
         "frame_period": msg.frame_period.sec + msg.frame_period.nanosec * 1e-9,
+        "coverage": float(msg.coverage),
+        # (horizon, J) and (horizon,), metres; None without regions
+        "joint_radius": np.asarray(msg.joint_radius, dtype=np.float64).reshape(t, j) if len(msg.joint_radius) else None,
+        "object_radius": np.asarray(msg.object_radius, dtype=np.float64) if len(msg.object_radius) else None,
     }

@@ -22,6 +22,7 @@ class Step:
     cv: Prediction | None            # None when skipped: the worker was behind and the model's was published
     parts: ConstantVelocityParts     # the parts constant velocity gave
     unsupported: list[int]           # contact regions of the history the model did not learn
+    regions: tuple | None = None     # (coverage, joint radius (Tf, 22), object radius (Tf,)) of `published`
 
 
 class GuardedPredictor:

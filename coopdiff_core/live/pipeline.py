@@ -18,6 +18,7 @@ from coopdiff_core.live.settings import DEFAULTS, FALLBACK_SETTINGS, fallback_mo
 from coopdiff_core.objects import load_template
 from coopdiff_core.predictor import BASELINES, Predictor
 from coopdiff_core.quality import SCORED, SPREAD_QUANTILE, Fallback
+from coopdiff_core.regions import RegionCalibration, motion
 from coopdiff_core.skeletons import Skeleton
 
 Publish = Callable[[Step, str, str], None]  # (the step, its frame id, its object's name), on the worker thread
@@ -59,6 +60,10 @@ class LivePipeline:
         self.guarded = GuardedPredictor(self.predictor, fallback, s["quality_window"], s["horizon"] or None)
         self.gate = InputGate(self.predictor.cfg.past, self.predictor.cfg.fps, GateLimits.from_parameters(s),
                               Skeleton(s["skeleton"]), clock, log)
+        # the regions of each method that can publish a part: the model's, constant velocity's
+        self.calibrations = {name: RegionCalibration.from_dict(data)
+                             for name, data in (self.predictor.regions or {}).items()
+                             if name in ("model", "constant_velocity")}
         if s["template_file"]:
             template, _ = load_template(s["template_file"])
             self.gate.buffer.set_template(template)
@@ -112,6 +117,20 @@ class LivePipeline:
                 self.guarded.fallback.set(*(s[name] for name in FALLBACK_SETTINGS))
 
     # ------------------------------------------------------------------ prediction
+    def regions_of(self, step: Step) -> tuple | None:
+        """(coverage, joint radius (Tf, 22), object radius (Tf,)) around what `step` published: each part's
+        region from the calibration of the method that gave it; None without both calibrations, or for a
+        rollout (the calibration covers the model's own horizon)."""
+        body = self.calibrations.get("constant_velocity" if step.parts.body else "model")
+        obj = self.calibrations.get("constant_velocity" if step.parts.object else "model")
+        if body is None or obj is None or self.guarded.rolls_out:
+            return None
+        cfg, coverage = self.predictor.cfg, self.settings["coverage"]
+        body_motion, object_motion = motion(step.history.joints, step.history.object_translation, cfg.future,
+                                            1.0 / cfg.fps)
+        return coverage, body.radii(body_motion, object_motion, coverage)[0], obj.radii(body_motion, object_motion,
+                                                                                          coverage)[1]
+
     def submit(self) -> None:
         """Hand the current history to the worker; a history still waiting is replaced. A history is
         predicted once: polled at a fixed rate with the input stopped, nothing is repeated."""
@@ -143,6 +162,7 @@ class LivePipeline:
                 with self._lock:
                     started = time.perf_counter()
                     step = self.guarded.predict(history, behind=lambda: self._pending is not None)
+                    step.regions = self.regions_of(step)
                     self.latencies.append(1000 * (time.perf_counter() - started))
                 if step.unsupported:
                     self.gate.note("warning", "publishing constant velocity's object: the history touches contact "

@@ -96,6 +96,10 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("fallback_min_support", DEFAULT_MIN_SHARE, "auto: constant velocity's object for a history touching a "
               "contact region that fewer than this share of the model's training histories touched (0: never)",
               True, 0.0, 1.0),
+    Parameter("coverage", 0.9, "the probability that each published region (joint_radius, object_radius) holds "
+              "the true position; the checkpoint's calibration (coopdiff-calibrate)", True, 0.5, 0.99),
+    Parameter("region_frame", 0, "the future frame whose regions the markers draw as spheres; 0: the last", True,
+              0, 3000),
     Parameter("quality_window", DEFAULT_WINDOW_S, "seconds (stream time) of scored predictions in the running means",
               True, 0.5, 600.0),
 )

@@ -33,4 +33,6 @@
     fallback_min_scored: 30   # run-time: scored predictions since a part's last switch before it may switch (1 s at 30 Hz)
     fallback_min_support: 0.01  # run-time: auto uses constant velocity's object for a history touching a contact region
                                 #   that fewer than this share of the training histories touched (0: never)
+    coverage: 0.9             # run-time: probability that each published region holds the true position
+    region_frame: 0           # run-time: the future frame whose regions the markers draw; 0: the last
     quality_window: 10.0      # run-time: s of scored predictions in hoi/prediction/quality's running means

@@ -168,9 +168,10 @@ class Anticipator(Node):
         """The pipeline's step as HOIPrediction (and markers), on the pipeline's worker thread."""
         stamp, guarded = float(step.history.stamps[-1]), self.live.guarded
         self.pub_prediction.publish(conv.prediction_msg(live_types, stamp, frame_id, object_id, step.published,
-                                                        guarded.method, guarded.object_method))
+                                                        guarded.method, guarded.object_method, step.regions))
         if self.pub_markers.get_subscription_count():  # markers cost time: only when someone looks
-            self.pub_markers.publish(prediction_markers(stamp, frame_id, step.published, step.history.template))
+            self.pub_markers.publish(prediction_markers(stamp, frame_id, step.published, step.history.template,
+                                                        step.regions, self.live.settings["region_frame"]))
 
     def publish_diagnostics(self) -> None:
         fields = self.live.quality_fields()

@@ -1,5 +1,6 @@
 """RViz / Foxglove markers of a prediction (visualization_msgs/MarkerArray): skeleton lines, the
-object mesh, contact spheres; one namespace per sample."""
+object mesh, contact spheres, one namespace per sample; and the calibrated regions of sample 0 at one
+future frame as translucent spheres (namespace `regions`)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,10 @@ def _color(rgb, alpha: float):
     return types("std_msgs/msg/ColorRGBA")(r=float(rgb[0]), g=float(rgb[1]), b=float(rgb[2]), a=float(alpha))
 
 
-def prediction_markers(seconds: float, frame_id: str, pred, template) -> object:
+def prediction_markers(seconds: float, frame_id: str, pred, template, regions: tuple | None = None,
+                       region_frame: int = 0) -> object:
+    """The markers of `pred`; `regions` as HOIPrediction carries them, drawn at future frame `region_frame`
+    (1-based; 0: the last)."""
     marker_cls = types("visualization_msgs/msg/Marker")
     header = header_msg(types, seconds, frame_id)
     lifetime = types("builtin_interfaces/msg/Duration")(sec=int(LIFETIME_S), nanosec=0)
@@ -49,4 +53,16 @@ def prediction_markers(seconds: float, frame_id: str, pred, template) -> object:
                                   pose=identity, scale=types("geometry_msgs/msg/Vector3")(x=0.04, y=0.04, z=0.04),
                                   color=_color((0.85, 0.1, 0.1), alpha), lifetime=lifetime,
                                   points=point_msgs(types, touching.reshape(-1, 3))))
+    if regions is not None:
+        _, joint_radius, object_radius = regions
+        f = min(region_frame, len(object_radius)) - 1 if region_frame else len(object_radius) - 1
+        centres = np.concatenate([pred.joints[0, f], pred.object_translation[0, f][None]])
+        radii = np.concatenate([joint_radius[f], object_radius[f:f + 1]])
+        for i, (centre, r) in enumerate(zip(centres, radii)):
+            d = float(2 * r)  # a sphere marker's scale is its diameter
+            markers.append(marker_cls(header=header, ns="regions", id=i, type=marker_cls.SPHERE, action=marker_cls.ADD,
+                                      pose=pose_msg(types, np.eye(3), centre),
+                                      scale=types("geometry_msgs/msg/Vector3")(x=d, y=d, z=d),
+                                      color=_color((0.2, 0.8, 0.3) if i < len(joint_radius[f]) else (0.95, 0.55, 0.1),
+                                                   0.15), lifetime=lifetime))
     return types("visualization_msgs/msg/MarkerArray")(markers=markers)

@@ -31,3 +31,11 @@ geometry_msgs/Pose[] object_poses      # [K][horizon]
 # Contact: one region per joint (same order as joint_names).
 float32[] contact_probability          # [K][horizon][J], 0..1
 float32[] contact_points               # [K][horizon][J][xyz], predicted contact point of each region, metres from origin
+
+# Regions around sample 0 (coopdiff_core/regions.py): the true position lies within the radius with
+# probability at least `coverage`, calibrated on people and objects not in training (split conformal).
+# They follow what was published: the model's calibration, or constant velocity's for a part the
+# fallback gives. Empty arrays (and coverage 0) without a calibration or beyond its horizon (a rollout).
+float32 coverage                       # the probability asked for (the node's `coverage` parameter)
+float32[] joint_radius                 # [horizon][J], metres around sample 0's joint position
+float32[] object_radius                # [horizon], metres around sample 0's object centre
