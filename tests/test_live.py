@@ -267,3 +267,29 @@ def test_the_regions_follow_what_is_published_and_the_coverage_setting():
         assert _wait(lambda: len(published) == 3) and published[-1][3].regions is None
     finally:
         live.close()
+
+
+def test_the_pipeline_scores_its_published_regions_and_reports_them():
+    from coopdiff_core.regions import calibrate
+
+    from .test_regions import windows
+
+    cal = calibrate(*windows(100, np.random.default_rng(0)))
+    seq = handmade_sequence(CFG.past + CFG.future + 6)
+    published = []
+    live = _pipeline(seq, published)
+    live.calibrations = {"model": cal, "constant_velocity": cal}
+    try:
+        for i in range(len(seq.stamps)):
+            feed(live.gate, seq, [i])
+            live.submit()
+            if i >= CFG.past - 1:
+                assert _wait(lambda: len(published) == i - CFG.past + 2)
+    finally:
+        live.close()
+    report = live.region_values()
+    assert report["regions_scored"] >= 5  # the predictions whose whole future the stream showed
+    assert 0 <= report["region_coverage_body"] <= 1 and 0 <= report["region_coverage_object"] <= 1
+    assert report["coverage"] == 0.9 and report["region_level_body"] != 0.9  # adapted after the first score
+    values = live.diagnostic_values()
+    assert values["regions_scored"] == str(report["regions_scored"]) and "region_coverage_body" in values

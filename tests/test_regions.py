@@ -81,3 +81,40 @@ def test_the_conformal_quantile_is_the_finite_sample_rank():
     q = conformal_quantiles(scores)[:, 0]
     assert q[COVERAGES.index(0.5)] == 5 and q[COVERAGES.index(0.8)] == 8 and q[COVERAGES.index(0.9)] == 9
     assert q[COVERAGES.index(0.95)] == 9  # the rank passes n: the largest score
+
+
+def test_live_adaptation_brings_a_shifted_stream_back_to_the_target_coverage():
+    """A stream whose errors are twice the calibration's: at a fixed level its regions cover far less
+    than asked; adapted online (RegionMonitor), the coverage over the stream moves to the target."""
+    from coopdiff_core.live.region_monitor import Region, RegionMonitor
+
+    rng = np.random.default_rng(3)
+    cal = calibrate(*windows(400, rng))
+    body_e, object_e, body_m, object_m = windows(1500, rng)
+    period, target = 1 / FPS, 0.9
+
+    def stream_coverage(rate):
+        monitor = RegionMonitor(period, TF, window_s=1e9, rate=rate)
+        for i in range(len(body_e)):
+            stamp = i * period
+            # the truth: sample 0 plus errors twice as large as the calibration's, in a random direction
+            joints = np.zeros((TF, 22, 3))
+            direction = rng.normal(size=(TF, 22, 3))
+            truth_joints = 2 * body_e[i][..., None] * direction / np.linalg.norm(direction, axis=-1, keepdims=True)
+            d = rng.normal(size=(TF, 3))
+            truth_object = 2 * object_e[i][:, None] * d / np.linalg.norm(d, axis=-1, keepdims=True)
+            joint_r = cal.radii(body_m[i], object_m[i], monitor.level("body", target))[0]
+            object_r = cal.radii(body_m[i], object_m[i], monitor.level("object", target))[1]
+            # each region is scored at once on its own future (the monitor's matching of frames is below)
+            region = Region(stamp, joints, np.zeros((TF, 3)), joint_r, object_r)
+            monitor.pending[stamp] = region
+            monitor.frames.clear()
+            for f in range(TF):
+                monitor.frames.append((stamp + (f + 1) * period, truth_joints[f], truth_object[f]))
+            monitor.observe(stamp + (TF + 0.5) * period, truth_joints[-1], truth_object[-1], target)
+        return monitor.coverage()
+
+    fixed, adapted = stream_coverage(0.0), stream_coverage(0.01)
+    assert fixed["region_coverage_body"] < 0.8 and fixed["region_coverage_object"] < 0.8
+    assert abs(adapted["region_coverage_body"] - target) < 0.05
+    assert abs(adapted["region_coverage_object"] - target) < 0.05

@@ -14,6 +14,7 @@ import torch
 
 from coopdiff_core.live.gate import STALE_INPUT_S, GateLimits, InputGate, Log
 from coopdiff_core.live.guarded import GuardedPredictor, Step
+from coopdiff_core.live.region_monitor import Region, RegionMonitor
 from coopdiff_core.live.settings import DEFAULTS, FALLBACK_SETTINGS, fallback_mode, sampling_changes, sampling_config
 from coopdiff_core.objects import load_template
 from coopdiff_core.predictor import BASELINES, Predictor
@@ -64,6 +65,9 @@ class LivePipeline:
         self.calibrations = {name: RegionCalibration.from_dict(data)
                              for name, data in (self.predictor.regions or {}).items()
                              if name in ("model", "constant_velocity")}
+        self.region_monitor = RegionMonitor(1.0 / self.predictor.cfg.fps, self.predictor.cfg.future,
+                                            s["quality_window"])
+        self._region_resets = 0
         if s["template_file"]:
             template, _ = load_template(s["template_file"])
             self.gate.buffer.set_template(template)
@@ -110,7 +114,9 @@ class LivePipeline:
             if "horizon" in changes:
                 self.guarded.horizon = s["horizon"] or self.predictor.cfg.future
             if "quality_window" in changes:
-                self.guarded.monitor.window_s = s["quality_window"]
+                self.guarded.monitor.window_s = self.region_monitor.window_s = s["quality_window"]
+            if "coverage" in changes:
+                self.region_monitor.set_target(s["coverage"])
             if set(GateLimits.__dataclass_fields__) & set(changes):
                 self.gate.limits = GateLimits.from_parameters(s)
             if set(FALLBACK_SETTINGS) & set(changes):
@@ -119,17 +125,29 @@ class LivePipeline:
     # ------------------------------------------------------------------ prediction
     def regions_of(self, step: Step) -> tuple | None:
         """(coverage, joint radius (Tf, 22), object radius (Tf,)) around what `step` published: each part's
-        region from the calibration of the method that gave it; None without both calibrations, or for a
-        rollout (the calibration covers the model's own horizon)."""
+        region from the calibration of the method that gave it, at the level the region monitor has adapted
+        to; None without both calibrations, or for a rollout (the calibration covers the model's own horizon)."""
         body = self.calibrations.get("constant_velocity" if step.parts.body else "model")
         obj = self.calibrations.get("constant_velocity" if step.parts.object else "model")
         if body is None or obj is None or self.guarded.rolls_out:
             return None
-        cfg, coverage = self.predictor.cfg, self.settings["coverage"]
+        cfg, target, monitor = self.predictor.cfg, self.settings["coverage"], self.region_monitor
         body_motion, object_motion = motion(step.history.joints, step.history.object_translation, cfg.future,
                                             1.0 / cfg.fps)
-        return coverage, body.radii(body_motion, object_motion, coverage)[0], obj.radii(body_motion, object_motion,
-                                                                                          coverage)[1]
+        joint_radius = body.radii(body_motion, object_motion, monitor.level("body", target))[0]
+        object_radius = obj.radii(body_motion, object_motion, monitor.level("object", target))[1]
+        return target, joint_radius, object_radius
+
+    def _watch_regions(self, step: Step, resets: int) -> None:
+        """Score the regions this history's frames complete (and adapt), then keep this one's."""
+        history, target = step.history, self.settings["coverage"]
+        if resets != self._region_resets:
+            self._region_resets = resets
+            self.region_monitor.reset()
+        self.region_monitor.observe_history(history.stamps, history.joints, history.object_translation, target)
+        if step.regions is not None:
+            self.region_monitor.submit(Region(float(history.stamps[-1]), step.published.joints[0],
+                                              step.published.object_translation[0], step.regions[1], step.regions[2]))
 
     def submit(self) -> None:
         """Hand the current history to the worker; a history still waiting is replaced. A history is
@@ -174,6 +192,11 @@ class LivePipeline:
                 continue
             self.counts["predictions"] += 1
             self.last_prediction_wall = time.monotonic()
+            try:  # cheap: before the shedding below
+                with self._lock:
+                    self._watch_regions(step, resets)
+            except Exception as exc:  # must not stop the predictions
+                self.gate.note("error", f"region scoring failed: {exc}")
             if self._pending is not None:
                 # behind: the next history is predicted first; it brings this one's frames again, for
                 # the predictions they complete, so only this prediction goes unscored
@@ -219,8 +242,14 @@ class LivePipeline:
                     fallback_switches=fallback.switches, scored=q["scored"], unscored=q["unscored"],
                     num_samples=self.predictor.num_samples, spread_quantile=SPREAD_QUANTILE,
                     joint_coverage=q["joint_coverage"], object_coverage=q["object_coverage"], spread_mm=q["spread_mm"],
-                    spread_error_correlation=q["spread_error_correlation"],
+                    spread_error_correlation=q["spread_error_correlation"], **self.region_values(),
                     **{f"{side}_{k}": q[f"{side}_{k}"] for side in ("model", "model_best", "cv") for k in SCORED})
+
+    def region_values(self) -> dict:
+        """The regions' running coverage and adapted levels, as hoi/prediction/quality names them."""
+        target, monitor = self.settings["coverage"], self.region_monitor
+        return {"coverage": target, **monitor.coverage(), "region_level_body": monitor.level("body", target),
+                "region_level_object": monitor.level("object", target)}
 
     def diagnostic_values(self) -> dict[str, str]:
         """The counters, latencies and running scores /diagnostics carries, as text."""
@@ -233,7 +262,8 @@ class LivePipeline:
                   "fallback": fallback.mode, "fallback_body": str(fallback.active.body),
                   "fallback_object": str(fallback.active.object), "fallback_switches": str(fallback.switches),
                   "unsupported_histories": str(fallback.unsupported_histories),
-                  **{k: str(v) for k, v in counts.items()}}
+                  **{k: str(v) for k, v in counts.items()},
+                  **{k: f"{v:.3f}" if isinstance(v, float) else str(v) for k, v in self.region_values().items()}}
         quality = self.guarded.quality
         if quality is not None:  # the running scores, as on hoi/prediction/quality
             values.update({k: f"{v:.1f}" if isinstance(v, float) else str(v) for k, v in quality.items()

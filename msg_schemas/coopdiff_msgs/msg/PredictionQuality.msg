@@ -39,3 +39,14 @@ float32 joint_coverage
 float32 object_coverage
 float32 spread_mm                      # mean spread radius over joints and frames
 float32 spread_error_correlation       # over scored predictions: spread_mm against sample 0's mpjpe_h_mm
+
+# The published regions (HOIPrediction joint_radius, object_radius) against what followed, over the
+# window: the share of true joints (pooled over joints and future frames) and object centres inside
+# them (NaN before any region is scored), and the coverage levels the node now draws them at, adapted
+# online toward `coverage` (adaptive conformal inference: a stream unlike the calibration's is brought back).
+float32 coverage                       # the target: the node's `coverage` parameter
+float32 region_coverage_body
+float32 region_coverage_object
+uint32 regions_scored                  # regions in the window
+float32 region_level_body              # the level the next body regions are drawn at
+float32 region_level_object
