@@ -114,7 +114,8 @@ def predictor_rows(shipped: Predictor, sequences, args) -> list[dict]:
     plan = [(c, s, n, k) for c in configs for s, n in SETTINGS for k in SAMPLES
             if not (c == "paper" and n >= 1000 and k > 1)]
     if args.quick:
-        plan = [(c, s, n, k) for c, s, n, k in plan if n in (5, 10) and (c == "shipped" or k == 1)]
+        # the shipped model at two step counts and both K; the paper size once
+        plan = [(c, s, n, k) for c, s, n, k in plan if (c == "shipped" and n in (5, 10)) or (c, n, k) == ("paper", 5, 1)]
     for config, sampler, steps, k in tqdm(plan, desc="predictor rows", unit="row"):
         model = configs[config]
         sampling = SamplingConfig(num_samples=k, sampler=sampler, sampling_steps=steps, runtime=args.runtime)
