@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import os
 import time
 from dataclasses import asdict, dataclass
@@ -30,7 +29,7 @@ from tqdm import tqdm
 
 from coopdiff_core.model.checkpoint import load_checkpoint, save_checkpoint
 from coopdiff_core.model.sampler import DEFAULT_DDIM_STEPS, sampled_states
-from coopdiff_core.train import TrainConfig, observed, trainable_for_stage, window_sampler
+from coopdiff_core.train import TrainConfig, lr_at, observed, trainable_for_stage, window_sampler
 
 
 @dataclass
@@ -68,13 +67,6 @@ class DistillConfig:
                              f"got {self.student_steps}")
         if self.steps < 1 or self.batch_size < 1 or self.num_samples < 1:
             raise ValueError("steps, batch_size and num_samples must be at least 1")
-
-
-def _lr_at(step: int, cfg: DistillConfig) -> float:
-    if step < cfg.warmup_steps:
-        return cfg.lr * (step + 1) / cfg.warmup_steps
-    frac = (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps)
-    return cfg.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, frac))))
 
 
 def distillation_loss(teacher, student, batch: dict, cfg: DistillConfig, seed: int,
@@ -137,7 +129,7 @@ def distill(teacher_path: str | Path, cfg: DistillConfig, dataset: Dataset, out_
         for step in bar:
             batch = {k: v.to(device) for k, v in next(loader).items()}
             for group in optim.param_groups:
-                group["lr"] = _lr_at(step, cfg)
+                group["lr"] = lr_at(step, cfg.steps, cfg.lr, cfg.warmup_steps)
             loss = distillation_loss(teacher, student, batch, cfg, cfg.seed * 1_000_003 + step,
                                      observed(batch, student.cfg.window.past, train_cfg.tracker_noise_m))
             optim.zero_grad(set_to_none=True)

@@ -139,14 +139,8 @@ class QualityMonitor:
 
     def _future(self, stamp: float) -> list[Frame] | None:
         """The observed frames at the prediction's future times (within a quarter period), or None."""
-        stamps = np.array([f.stamp for f in self.frames])
-        out = []
-        for k in range(1, self.cfg.future + 1):
-            i = int(np.argmin(np.abs(stamps - (stamp + k * self.period))))
-            if abs(stamps[i] - (stamp + k * self.period)) > self.period / 4:
-                return None
-            out.append(self.frames[i])
-        return out
+        indices = future_indices(np.array([f.stamp for f in self.frames]), stamp, self.cfg.future, self.period)
+        return None if indices is None else [self.frames[i] for i in indices]
 
     def _score(self, history: History, future: list[Frame], model: Prediction, cv: Prediction) -> Score:
         template = history.template
@@ -208,6 +202,18 @@ class ConstantVelocityParts:
     @property
     def any(self) -> bool:
         return self.body or self.object
+
+
+def future_indices(stamps: np.ndarray, first: float, future: int, period: float) -> list[int] | None:
+    """Indices into `stamps` of the observed frames at a prediction's future times, first + k period for
+    k = 1..future, each within a quarter period; None when one of them was not observed."""
+    out = []
+    for k in range(1, future + 1):
+        i = int(np.argmin(np.abs(stamps - (first + k * period))))
+        if abs(stamps[i] - (first + k * period)) > period / 4:
+            return None
+        out.append(i)
+    return out
 
 
 def trim(scores: deque, window_s: float) -> None:

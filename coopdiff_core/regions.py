@@ -96,11 +96,16 @@ class RegionCalibration:
         table = getattr(self, part)
         return np.array([np.interp(coverage, COVERAGES, table[:, f]) for f in range(table.shape[1])])
 
+    def radius(self, part: str, moved: np.ndarray, coverage: float) -> np.ndarray:
+        """`part`'s radius (metres) at `coverage` of one history's motion of it: body (Tf, 22) -> (Tf, 22),
+        object (Tf,) -> (Tf,)."""
+        q = self.quantile(part, coverage)
+        return (q[:, None] if part == "body" else q) * _scale(getattr(self, f"{part}_scale"), moved)
+
     def radii(self, body_motion: np.ndarray, object_motion: np.ndarray,
               coverage: float) -> tuple[np.ndarray, np.ndarray]:
         """(joint radius (Tf, 22), object radius (Tf,)), metres, at `coverage`, of one history's `motion`."""
-        return (self.quantile("body", coverage)[:, None] * _scale(self.body_scale, body_motion),
-                self.quantile("object", coverage) * _scale(self.object_scale, object_motion))
+        return self.radius("body", body_motion, coverage), self.radius("object", object_motion, coverage)
 
     def to_dict(self) -> dict:
         return {"coverages": list(COVERAGES), "windows": self.windows,

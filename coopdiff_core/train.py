@@ -153,12 +153,12 @@ def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def _lr_at(step: int, total: int, cfg: TrainConfig) -> float:
-    """Linear warm-up, then cosine decay to 10%."""
-    if step < cfg.warmup_steps:
-        return cfg.lr * (step + 1) / cfg.warmup_steps
-    frac = (step - cfg.warmup_steps) / max(1, total - cfg.warmup_steps)
-    return cfg.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, frac))))
+def lr_at(step: int, total: int, lr: float, warmup_steps: int) -> float:
+    """Linear warm-up to `lr`, then cosine decay to 10% at `total` steps."""
+    if step < warmup_steps:
+        return lr * (step + 1) / warmup_steps
+    frac = (step - warmup_steps) / max(1, total - warmup_steps)
+    return lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, frac))))
 
 
 def _distributed() -> tuple[int, int]:
@@ -239,7 +239,7 @@ def train(model_cfg: ModelConfig, cfg: TrainConfig, dataset: Dataset, out_dir: s
                     batch = next(loader)
                 batch = {k: v.to(device) for k, v in batch.items()}
                 for group in optim.param_groups:
-                    group["lr"] = _lr_at(step, total, cfg)
+                    group["lr"] = lr_at(step, total, cfg.lr, cfg.warmup_steps)
                 losses = wrapped(batch, observed(batch, model_cfg.window.past, cfg.tracker_noise_m))
                 optim.zero_grad(set_to_none=True)
                 losses["total"].backward()

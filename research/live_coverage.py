@@ -10,10 +10,9 @@ stream showed, with the online adaptation on (as the node runs) and off.
 import argparse
 import time
 
-import numpy as np
-
 from coopdiff_core.io.datasets import load_sequences
 from coopdiff_core.live import LivePipeline
+from coopdiff_core.live.region_monitor import ADAPTATION_RATE
 
 
 def replay(seqs, rate: float) -> dict:
@@ -52,9 +51,8 @@ def main():
     p.add_argument("--split", default="test")
     args = p.parse_args()
     seqs = load_sequences(args.bags, None if args.split == "all" else args.split, progress=False)
-    for label, rate in (("adapted (the node's default)", None), ("fixed at 0.9", 0.0)):
-        from coopdiff_core.live.region_monitor import ADAPTATION_RATE
-        r = replay(seqs, ADAPTATION_RATE if rate is None else rate)
+    for label, rate in (("adapted (the node's default)", ADAPTATION_RATE), ("fixed at 0.9", 0.0)):
+        r = replay(seqs, rate)
         print(f"{label}: {r['regions']} regions scored; coverage over the stream: body {r['body']:.3f}, "
               f"object {r['object']:.3f}")
 

@@ -13,7 +13,7 @@ import numpy as np
 from coopdiff_core.evaluate import region_errors, stride_windows
 from coopdiff_core.io.datasets import load_sequences
 from coopdiff_core.predictor import Predictor
-from coopdiff_core.regions import conformal_quantiles, COVERAGES
+from coopdiff_core.regions import COVERAGES, conformal_quantiles, fit_scale
 
 FLOOR_M = 0.02  # the floor of the speed-times-time scale tried
 
@@ -21,16 +21,8 @@ B = ["out/real/bags/OMOMO", "out/real/bags/BallPlay-M", "out/real/bags/ParaHome"
 
 
 def fit_linear(e, vt):
-    """Per frame (and pooled over joints): e ~ a + b vt, least squares; returns a function of vt."""
-    f = e.shape[1]
-    coefs = []
-    for i in range(f):
-        x, y = vt[:, i].ravel(), e[:, i].ravel()
-        A = np.stack([np.ones_like(x), x], 1)
-        a, b = np.linalg.lstsq(A, y, rcond=None)[0]
-        coefs.append((max(a, 0.005), max(b, 0.0)))
-    a = np.array([c[0] for c in coefs])
-    b = np.array([c[1] for c in coefs])
+    """Per frame (pooled over joints): e ~ a + b vt (`regions.fit_scale`); returns a function of vt."""
+    a, b = fit_scale(e, vt)
     shape = (1, -1) + (1,) * (e.ndim - 2)
     return lambda vt_: a.reshape(shape) + b.reshape(shape) * vt_
 
@@ -47,7 +39,6 @@ def report(name, e_cal, vt_cal, e_test, vt_test, kind, rng):
         e_cal, vt_cal = e_cal[cal], vt_cal[cal]
         d_cal, d_test = g(vt_cal), g(vt_test)
     scores = e_cal / d_cal
-    n = len(scores)
     flat = scores.transpose(0, *range(2, scores.ndim), 1).reshape(-1, scores.shape[1]) if scores.ndim == 3 else scores
     q = conformal_quantiles(flat)[COVERAGES.index(0.9)]
     shape = (1, -1) + (1,) * (e_test.ndim - 2)

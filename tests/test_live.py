@@ -231,7 +231,7 @@ def test_a_worker_behind_predicts_the_waiting_history_before_it_scores():
 
 
 def test_the_regions_follow_what_is_published_and_the_coverage_setting():
-    from coopdiff_core.regions import RegionCalibration, calibrate
+    from coopdiff_core.regions import calibrate
 
     from .test_regions import windows
 

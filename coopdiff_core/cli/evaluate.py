@@ -25,10 +25,10 @@ from coopdiff_core.data.windows import WindowConfig, WindowError, long_enough
 from coopdiff_core.evaluate import Guarded, evaluate, region_report, stride_windows
 from coopdiff_core.regions import RegionCalibration
 from coopdiff_core.files import write_text_atomic
-from coopdiff_core.model.checkpoint import CheckpointError
+from coopdiff_core.model.checkpoint import CheckpointError, read_metadata
 from coopdiff_core.correction import CorrectionConfig
 from coopdiff_core.model.sampler import SamplingConfig
-from coopdiff_core.predictor import BASELINES, Predictor
+from coopdiff_core.predictor import BASELINES, EMBEDDED_CHECKPOINT, Predictor
 from coopdiff_core.skeletons import SKELETONS
 from coopdiff_core.tracked_input import INPUTS, TrackedInput
 from coopdiff_core.quality import DEFAULT_HOLD_S, DEFAULT_MARGIN, DEFAULT_MIN_SCORED, DEFAULT_WINDOW_S
@@ -62,9 +62,10 @@ def score_regions(predictors: dict, seqs, cfg, coverage: float, stride: int, res
     """Add each method's region `coverage` and `radius_mm` per future frame to `result`; the table of them.
     A learned method uses its checkpoint's calibration, constant velocity the embedded checkpoint's (or the
     first learned method's) calibration of constant velocity; the guarded output is not scored yet."""
-    embedded = Predictor.from_checkpoint(None).regions
     learned = [p.regions for p in predictors.values() if not isinstance(p, Guarded) and p.regions]
-    cv_regions = (learned[0] if learned else embedded or {}).get("constant_velocity")
+    # else the embedded checkpoint's, from its metadata: no model to load for that
+    source = learned[0] if learned else json.loads(read_metadata(EMBEDDED_CHECKPOINT).get("info", "{}")).get("regions")
+    cv_regions = (source or {}).get("constant_velocity")
     windows = stride_windows(seqs, cfg, stride)
     lines = [f"regions at coverage {coverage} ({len(windows)} windows, one every {stride} frames): per future frame",
              "| method | body coverage (min-max) | object coverage (min-max) | body radius mm (mean, last frame) "

@@ -116,7 +116,7 @@ class LivePipeline:
             if "quality_window" in changes:
                 self.guarded.monitor.window_s = self.region_monitor.window_s = s["quality_window"]
             if "coverage" in changes:
-                self.region_monitor.set_target(s["coverage"])
+                self.region_monitor.restart_adaptation()
             if set(GateLimits.__dataclass_fields__) & set(changes):
                 self.gate.limits = GateLimits.from_parameters(s)
             if set(FALLBACK_SETTINGS) & set(changes):
@@ -134,8 +134,8 @@ class LivePipeline:
         cfg, target, monitor = self.predictor.cfg, self.settings["coverage"], self.region_monitor
         body_motion, object_motion = motion(step.history.joints, step.history.object_translation, cfg.future,
                                             1.0 / cfg.fps)
-        joint_radius = body.radii(body_motion, object_motion, monitor.level("body", target))[0]
-        object_radius = obj.radii(body_motion, object_motion, monitor.level("object", target))[1]
+        joint_radius = body.radius("body", body_motion, monitor.level("body", target))
+        object_radius = obj.radius("object", object_motion, monitor.level("object", target))
         return target, joint_radius, object_radius
 
     def _watch_regions(self, step: Step, resets: int) -> None:

@@ -13,9 +13,11 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
+from coopdiff_core.quality import future_indices, trim
 from coopdiff_core.regions import COVERAGES
 
 ADAPTATION_RATE = 0.005  # per scored prediction (Gibbs and Candes' step size)
@@ -30,6 +32,12 @@ class Region:
     object_centre: np.ndarray    # (Tf, 3) sample 0
     joint_radius: np.ndarray     # (Tf, 22)
     object_radius: np.ndarray    # (Tf,)
+
+
+class RegionScore(NamedTuple):
+    stamp: float   # of the prediction's history
+    body: float    # share of its joints (over joints and future frames) inside their radii
+    object: float  # share of its object centres inside theirs
 
 
 class RegionMonitor:
@@ -47,7 +55,7 @@ class RegionMonitor:
         self.levels = {"body": None, "object": None}  # the adapted levels; None: the target
         self.pending: dict[float, Region] = {}
         self.frames: deque = deque(maxlen=future + 5)  # (stamp, joints (22, 3), object centre (3,))
-        self.scored: deque = deque()                   # (stamp, body share inside, object share inside)
+        self.scored: deque[RegionScore] = deque()
 
     def level(self, part: str, target: float) -> float:
         """The coverage level to draw `part`'s next region at."""
@@ -77,37 +85,31 @@ class RegionMonitor:
             truth_joints, truth_object = seen
             body = float(np.mean(np.linalg.norm(region.joints - truth_joints, axis=-1) <= region.joint_radius))
             obj = float(np.mean(np.linalg.norm(region.object_centre - truth_object, axis=-1) <= region.object_radius))
-            self.scored.append((first, body, obj))
+            self.scored.append(RegionScore(first, body, obj))
             for part, covered in (("body", body), ("object", obj)):
                 if self.rate:
                     level = self.level(part, target) + self.rate * (target - covered)
                     self.levels[part] = float(np.clip(level, COVERAGES[0], COVERAGES[-1]))
-        while self.scored and self.scored[-1][0] - self.scored[0][0] > self.window_s:
-            self.scored.popleft()
+        trim(self.scored, self.window_s)
 
     def observe_history(self, stamps, joints, object_translation, target: float) -> None:
         for i, stamp in enumerate(stamps):
             self.observe(float(stamp), joints[i], object_translation[i], target)
 
-    def set_target(self, target: float) -> None:
-        """A new target (the `coverage` parameter): the adaptation starts again from it."""
+    def restart_adaptation(self) -> None:
+        """A new target (the `coverage` parameter): the levels start again from it."""
         self.levels = {"body": None, "object": None}
 
     def coverage(self) -> dict:
         """The running coverage over the window, per part (NaN before any), and the regions scored."""
         if not self.scored:
             return {"region_coverage_body": float("nan"), "region_coverage_object": float("nan"), "regions_scored": 0}
-        body, obj = np.mean([s[1] for s in self.scored]), np.mean([s[2] for s in self.scored])
+        body, obj = np.mean([s.body for s in self.scored]), np.mean([s.object for s in self.scored])
         return {"region_coverage_body": float(body), "region_coverage_object": float(obj),
                 "regions_scored": len(self.scored)}
 
     def _future(self, first: float) -> tuple[np.ndarray, np.ndarray] | None:
-        stamps = np.array([f[0] for f in self.frames])
-        joints, objects = [], []
-        for k in range(1, self.future + 1):
-            i = int(np.argmin(np.abs(stamps - (first + k * self.period))))
-            if abs(stamps[i] - (first + k * self.period)) > self.period / 4:
-                return None
-            joints.append(self.frames[i][1])
-            objects.append(self.frames[i][2])
-        return np.array(joints), np.array(objects)
+        indices = future_indices(np.array([f[0] for f in self.frames]), first, self.future, self.period)
+        if indices is None:
+            return None
+        return np.array([self.frames[i][1] for i in indices]), np.array([self.frames[i][2] for i in indices])
