@@ -55,7 +55,7 @@ def sampled_labels(body, joints: np.ndarray, global_rotmats: np.ndarray, object_
     """(..., T, 22) float labels M from the object point sample `points` (P, 3, object frame) posed
     on every frame: predictions and ground truth are scored from the same points with this."""
     lead = joints.shape[:-2]
-    posed = np.einsum("...ab,pb->...pa", object_rotation, points) + object_translation[..., None, :]
+    posed = points @ np.swapaxes(object_rotation, -1, -2) + object_translation[..., None, :]
     n = int(np.prod(lead))
     regions = extract_contacts(body, joints.reshape(n, *joints.shape[-2:]),
                                global_rotmats.reshape(n, *global_rotmats.shape[-3:]), posed.reshape(n, -1, 3))

@@ -41,12 +41,14 @@ def stride_windows(sequences: list[Sequence], cfg: WindowConfig, stride: int) ->
     return windows
 
 
-def region_errors(predictor: Predictor, windows: list[tuple[Sequence, int]], cfg: WindowConfig,
+def region_errors(predictor: "Predictor | Guarded", windows: list[tuple[Sequence, int]], cfg: WindowConfig,
                   batch_size: int = 16, progress: bool = False, desc: str = "") -> tuple[np.ndarray, ...]:
     """What the regions are calibrated on and scored by (coopdiff_core.regions), for the published sample 0
     of each window: (body errors (n, Tf, 22), object centre errors (n, Tf), body motion (n, Tf, 22),
-    object motion (n, Tf)), metres (`regions.motion`)."""
-    predictions = predict_windows(predictor, windows, cfg, batch_size, progress, desc)
+    object motion (n, Tf)), metres (`regions.motion`). A `Guarded` predictor publishes what its fallback
+    chose over each window's stream (`guarded_predictions`)."""
+    predictions = (guarded_predictions(predictor, windows, cfg, batch_size, progress) if isinstance(predictor, Guarded)
+                   else predict_windows(predictor, windows, cfg, batch_size, progress, desc))
     body_e, object_e, body_d, object_d = [], [], [], []
     for pred, (seq, start) in zip(predictions, windows):
         gt, _ = ground_truth(seq, start, cfg)
@@ -59,13 +61,20 @@ def region_errors(predictor: Predictor, windows: list[tuple[Sequence, int]], cfg
     return np.array(body_e), np.array(object_e), np.array(body_d), np.array(object_d)
 
 
-def region_report(predictor: Predictor, calibration: RegionCalibration, windows: list[tuple[Sequence, int]],
-                  cfg: WindowConfig, coverage: float, progress: bool = False, desc: str = "") -> dict:
-    """Empirical coverage and mean radius per future frame of `calibration`'s regions around `predictor`'s
-    published predictions at `coverage` (`regions.coverage_and_radius`)."""
+def region_report(predictor: "Predictor | Guarded", calibration: RegionCalibration,
+                  windows: list[tuple[Sequence, int]], cfg: WindowConfig, coverage: float, progress: bool = False,
+                  desc: str = "", cv_calibration: RegionCalibration | None = None) -> dict:
+    """Empirical coverage and mean radius per future frame of the regions around `predictor`'s published
+    predictions at `coverage` (`regions.coverage_and_radius`): `calibration`'s, and for a `Guarded`
+    predictor `cv_calibration`'s for each part it published constant velocity's, as the node switches them."""
     body_e, object_e, body_d, object_d = region_errors(predictor, windows, cfg, progress=progress, desc=desc)
-    radii = [calibration.radii(b, o, coverage) for b, o in zip(body_d, object_d)]
-    return coverage_and_radius(body_e, object_e, np.array([r[0] for r in radii]), np.array([r[1] for r in radii]))
+    parts = predictor.parts if isinstance(predictor, Guarded) else [ConstantVelocityParts(False, False)] * len(windows)
+    if cv_calibration is None and any(p.body or p.object for p in parts):
+        raise ValueError("constant velocity was published: its region calibration is needed too")
+    pick = lambda on_cv: cv_calibration if on_cv else calibration  # noqa: E731
+    body = np.array([pick(p.body).radius("body", b, coverage) for p, b in zip(parts, body_d)])
+    obj = np.array([pick(p.object).radius("object", o, coverage) for p, o in zip(parts, object_d)])
+    return coverage_and_radius(body_e, object_e, body, obj)
 
 
 def history_of(seq: Sequence, start: int, cfg: WindowConfig) -> History:
@@ -191,6 +200,7 @@ class Guarded:
         self.min_support = min_support
         self.cfg, self.name = model.cfg, f"guarded {model.name}"
         self.counts: dict[str, int] = {}  # of the last guarded_predictions run
+        self.parts: list[ConstantVelocityParts] = []  # of the last run, per window: what it published
 
     def configure(self, **changes) -> None:
         self.model.configure(**changes)
@@ -241,5 +251,6 @@ def guarded_predictions(guarded: Guarded, windows: list[tuple[Sequence, int]], c
     ends = [(id(seq), start + (cfg.past - 1) * frame_step(seq, cfg.fps)) for seq, start in windows]
     guarded.counts = {**counts, **{f"windows_{part}_on_cv": int(sum(getattr(on_cv[e], part) for e in ends))
                                    for part in PART_ERRORS}}
+    guarded.parts = [on_cv[e] for e in ends]
     return [in_true_frame(chosen[end], history_of(seq, start, cfg), tracked)
             for end, (seq, start) in zip(ends, windows)]

@@ -23,7 +23,7 @@ from coopdiff_core.geometry import CanonicalFrame, sixd_to_matrix
 from coopdiff_core.model import baselines
 from coopdiff_core.model import features as feat
 from coopdiff_core.model.checkpoint import load_checkpoint
-from coopdiff_core.model.onnx_network import OnnxNetwork
+from coopdiff_core.model.onnx_network import ONE_GRAPH_STEPS, OnnxNetwork
 from coopdiff_core.model.sampler import DEFAULT_DDIM_STEPS, SamplingConfig, sample
 from coopdiff_core.objects import ObjectTemplate
 from coopdiff_core.sequence import check_arrays
@@ -117,7 +117,8 @@ class DiffusionMethod:
     Args:
         model: a CoopDiff (`coopdiff_core.model.coopdiff`), as `load_checkpoint` gives it, on
             `sampling.device`.
-        sampling: how it samples; with the onnxruntime runtime the network's graphs are built here.
+        sampling: how it samples; with the onnxruntime runtime the network's graphs are built here, with the
+            whole sampler in one graph for `own_steps` where they are few (`ONE_GRAPH_STEPS`).
         own_steps: the DDIM steps it samples with when `sampling.sampling_steps` is 0: a distilled
             student's count (its checkpoint's `info["sampling_steps"]`), else DEFAULT_DDIM_STEPS.
     """
@@ -129,7 +130,9 @@ class DiffusionMethod:
 
     def __init__(self, model, sampling: SamplingConfig = SamplingConfig(), own_steps: int = DEFAULT_DDIM_STEPS):
         self.model, self.sampling, self.own_steps = model, sampling, own_steps
-        self.network = OnnxNetwork(model) if sampling.network_runtime == "onnxruntime" else None
+        one_graph = (own_steps,) if own_steps <= ONE_GRAPH_STEPS else ()
+        self.network = (OnnxNetwork(model, sampler_steps=one_graph) if sampling.network_runtime == "onnxruntime"
+                        else None)
         self.configure(sampling)
 
     def check(self, sampling: SamplingConfig, changed=()) -> None:
@@ -521,7 +524,7 @@ class Predictor:
         canonical = {"joints": joints_c, "local_rotations": local_c, "global_rotations": global_rotations(local_c),
                      "object_rotation": obj_rot_c, "object_translation": obj_trans_c}
         local = frame.local_out(local_c)
-        glob = global_rotations(local)
+        glob = frame.rotations_out(canonical["global_rotations"])  # only the root turns: the chain need not run again
         joints = frame.points_out(joints_c)
         obj_rot = frame.rotations_out(obj_rot_c)
         obj_trans = frame.points_out(obj_trans_c)

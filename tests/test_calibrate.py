@@ -30,10 +30,10 @@ def test_calibrated_regions_travel_in_the_checkpoint_and_are_scored_per_frame(ba
     assert Predictor.from_checkpoint(out).regions["model"] == regions["model"]
 
     result_path = tmp_path / "eval.json"
-    evaluate_main([str(bags), "--split", "all", "--methods", "constant_velocity", f"m={out}", "--coverage", "0.9", "--coverage-stride", "2",
-                   "--json", str(result_path)])
+    evaluate_main([str(bags), "--split", "all", "--methods", "constant_velocity", f"m={out}", f"guarded={out}",
+                   "--coverage", "0.9", "--coverage-stride", "2", "--json", str(result_path)])
     methods = json.loads(result_path.read_text())["methods"]
-    for name in ("constant_velocity", "m"):
+    for name in ("constant_velocity", "m", f"guarded={out}"):  # the guarded output: each part's region as published
         for part in ("body", "object"):
             coverage, radius = methods[name]["coverage"][part], methods[name]["radius_mm"][part]
             assert len(coverage) == len(radius) == model.cfg.window.future

@@ -288,9 +288,9 @@ def test_correction_and_long_horizon_parameters(ros, bag, tmp_path):
 
 
 def test_a_node_behind_its_input_publishes_and_leaves_scoring_out(ros, bag, tmp_path):
-    """K = 8 with the correction takes several frames' time per prediction: at 30 Hz a newer history
+    """K = 32 with the correction takes several frames' time per prediction: at 30 Hz a newer history
     is always waiting, so predictions go on and the ones finished behind are not scored."""
-    node = NodeProcess(tmp_path, num_samples=8, correction="true", fallback="off")
+    node = NodeProcess(tmp_path, num_samples=32, correction="true", fallback="off")
     planner = Planner()
     try:
         wait_node_ready(planner, node)

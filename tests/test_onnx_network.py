@@ -1,5 +1,6 @@
 """The ONNX Runtime path: the same samples as the eager torch network for fixed noise, for
-variants with and without two branches, contacts and HIM; exported once and cached by content.
+variants with and without two branches, contacts and HIM, step by step and with the whole sampler in
+one graph; exported once and cached by content.
 
 The two paths' x0 estimates differ by about 1e-6 (float32 rounding in other operation orders).
 Without the correction the samples stay that close. The correction's discrete choices (which
@@ -49,24 +50,35 @@ def tiny_model(variant: str) -> CoopDiff:
 
 @pytest.mark.parametrize("variant", ["baseline", "cont", "coopdiff"])
 def test_the_onnx_runtime_samples_match_the_torch_ones(variant, batch, cache):
+    """One DDIM step runs in the one sampler graph, its correction after it; DDIM-5, DDPM and the
+    correction between steps run step by step."""
     model = tiny_model(variant)
-    network = OnnxNetwork(model, threads=1, cache=cache)
-    for k, sampler in ((1, "ddim"), (4, "ddim"), (2, "ddpm")):
-        runs = [sample(model, batch, k, sampler, 5, torch.Generator().manual_seed(7), network=n)
+    network = OnnxNetwork(model, threads=1, cache=cache, sampler_steps=(1,))
+    in_one_graph = []
+    whole = network.sample
+    network.sample = lambda *args: in_one_graph.append(args[-1]) or whole(*args)
+    for k, sampler, steps in ((1, "ddim", 1), (4, "ddim", 1), (2, "ddim", 5), (2, "ddpm", 5)):
+        runs = [sample(model, batch, k, sampler, steps, torch.Generator().manual_seed(7), network=n)
                 for n in (None, network)]
         assert runs[0].shape == (3, k, 35, model.cfg.state_dim)
         torch.testing.assert_close(runs[1], runs[0], atol=1e-4, rtol=0)
-    corrected = [sample(model, batch, 2, "ddim", 5, torch.Generator().manual_seed(7), InteractionCorrection(),
-                        network=n) for n in (None, network)]
-    off = (corrected[1] - corrected[0]).abs() > 1e-4
-    assert off.float().mean() < 0.01
+    assert in_one_graph == [1, 1]
+    for steps in (5, 1):
+        corrected = [sample(model, batch, 2, "ddim", steps, torch.Generator().manual_seed(7), InteractionCorrection(),
+                            network=n) for n in (None, network)]
+        off = (corrected[1] - corrected[0]).abs() > 1e-4
+        assert off.float().mean() < 0.01
+    assert in_one_graph == [1, 1, 1]
+    plain = sample(model, batch, 2, "ddim", 1, torch.Generator().manual_seed(7), network=network)
+    assert (plain - corrected[1]).abs().max() > 1e-3  # the correction moved the one graph's output
 
 
 def test_graphs_are_exported_once_and_follow_the_weights(cache):
     model = tiny_model("coopdiff")
-    first = export_graphs(model, cache)
+    first = export_graphs(model, cache, sampler_steps=(1,))
+    assert set(first) == {"encode", "denoise", "sample1"}
     stamps = {k: p.stat().st_mtime_ns for k, p in first.items()}
-    assert export_graphs(model, cache) == first
+    assert export_graphs(model, cache, sampler_steps=(1,)) == first
     assert {k: p.stat().st_mtime_ns for k, p in first.items()} == stamps  # from the cache
     assert first["denoise"].parent.name == model_digest(model)
     with torch.no_grad():

@@ -23,9 +23,11 @@ def test_the_priors_together_in_the_onnx_graphs(tmp_path):
         model.prior_weight.normal_(0, 0.01)
         model.prior_bias.normal_(0, 0.01)
     history = histories()
-    network = OnnxNetwork(model, threads=1, cache=tmp_path)
-    runs = [sample(model, history, 2, "ddim", 5, torch.Generator().manual_seed(7), network=n) for n in (None, network)]
-    torch.testing.assert_close(runs[1], runs[0], atol=1e-4, rtol=0)
+    network = OnnxNetwork(model, threads=1, cache=tmp_path, sampler_steps=(1,))
+    for steps in (1, 5):  # in the one sampler graph, then step by step
+        runs = [sample(model, history, 2, "ddim", steps, torch.Generator().manual_seed(7), network=n)
+                for n in (None, network)]
+        torch.testing.assert_close(runs[1], runs[0], atol=1e-4, rtol=0)
     without = CoopDiff(ModelConfig(variant="coopdiff", **TINY)).eval()
     without.load_state_dict({k: v for k, v in model.state_dict().items() if k in without.state_dict()})
     plain = sample(without, history, 2, "ddim", 5, torch.Generator().manual_seed(7))

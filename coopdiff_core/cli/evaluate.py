@@ -61,8 +61,10 @@ def build_predictors(specs: list[str], sampling: SamplingConfig, both_correction
 def score_regions(predictors: dict, seqs, cfg, coverage: float, stride: int, result: dict) -> str:
     """Add each method's region `coverage` and `radius_mm` per future frame to `result`; the table of them.
     A learned method uses its checkpoint's calibration, constant velocity the embedded checkpoint's (or the
-    first learned method's) calibration of constant velocity; the guarded output is not scored yet."""
-    learned = [p.regions for p in predictors.values() if not isinstance(p, Guarded) and p.regions]
+    first learned method's) calibration of constant velocity; the guarded output its model's calibrations of
+    the model and of constant velocity, each part's as the fallback published it."""
+    learned = [(p.model if isinstance(p, Guarded) else p).regions for p in predictors.values()]
+    learned = [regions for regions in learned if regions]
     # else the embedded checkpoint's, from its metadata: no model to load for that
     source = learned[0] if learned else json.loads(read_metadata(EMBEDDED_CHECKPOINT).get("info", "{}")).get("regions")
     cv_regions = (source or {}).get("constant_velocity")
@@ -71,14 +73,15 @@ def score_regions(predictors: dict, seqs, cfg, coverage: float, stride: int, res
              "| method | body coverage (min-max) | object coverage (min-max) | body radius mm (mean, last frame) "
              "| object radius mm (mean, last frame) |", "|---|---|---|---|---|"]
     for name, predictor in predictors.items():
-        if isinstance(predictor, Guarded):
-            continue
-        calibration = cv_regions if name == "constant_velocity" else (predictor.regions or {}).get("model")
+        own = (predictor.model if isinstance(predictor, Guarded) else predictor).regions or {}
+        calibration = cv_regions if name == "constant_velocity" else own.get("model")
         if calibration is None:
             if name in BASELINES and name != "constant_velocity":
                 continue
             raise ValueError(f"method '{name}': its checkpoint holds no region calibration (run coopdiff-calibrate)")
-        report = region_report(predictor, RegionCalibration.from_dict(calibration), windows, cfg, coverage)
+        cv_calibration = own.get("constant_velocity") if isinstance(predictor, Guarded) else None
+        report = region_report(predictor, RegionCalibration.from_dict(calibration), windows, cfg, coverage,
+                               cv_calibration=RegionCalibration.from_dict(cv_calibration) if cv_calibration else None)
         result["methods"][name].update(report)
         b, o = report["coverage"]["body"], report["coverage"]["object"]
         rb, ro = report["radius_mm"]["body"], report["radius_mm"]["object"]

@@ -8,6 +8,7 @@ name ('geometry_msgs/msg/Point') to its class. `bag_types()` (coopdiff_core.io.b
 
 from __future__ import annotations
 
+import array
 from typing import Callable
 
 import numpy as np
@@ -213,20 +214,27 @@ def prediction_msg(types: TypeLookup, seconds: float, frame_id: str, object_id: 
     origin = np.asarray(pred.joints[0, 0, 0], dtype=np.float64)  # float32 offsets from here keep millimetres
     poses = pose_msgs(types, pred.object_rotation.reshape(k * t, 3, 3), pred.object_translation.reshape(k * t, 3))
     quats = matrix_to_quaternion(pred.global_rotations)
-    return types("coopdiff_msgs/msg/HOIPrediction")(
+    message = types("coopdiff_msgs/msg/HOIPrediction")
+    floats = _float32_sequence(message)
+    return message(
         header=header_msg(types, seconds, frame_id),
         frame_period=duration_msg(types, pred.frame_period),
         horizon=t, num_samples=k, object_id=object_id, method=method,
         object_method=method if object_method is None else object_method,
         origin=point_msgs(types, origin[None])[0], joint_names=list(JOINT_NAMES),
-        joint_positions=np.asarray(pred.joints - origin, dtype=np.float32).ravel(),
-        joint_rotations=np.asarray(quats, dtype=np.float32).ravel(),
-        object_poses=poses,
-        contact_probability=np.asarray(pred.contact_labels, dtype=np.float32).ravel(),
-        contact_points=np.asarray(pred.contact_points - origin, dtype=np.float32).ravel(),
+        joint_positions=floats(pred.joints - origin), joint_rotations=floats(quats), object_poses=poses,
+        contact_probability=floats(pred.contact_labels), contact_points=floats(pred.contact_points - origin),
         coverage=float(regions[0]) if regions else 0.0,
-        joint_radius=np.asarray(regions[1] if regions else [], dtype=np.float32).ravel(),
-        object_radius=np.asarray(regions[2] if regions else [], dtype=np.float32).ravel())
+        joint_radius=floats(regions[1] if regions else []), object_radius=floats(regions[2] if regions else []))
+
+
+def _float32_sequence(message: type) -> Callable[[object], object]:
+    """How `message` takes a float32[] field: an rclpy class as array.array, the one form its generated
+    code does not check element by element (a K = 8 prediction holds about 40,000 floats); a rosbags class
+    as a numpy array."""
+    if hasattr(message, "get_fields_and_field_types"):  # rosidl-generated (rclpy)
+        return lambda values: array.array("f", np.ascontiguousarray(values, dtype=np.float32).tobytes())
+    return lambda values: np.asarray(values, dtype=np.float32).ravel()
 
 
 def prediction_arrays(msg) -> dict[str, np.ndarray]:

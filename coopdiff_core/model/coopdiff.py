@@ -196,6 +196,12 @@ def translation_reference(trans_past: torch.Tensor, future: int) -> torch.Tensor
     return torch.cat([trans_past, last + (last - trans_past[:, -2:-1]) * k], dim=1)
 
 
+def rows_repeated(x: torch.Tensor, k: int) -> torch.Tensor:
+    """Each row of `x` k times in a row (repeat_interleave on the first axis, in a form the ONNX export
+    keeps with k free)."""
+    return x.unsqueeze(1).expand(x.shape[0], k, *x.shape[1:]).reshape(-1, *x.shape[1:])
+
+
 class Condition:
     """Encoder outputs for one batch of histories, computed once and reused by every denoising step."""
 
@@ -207,8 +213,7 @@ class Condition:
 
     def repeat(self, k: int) -> "Condition":
         """Each history k times in a row (K samples in one batch)."""
-        return Condition(**{n: (m.repeat_interleave(k, dim=0) if m is not None else None)
-                            for n, m in self.memories.items()})
+        return Condition(**{n: (rows_repeated(m, k) if m is not None else None) for n, m in self.memories.items()})
 
     def __getitem__(self, name: str):
         return self.memories[name]

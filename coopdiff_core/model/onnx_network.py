@@ -3,7 +3,9 @@
 At this network's size eager torch spends most of a denoising step on
 per-operation overhead, not arithmetic (research/performance_history.md). Two graphs are
 exported once per checkpoint with torch.onnx (the dynamo exporter): the
-condition encoders, and one denoising step's x0 estimate. ONNX Runtime runs
+condition encoders, and one denoising step's x0 estimate; a third holds the
+whole anchored DDIM sampler of a distilled student (`ONE_GRAPH_STEPS`), the
+encoders and its steps with no Python between them. ONNX Runtime runs
 them with its own fusions, and releases the GIL while it does, so a node's
 callbacks keep running during a prediction. The sampler
 (coopdiff_core.model.sampler) calls an `OnnxNetwork` exactly as it calls the
@@ -28,12 +30,18 @@ from torch import nn
 
 from coopdiff_core.body import NUM_JOINTS
 from coopdiff_core.files import write_atomic
-from coopdiff_core.model.coopdiff import Condition, CoopDiff
+from coopdiff_core.model.coopdiff import Condition, CoopDiff, rows_repeated
+from coopdiff_core.model.sampler import inpainted_estimate
 
 # What the encoders read of a history batch (CoopDiff.encode); a variant's graph keeps the ones it uses.
 ENCODER_INPUTS = ("joints", "rot6d", "obj_trans", "obj_rot6d", "contact_points", "contact_labels", "object_points")
+# Samplers of up to this many steps (a distilled student's) get the whole-sampler graph: the exporter's
+# optimiser grows with the unrolled steps (minutes for the teacher's five) while their gain shrinks to the one
+# Python step between network calls it saves (docs/performance.md, "The fast path").
+ONE_GRAPH_STEPS = 2
 # The code the graphs are traced from: a change to it exports them again.
-TRACED_SOURCES = ("coopdiff.py", "layers.py", "features.py", "body_prior.py", "onnx_network.py")
+TRACED_SOURCES = ("coopdiff.py", "layers.py", "features.py", "body_prior.py", "schedule.py", "sampler.py",
+                  "onnx_network.py")
 
 
 class OnnxExportError(RuntimeError):
@@ -113,11 +121,40 @@ class _DenoiseGraph(nn.Module):
         return self.model(x_t, t, cond)
 
 
+class _SamplerGraph(nn.Module):
+    """(noise (B, K, T, state_dim), history batch) -> the DDIM sampler's K futures per history
+    (B, K, T, state_dim) in `steps` steps, anchored and in-painted (coopdiff_core.model.sampler):
+    the encoders once, then every step, with no Python between them."""
+
+    def __init__(self, model: CoopDiff, steps: int):
+        super().__init__()
+        self.model, self.steps = model, steps
+        model.schedule.ddim_timesteps(steps)  # worked out here, not traced
+
+    def forward(self, noise, *inputs):
+        model, batch = self.model, dict(zip(ENCODER_INPUTS, inputs))
+        b, k = noise.shape[0], noise.shape[1]
+        cond = model.encode(batch)
+        keys_values = model.memory_keys_values(cond)
+        cond = cond.repeat(k)
+        cond.cache = {id(mha): (rows_repeated(key, k), rows_repeated(value, k))
+                      for (mha, _), (key, value) in zip(model.cross_attentions(), keys_values)}
+        past = rows_repeated(model.pack(batch)[:, :model.cfg.window.past], k)
+        x_t = noise.flatten(0, 1)
+        x = model.schedule.ddim_sample(inpainted_estimate(model, model, cond, past), x_t.shape, self.steps,
+                                       noise=lambda shape: x_t)
+        x = torch.cat([past, x[:, past.shape[1]:]], dim=1)
+        return x.reshape(b, k, *x.shape[1:])
+
+
 def _export(module: nn.Module, args: tuple, input_names: list[str], output_names: list[str], path: Path,
-            fixed: int = 0) -> None:
-    """Export with the batch size free; `args` are `fixed` leading arguments, then the variadic ones."""
+            fixed: int = 0, samples: bool = False) -> None:
+    """Export with the batch size free; `args` are `fixed` leading arguments, then the variadic ones;
+    `samples`: the first argument's second axis (K) is free too."""
     batch = {0: torch.export.Dim("batch", min=1)}
-    dynamic = (*([batch] * fixed), tuple([batch] * (len(args) - fixed)))
+    first = {**batch, 1: torch.export.Dim("samples", min=1)} if samples else batch
+    leading = [first, *[batch] * (fixed - 1)] if fixed else []
+    dynamic = (*leading, tuple([batch] * (len(args) - fixed)))
     quiet = logging.getLogger("torch.onnx")
     level = quiet.level
     quiet.setLevel(logging.ERROR)  # its notes on optional packages (torchvision) are not for a node's log
@@ -131,12 +168,17 @@ def _export(module: nn.Module, args: tuple, input_names: list[str], output_names
     write_atomic(path, lambda tmp: program.save(tmp))
 
 
-def export_graphs(model: CoopDiff, root: Path | None = None) -> dict[str, Path]:
-    """Paths of the encoder and denoiser graphs of `model`, exported unless cached."""
+def export_graphs(model: CoopDiff, root: Path | None = None, sampler_steps: tuple[int, ...] = ()) -> dict[str, Path]:
+    """Paths of the encoder and denoiser graphs of `model`, and of its whole DDIM sampler for each of
+    `sampler_steps` (keys `sample<steps>`), exported unless cached."""
     folder = Path(root or cache_root()) / model_digest(model)
     paths = {"encode": folder / "encode.onnx", "denoise": folder / "denoise.onnx"}
+    samplers = {f"sample{n}": folder / f"sample{n}.onnx" for n in sampler_steps}
     if all(p.is_file() for p in paths.values()):
-        return paths
+        for name, path in samplers.items():
+            if not path.is_file():
+                _export_sampler(model, int(name.removeprefix("sample")), path)
+        return {**paths, **samplers}
     folder.mkdir(parents=True, exist_ok=True)
     model.eval()
     batch = example_batch(model)
@@ -158,7 +200,21 @@ def export_graphs(model: CoopDiff, root: Path | None = None) -> dict[str, Path]:
         _export(_DenoiseGraph(model), (x_t, t, *kv_rows), ["x_t", "t", *names], ["x0"], paths["denoise"], fixed=2)
     except Exception as exc:  # the exporter's failures come in many types
         raise OnnxExportError(f"exporting the {model.cfg.variant} network to ONNX failed: {exc}") from exc
-    return paths
+    for name, path in samplers.items():
+        _export_sampler(model, int(name.removeprefix("sample")), path)
+    return {**paths, **samplers}
+
+
+def _export_sampler(model: CoopDiff, steps: int, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    model.eval()
+    batch = example_batch(model)  # 2 histories of 3 samples: sizes the exporter cannot take for one another
+    noise = torch.randn(2, 3, model.cfg.window.length, model.cfg.state_dim)
+    try:
+        _export(_SamplerGraph(model, steps), (noise, *(batch[k] for k in ENCODER_INPUTS)),
+                ["noise", *ENCODER_INPUTS], ["states"], path, fixed=1, samples=True)
+    except Exception as exc:  # the exporter's failures come in many types
+        raise OnnxExportError(f"exporting the {model.cfg.variant} DDIM-{steps} sampler to ONNX failed: {exc}") from exc
 
 
 def _session(path: Path, threads: int):
@@ -177,15 +233,34 @@ def _session(path: Path, threads: int):
 
 
 class OnnxNetwork:
-    """`encode` and the x0 estimate of a CoopDiff model through ONNX Runtime (CPU)."""
+    """`encode` and the x0 estimate of a CoopDiff model through ONNX Runtime (CPU), and its whole
+    anchored DDIM sampler in one graph for each of `sampler_steps` (`sample`).
 
-    def __init__(self, model: CoopDiff, threads: int | None = None, cache: Path | None = None):
-        paths = export_graphs(model, cache)
+    Args:
+        model: the CoopDiff to export (or find in the cache).
+        threads: ONNX Runtime's intra-op threads; None: torch's.
+        cache: the graph cache's folder; None: `cache_root()`.
+        sampler_steps: DDIM step counts to export the whole sampler for (the checkpoint's own).
+    """
+
+    def __init__(self, model: CoopDiff, threads: int | None = None, cache: Path | None = None,
+                 sampler_steps: tuple[int, ...] = ()):
+        paths = export_graphs(model, cache, sampler_steps)
         threads = threads or torch.get_num_threads()
         self.encoder = _session(paths["encode"], threads)
         self.denoiser = _session(paths["denoise"], threads)
+        self.samplers = {n: _session(paths[f"sample{n}"], threads) for n in sampler_steps}
+        self.sampler_steps = tuple(sampler_steps)
         self.encoder_inputs = [i.name for i in self.encoder.get_inputs()]
+        self.sampler_inputs = {n: [i.name for i in session.get_inputs()][1:] for n, session in self.samplers.items()}
         self.names = [o.name for o in self.encoder.get_outputs()]
+
+    def sample(self, batch: dict, noise: torch.Tensor, steps: int) -> torch.Tensor:
+        """The anchored DDIM sampler of `steps` steps in one graph: (B, K, T, state_dim) futures of the
+        histories in `batch`, from `noise` (B, K, T, state_dim), the past in-painted."""
+        feed = {"noise": np.ascontiguousarray(noise.numpy(), dtype=np.float32),
+                **{n: batch[n].detach().cpu().numpy() for n in self.sampler_inputs[steps]}}
+        return torch.from_numpy(self.samplers[steps].run(None, feed)[0])
 
     def encode(self, batch: dict) -> Condition:
         feed = {n: batch[n].detach().cpu().numpy() for n in self.encoder_inputs}

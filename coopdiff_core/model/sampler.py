@@ -122,52 +122,95 @@ def sampled_states(model, batch: dict, num_samples: int = 1, sampler: str = "ddi
                    correction: InteractionCorrection | None = None, anchor: bool = True,
                    network=None) -> torch.Tensor:
     """`sample` outside inference mode, so that gradients flow through its steps (the distilled
-    student is trained through its own sampler: coopdiff_core.distill). Same arguments and result."""
+    student is trained through its own sampler: coopdiff_core.distill). Same arguments and result.
+
+    A network with the whole DDIM sampler in one graph for these steps (`OnnxNetwork.sample`) samples
+    there, unless the correction corrects a step before the last: the correction is numpy geometry
+    between steps, and the last step's correction is applied to the graph's output."""
     if sampler not in SAMPLERS:
         raise ValueError(f"unknown sampler '{sampler}' ({' or '.join(SAMPLERS)})")
     network = network or model
     cfg, schedule = model.cfg, model.schedule
-    cond = network.encode(batch).repeat(num_samples)
-    cond.cache = {}
     p = cfg.window.past
-    past = model.pack(batch)[:, :p].repeat_interleave(num_samples, dim=0)
     visited = schedule.ddim_timesteps(sampling_steps) if sampler == "ddim" else list(range(schedule.steps - 1, -1, -1))
     corrected = correction_steps(visited) if correction is not None else set()
-    anchored_cols = model.anchored_columns.to(past)
     scene = {k: batch[k].repeat_interleave(num_samples, dim=0).double().cpu().numpy()
              for k in ("contact_anchors", "contact_mask", "object_points")} if corrected else {}
+    b = batch["joints"].shape[0]
+    shape = (b * num_samples, cfg.window.length, cfg.state_dim)
+    device = batch["joints"].device
+    noise = central_first(history_noise(generator, b, num_samples, device), num_samples)
+    past = model.pack(batch)[:, :p].repeat_interleave(num_samples, dim=0)
+    one_graph = (sampler == "ddim" and anchor and corrected <= set(visited[-1:])
+                 and sampling_steps in getattr(network, "sampler_steps", ()))
+    if one_graph:
+        x = network.sample(batch, noise(shape).reshape(b, num_samples, *shape[1:]), sampling_steps).flatten(0, 1)
+        if corrected:  # the last step's estimate is the output: corrected in full, as at t = 0
+            x = torch.cat([past, corrected_object(model, x, correction, scene, 0)[:, p:]], dim=1)
+        return x.reshape(b, num_samples, *x.shape[1:])
+    cond = network.encode(batch).repeat(num_samples)
+    cond.cache = {}
+    estimate = inpainted_estimate(model, network, cond, past, anchor)
 
     def denoise(x_t, t):
-        est = network(x_t, t, cond)
-        future = est[:, p:]
-        if anchor:  # shift the future by the estimate's error on the last known frame
-            future = future - (est[:, p - 1: p] - past[:, p - 1: p]) * anchored_cols
-        x0 = torch.cat([past, future], dim=1)  # in-painting
+        x0 = estimate(x_t, t)
         step = int(t[0])
         if step in corrected:  # the last step's estimate is the output: corrected in full, as at t = 0
             blend = 0 if step == visited[-1] else step
             x0 = torch.cat([past, corrected_object(model, x0, correction, scene, blend)[:, p:]], dim=1)
         return x0
 
-    b = batch["joints"].shape[0]
-    shape = (b * num_samples, cfg.window.length, cfg.state_dim)
-    device = past.device
-    if isinstance(generator, (list, tuple)):
-        if len(generator) != b:
-            raise ValueError(f"{len(generator)} generators for {b} histories")
-
-        def noise(shape_):  # one generator per history: rows i*K .. i*K+K-1
-            return torch.cat([torch.randn((num_samples, *shape_[1:]), generator=g, device=device)
-                              for g in generator])
-    else:
-        noise = gaussian(generator, device)
-    noise = central_first(noise, num_samples)
     if sampler == "ddim":
         x = schedule.ddim_sample(denoise, shape, sampling_steps, noise=noise, device=device)
     else:
         x = schedule.ddpm_sample(denoise, shape, noise=noise, device=device)
     x = torch.cat([past, x[:, p:]], dim=1)  # past bit-exact
     return x.reshape(b, num_samples, *x.shape[1:])
+
+
+def inpainted_estimate(model, network, cond, past: torch.Tensor, anchor: bool = True):
+    """The denoising step's x0 estimate with the known past in-painted: `(x_t, t) -> x0`.
+
+    `anchor`: the future body joint positions and object pose are moved by the estimate's error on the
+    last past frame (known there), so the body and the object continue from where they were seen
+    instead of from where the network thinks they were.
+
+    Args:
+        model: the CoopDiff whose state layout the estimates have.
+        network: computes `network(x_t, t, cond)`, the x0 estimate (the model, or its ONNX graphs).
+        cond: the histories' condition, one row per sample.
+        past: (N, past, state_dim) the known past states, one row per sample.
+        anchor: anchored in-painting, as above.
+    """
+    p = past.shape[1]
+    anchored_cols = model.anchored_columns.to(past)
+
+    def estimate(x_t, t):
+        est = network(x_t, t, cond)
+        future = est[:, p:]
+        if anchor:  # shift the future by the estimate's error on the last known frame
+            future = future - (est[:, p - 1: p] - past[:, p - 1: p]) * anchored_cols
+        return torch.cat([past, future], dim=1)
+
+    return estimate
+
+
+def history_noise(generator, histories: int, num_samples: int, device):
+    """The sampler's noise draws: `shape -> tensor` from one generator, or from one per history (a list),
+    rows i*K .. i*K+K-1 from history i's, so that a history's samples do not depend on its batch.
+
+    Raises:
+        ValueError: a list that is not one generator per history.
+    """
+    if not isinstance(generator, (list, tuple)):
+        return gaussian(generator, device)
+    if len(generator) != histories:
+        raise ValueError(f"{len(generator)} generators for {histories} histories")
+
+    def noise(shape):
+        return torch.cat([torch.randn((num_samples, *shape[1:]), generator=g, device=device) for g in generator])
+
+    return noise
 
 
 def central_first(noise, num_samples: int):

@@ -31,6 +31,10 @@ class CosineSchedule:
         self.steps = steps
         self.betas = betas
         self.alphas_cumprod = torch.cumprod(1 - betas, dim=0)  # alpha_bar_t for t = 0..steps-1
+        # the samplers' coefficients as Python numbers, and the DDIM steps of each count once worked out:
+        # an export of the sampler (coopdiff_core.model.onnx_network) traces neither
+        self._alpha_bar = self.alphas_cumprod.tolist()
+        self._ddim_timesteps: dict[int, list[int]] = {}
 
     def _at(self, values: torch.Tensor, t: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
         out = values.to(like.device)[t].to(like.dtype)
@@ -61,21 +65,24 @@ class CosineSchedule:
     def ddim_timesteps(self, num_steps: int) -> list[int]:
         if not 1 <= num_steps <= self.steps:
             raise ValueError(f"DDIM steps must be in 1..{self.steps}, got {num_steps}")
-        return torch.linspace(self.steps - 1, 0, num_steps).round().long().unique_consecutive().tolist()
+        if num_steps not in self._ddim_timesteps:
+            self._ddim_timesteps[num_steps] = (torch.linspace(self.steps - 1, 0, num_steps).round().long()
+                                               .unique_consecutive().tolist())
+        return list(self._ddim_timesteps[num_steps])
 
     def ddim_sample(self, denoise_fn: Denoiser, shape, num_steps: int = 10, eta: float = 0.0,
                     noise: Noise | None = None, device="cpu") -> torch.Tensor:
         """DDIM (Song et al. 2021) over `num_steps` of the training steps; eta = 0 is deterministic given the noise."""
         noise = noise or gaussian(device=device)
         x = noise(shape)
-        ac = self.alphas_cumprod
+        ac = self._alpha_bar
         steps = self.ddim_timesteps(num_steps)
         for i, step in enumerate(steps):
             t = torch.full((shape[0],), step, dtype=torch.long, device=device)
             x0 = denoise_fn(x, t)
             if i == len(steps) - 1:
                 return x0
-            ab, ab_prev = ac[step].item(), ac[steps[i + 1]].item()
+            ab, ab_prev = ac[step], ac[steps[i + 1]]
             eps = (x - math.sqrt(ab) * x0) / math.sqrt(1 - ab)
             sigma = eta * math.sqrt((1 - ab_prev) / (1 - ab) * (1 - ab / ab_prev))
             x = math.sqrt(ab_prev) * x0 + math.sqrt(max(1 - ab_prev - sigma ** 2, 0.0)) * eps

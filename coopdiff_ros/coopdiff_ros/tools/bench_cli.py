@@ -162,7 +162,7 @@ def target_rows(teacher, student, student_steps: int, cfg, histories, repeats: i
         model, steps = (teacher, DEFAULT_DDIM_STEPS) if which == "teacher" else (student, student_steps)
         sampling = SamplingConfig(num_samples=k, sampling_steps=steps, runtime=runtime,
                                   correction=CorrectionConfig() if corrected else None)
-        predictor = predictors[which, runtime, k, corrected] = Predictor(DiffusionMethod(model, sampling), cfg)
+        predictor = predictors[which, runtime, k, corrected] = Predictor(DiffusionMethod(model, sampling, steps), cfg)
         row = {"model": which, "steps": steps, "runtime": runtime, "num_samples": k, "correction": corrected,
                **latency_ms(predictor, histories, warmup=3, repeats=repeats)}
         rows.append(row)
