@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import torch
+from tqdm import tqdm
 from torch.utils.flop_counter import FlopCounterMode
 
 from coopdiff_core.predictor import History, Predictor
@@ -51,15 +52,28 @@ def peak_matmul_gflops(size: int = 1024, seconds: float = 2.0) -> float:
 
 def latency_ms(predictor: Predictor, histories: list[History], warmup: int = 5, repeats: int = 50) -> dict:
     """p50/p95 of `predictor.predict` over `repeats` calls after `warmup`, cycling through `histories`."""
+    return latencies_ms([predictor], histories, warmup, repeats)[0]
+
+
+def latencies_ms(predictors: list[Predictor], histories: list[History], warmup: int = 5, repeats: int = 50,
+                 desc: str | None = None, block: int = 10) -> list[dict]:
+    """`latency_ms` of each predictor, timed in rounds: per round a warm-up call and `block` timed calls of
+    each in turn, so that a machine whose speed drifts during the run (a shared one) slows them all alike
+    and their ratios hold, while each is timed with the caches its own calls left, as in a node that runs
+    one of them. `desc`: a progress bar of the rounds with this label."""
     for i in range(warmup):
-        predictor.predict(histories[i % len(histories)])
-    times = []
-    for i in range(repeats):
-        start = time.perf_counter()
-        predictor.predict(histories[i % len(histories)])
-        times.append(1000 * (time.perf_counter() - start))
-    return {"p50_ms": round(float(np.percentile(times, 50)), 2), "p95_ms": round(float(np.percentile(times, 95)), 2),
-            "predictions": repeats}
+        for predictor in predictors:
+            predictor.predict(histories[i % len(histories)])
+    times = [[] for _ in predictors]
+    for first in tqdm(range(0, repeats, block), desc=desc, disable=desc is None, unit="round"):
+        for predictor, own in zip(predictors, times):
+            predictor.predict(histories[first % len(histories)])
+            for i in range(first, min(first + block, repeats)):
+                start = time.perf_counter()
+                predictor.predict(histories[i % len(histories)])
+                own.append(1000 * (time.perf_counter() - start))
+    return [{"p50_ms": round(float(np.percentile(t, 50)), 2), "p95_ms": round(float(np.percentile(t, 95)), 2),
+             "predictions": repeats} for t in times]
 
 
 def gflop_per_prediction(predictor: Predictor, history: History) -> float:

@@ -171,8 +171,8 @@ class FreeBody:
         off_a = np.array([c[1] for c in FREE_CAPSULES], dtype=dtype)
         off_b = np.array([c[3] for c in FREE_CAPSULES], dtype=dtype)
         radius = np.array([c[4] for c in FREE_CAPSULES], dtype=dtype)
-        a = joints[..., ja, :] + np.einsum("...cij,cj->...ci", global_rotmats[..., ja, :, :], off_a)
-        b = joints[..., jb, :] + np.einsum("...cij,cj->...ci", global_rotmats[..., jb, :, :], off_b)
+        a = joints[..., ja, :] + (global_rotmats[..., ja, :, :] @ off_a[:, :, None])[..., 0]
+        b = joints[..., jb, :] + (global_rotmats[..., jb, :, :] @ off_b[:, :, None])[..., 0]
         return a, b, radius
 
     def signed_distance(self, joints, global_rotmats, points, within: float | None = None):

@@ -116,11 +116,11 @@ class InteractionCorrection:
         glob = global_rotations(sixd_to_matrix(rot6d[:, f]))                       # the future's only
         a, b, r = self.body.capsules(joints[:, f], glob)                            # (N, Tf, C, 3)
         rot_f, trans = rot[:, f], obj_trans[:, f].copy()
-        posed = np.einsum("ntij,npj->ntpi", rot_f, points)                          # (N, Tf, P, 3), unmoved
+        posed = points[:, None] @ np.swapaxes(rot_f, -1, -2)                        # (N, Tf, P, 3), unmoved
         inside = inside_shares(posed + trans[:, :, None], a, b, r)                 # (N,)
         anchor_points = anchors.mean(2)                                             # (N, 22, 3)
         if contacts is None:
-            contact_pts = np.einsum("ntij,nrj->ntri", rot_f, anchor_points) + trans[:, :, None]
+            contact_pts = anchor_points[:, None] @ np.swapaxes(rot_f, -1, -2) + trans[:, :, None]
         else:
             contact_pts = contacts[:, f].mean(3)                                    # (N, Tf, 22, 3)
         gaps = np.maximum(signed_distance(contact_pts, a, b, r), 0.0)              # (N, Tf, 22)

@@ -512,7 +512,7 @@ class Predictor:
         """(K, Tf, 22, 3) each joint's nearest point of the posed object sample (the contact points of a
         method without a contact head)."""
         points = self._object_points(template)
-        posed = np.einsum("ktab,pb->ktpa", obj_rot, points) + obj_trans[..., None, :]
+        posed = points @ np.swapaxes(obj_rot, -1, -2) + obj_trans[..., None, :]
         return np.take_along_axis(posed, nearest(joints, posed)[..., None], axis=2)
 
     def _to_world(self, i: int, window: dict, template: ObjectTemplate, out: dict) -> Prediction:

@@ -3,8 +3,8 @@ Predictor must leave them unchanged. tests/fixtures/shipped_samples.npz holds wh
 (DDIM 5, K = 2, seed 0, the first two test windows of a bundled bag) gave once sample 0 started
 from zero noise; tests/fixtures/student_samples.npz what the embedded, distilled model gives with
 its own single step. A deliberate change of the samples remakes the file (`make_fixture` below).
-The eager torch network is the reference; the ONNX Runtime path must give the same samples
-within 1e-4 (the same noise: each history is seeded by its stamp)."""
+The eager torch network is the reference; the ONNX Runtime path (the student's in its one sampler graph)
+must give the same samples within 1e-4 (the same noise: each history is seeded by its stamp)."""
 
 from pathlib import Path
 
@@ -28,6 +28,8 @@ FIXTURES = {"teacher": "shipped_samples.npz", "embedded": "student_samples.npz"}
 def shipped_samples(checkpoint: str, runtime: str) -> list:
     seq = read_sequence_bag(REPO / "bags" / "synthetic" / "test" / "synth_s1_0002_cylinder_push")
     predictor = Predictor.from_checkpoint(checkpoint, SamplingConfig(num_samples=2, runtime=runtime))
+    if runtime == "onnxruntime":  # the student samples in its one sampler graph, the teacher step by step
+        assert predictor.method.network.sampler_steps == ((1,) if checkpoint == "embedded" else ())
     histories = [history_of(seq, s, predictor.cfg) for _, s in evaluation_windows([seq], predictor.cfg)[:2]]
     return predictor.predict_batch(histories)
 

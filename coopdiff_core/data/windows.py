@@ -144,7 +144,7 @@ def window_arrays(joints, local_rotations, object_rotation, object_translation, 
         candidates = np.unique(vertices[touched == j])
         mask[j] = True
         anchors[j] = template_vertices[rng.choice(candidates, size=s, replace=len(candidates) < s)]
-    contact_points = np.einsum("tab,jsb->tjsa", obj_rot, anchors) + obj_trans[:, None, None, :]
+    contact_points = anchors[None] @ np.swapaxes(obj_rot, -1, -2)[:, None] + obj_trans[:, None, None, :]
 
     f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
     return {

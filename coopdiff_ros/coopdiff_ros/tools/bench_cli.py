@@ -52,7 +52,8 @@ from tqdm import tqdm
 
 from diagnostic_msgs.msg import DiagnosticArray
 
-from coopdiff_core.benchmark import gflop_per_prediction, latency_ms, machine_info, peak_matmul_gflops
+from coopdiff_core.benchmark import (gflop_per_prediction, latencies_ms, latency_ms, machine_info,
+                                     peak_matmul_gflops)
 from coopdiff_core.body import FreeBody
 from coopdiff_core.contacts import extract_contacts
 from coopdiff_core.data.windows import window_frames
@@ -158,15 +159,19 @@ def target_rows(teacher, student, student_steps: int, cfg, histories, repeats: i
     rows, predictors = [], {}
     plan = [("teacher", r, k, c) for r in ("torch", "onnxruntime") for k in (1, 8) for c in (False, True)]
     plan += [("student", "onnxruntime", k, c) for k in (1, 8) for c in (False, True)]
-    for which, runtime, k, corrected in tqdm(plan, desc="target rows", unit="row"):
+    for which, runtime, k, corrected in plan:
         model, steps = (teacher, DEFAULT_DDIM_STEPS) if which == "teacher" else (student, student_steps)
         sampling = SamplingConfig(num_samples=k, sampling_steps=steps, runtime=runtime,
                                   correction=CorrectionConfig() if corrected else None)
-        predictor = predictors[which, runtime, k, corrected] = Predictor(DiffusionMethod(model, sampling, steps), cfg)
+        predictors[which, runtime, k, corrected] = Predictor(DiffusionMethod(model, sampling, steps), cfg)
+    # every row timed in turn, a call of each per round: the ratios are of rows timed at the same moments
+    timed = latencies_ms(list(predictors.values()), histories, warmup=3, repeats=repeats, desc="target rows")
+    for (which, runtime, k, corrected), latency in zip(predictors, timed):
+        steps = DEFAULT_DDIM_STEPS if which == "teacher" else student_steps
         row = {"model": which, "steps": steps, "runtime": runtime, "num_samples": k, "correction": corrected,
-               **latency_ms(predictor, histories, warmup=3, repeats=repeats)}
+               **latency}
         rows.append(row)
-        tqdm.write(json.dumps(row))
+        print(json.dumps(row))
     difference = 0.0
     for k, corrected in ((8, False), (8, True)):  # stamped histories: the same noise on both paths
         pairs = zip(*(predictors["teacher", r, k, corrected].predict_batch(histories[:4])
