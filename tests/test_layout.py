@@ -10,7 +10,7 @@ pytestmark = pytest.mark.unit
 
 REPO = Path(__file__).resolve().parents[1]
 ROS_MODULES = ("rclpy", "coopdiff_msgs", "coopdiff_ros", "geometry_msgs", "std_msgs", "shape_msgs", "diagnostic_msgs",
-               "visualization_msgs", "builtin_interfaces", "rosgraph_msgs", "rcl_interfaces", "rosidl_runtime_py", "launch", "launch_ros")
+               "visualization_msgs", "builtin_interfaces", "rosgraph_msgs", "rcl_interfaces", "launch", "launch_ros")
 
 
 def imported(path: Path) -> set[str]:

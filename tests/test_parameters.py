@@ -71,6 +71,7 @@ def test_the_reference_table_agrees_with_the_table():
 
 
 def test_the_launch_file_offers_every_parameter_as_an_argument():
+    pytest.importorskip("launch_ros", reason="ROS 2 launch is installed from ../shared/ros2_tools (not on PyPI)")
     spec = importlib.util.spec_from_file_location("anticipator_launch", PACKAGE / "launch" / "anticipator.launch.py")
     launch_file = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(launch_file)
