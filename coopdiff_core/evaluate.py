@@ -202,6 +202,11 @@ class Guarded:
         self.counts: dict[str, int] = {}  # of the last guarded_predictions run
         self.parts: list[ConstantVelocityParts] = []  # of the last run, per window: what it published
 
+    @property
+    def regions(self) -> dict | None:
+        """Its model's region calibrations (`Predictor.regions`): the model's and constant velocity's."""
+        return self.model.regions
+
     def configure(self, **changes) -> None:
         self.model.configure(**changes)
 

@@ -63,8 +63,7 @@ def score_regions(predictors: dict, seqs, cfg, coverage: float, stride: int, res
     A learned method uses its checkpoint's calibration, constant velocity the embedded checkpoint's (or the
     first learned method's) calibration of constant velocity; the guarded output its model's calibrations of
     the model and of constant velocity, each part's as the fallback published it."""
-    learned = [(p.model if isinstance(p, Guarded) else p).regions for p in predictors.values()]
-    learned = [regions for regions in learned if regions]
+    learned = [p.regions for p in predictors.values() if p.regions]
     # else the embedded checkpoint's, from its metadata: no model to load for that
     source = learned[0] if learned else json.loads(read_metadata(EMBEDDED_CHECKPOINT).get("info", "{}")).get("regions")
     cv_regions = (source or {}).get("constant_velocity")
@@ -73,7 +72,7 @@ def score_regions(predictors: dict, seqs, cfg, coverage: float, stride: int, res
              "| method | body coverage (min-max) | object coverage (min-max) | body radius mm (mean, last frame) "
              "| object radius mm (mean, last frame) |", "|---|---|---|---|---|"]
     for name, predictor in predictors.items():
-        own = (predictor.model if isinstance(predictor, Guarded) else predictor).regions or {}
+        own = predictor.regions or {}
         calibration = cv_regions if name == "constant_velocity" else own.get("model")
         if calibration is None:
             if name in BASELINES and name != "constant_velocity":

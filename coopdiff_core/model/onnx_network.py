@@ -170,16 +170,20 @@ def _export(module: nn.Module, args: tuple, input_names: list[str], output_names
 
 def export_graphs(model: CoopDiff, root: Path | None = None, sampler_steps: tuple[int, ...] = ()) -> dict[str, Path]:
     """Paths of the encoder and denoiser graphs of `model`, and of its whole DDIM sampler for each of
-    `sampler_steps` (keys `sample<steps>`), exported unless cached."""
+    `sampler_steps` (keys `sample<steps>`), each exported unless cached."""
     folder = Path(root or cache_root()) / model_digest(model)
     paths = {"encode": folder / "encode.onnx", "denoise": folder / "denoise.onnx"}
-    samplers = {f"sample{n}": folder / f"sample{n}.onnx" for n in sampler_steps}
-    if all(p.is_file() for p in paths.values()):
-        for name, path in samplers.items():
-            if not path.is_file():
-                _export_sampler(model, int(name.removeprefix("sample")), path)
-        return {**paths, **samplers}
-    folder.mkdir(parents=True, exist_ok=True)
+    samplers = {n: folder / f"sample{n}.onnx" for n in sampler_steps}
+    if not all(p.is_file() for p in paths.values()):
+        folder.mkdir(parents=True, exist_ok=True)
+        _export_step_graphs(model, paths)
+    for steps, path in samplers.items():
+        if not path.is_file():
+            _export_sampler(model, steps, path)
+    return {**paths, **{f"sample{n}": path for n, path in samplers.items()}}
+
+
+def _export_step_graphs(model: CoopDiff, paths: dict[str, Path]) -> None:
     model.eval()
     batch = example_batch(model)
     with torch.no_grad():
@@ -200,13 +204,9 @@ def export_graphs(model: CoopDiff, root: Path | None = None, sampler_steps: tupl
         _export(_DenoiseGraph(model), (x_t, t, *kv_rows), ["x_t", "t", *names], ["x0"], paths["denoise"], fixed=2)
     except Exception as exc:  # the exporter's failures come in many types
         raise OnnxExportError(f"exporting the {model.cfg.variant} network to ONNX failed: {exc}") from exc
-    for name, path in samplers.items():
-        _export_sampler(model, int(name.removeprefix("sample")), path)
-    return {**paths, **samplers}
 
 
 def _export_sampler(model: CoopDiff, steps: int, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
     model.eval()
     batch = example_batch(model)  # 2 histories of 3 samples: sizes the exporter cannot take for one another
     noise = torch.randn(2, 3, model.cfg.window.length, model.cfg.state_dim)
@@ -250,10 +250,14 @@ class OnnxNetwork:
         self.encoder = _session(paths["encode"], threads)
         self.denoiser = _session(paths["denoise"], threads)
         self.samplers = {n: _session(paths[f"sample{n}"], threads) for n in sampler_steps}
-        self.sampler_steps = tuple(sampler_steps)
         self.encoder_inputs = [i.name for i in self.encoder.get_inputs()]
         self.sampler_inputs = {n: [i.name for i in session.get_inputs()][1:] for n, session in self.samplers.items()}
         self.names = [o.name for o in self.encoder.get_outputs()]
+
+    @property
+    def sampler_steps(self) -> tuple[int, ...]:
+        """The DDIM step counts it holds the whole sampler of in one graph (`sample`)."""
+        return tuple(self.samplers)
 
     def sample(self, batch: dict, noise: torch.Tensor, steps: int) -> torch.Tensor:
         """The anchored DDIM sampler of `steps` steps in one graph: (B, K, T, state_dim) futures of the

@@ -140,14 +140,14 @@ def sampled_states(model, batch: dict, num_samples: int = 1, sampler: str = "ddi
     shape = (b * num_samples, cfg.window.length, cfg.state_dim)
     device = batch["joints"].device
     noise = central_first(history_noise(generator, b, num_samples, device), num_samples)
-    past = model.pack(batch)[:, :p].repeat_interleave(num_samples, dim=0)
     one_graph = (sampler == "ddim" and anchor and corrected <= set(visited[-1:])
                  and sampling_steps in getattr(network, "sampler_steps", ()))
-    if one_graph:
+    if one_graph:  # its output's past is the batch's, in-painted in the graph
         x = network.sample(batch, noise(shape).reshape(b, num_samples, *shape[1:]), sampling_steps).flatten(0, 1)
         if corrected:  # the last step's estimate is the output: corrected in full, as at t = 0
-            x = torch.cat([past, corrected_object(model, x, correction, scene, 0)[:, p:]], dim=1)
+            x = torch.cat([x[:, :p], corrected_object(model, x, correction, scene, 0)[:, p:]], dim=1)
         return x.reshape(b, num_samples, *x.shape[1:])
+    past = model.pack(batch)[:, :p].repeat_interleave(num_samples, dim=0)
     cond = network.encode(batch).repeat(num_samples)
     cond.cache = {}
     estimate = inpainted_estimate(model, network, cond, past, anchor)

@@ -164,13 +164,11 @@ def target_rows(teacher, student, student_steps: int, cfg, histories, repeats: i
         sampling = SamplingConfig(num_samples=k, sampling_steps=steps, runtime=runtime,
                                   correction=CorrectionConfig() if corrected else None)
         predictors[which, runtime, k, corrected] = Predictor(DiffusionMethod(model, sampling, steps), cfg)
-    # every row timed in turn, a call of each per round: the ratios are of rows timed at the same moments
+        rows.append({"model": which, "steps": steps, "runtime": runtime, "num_samples": k, "correction": corrected})
+    # every row timed in rounds, a block of calls of each in turn: the ratios are of rows timed at the same moments
     timed = latencies_ms(list(predictors.values()), histories, warmup=3, repeats=repeats, desc="target rows")
-    for (which, runtime, k, corrected), latency in zip(predictors, timed):
-        steps = DEFAULT_DDIM_STEPS if which == "teacher" else student_steps
-        row = {"model": which, "steps": steps, "runtime": runtime, "num_samples": k, "correction": corrected,
-               **latency}
-        rows.append(row)
+    for row, latency in zip(rows, timed):
+        row.update(latency)
         print(json.dumps(row))
     difference = 0.0
     for k, corrected in ((8, False), (8, True)):  # stamped histories: the same noise on both paths
